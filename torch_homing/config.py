@@ -24,6 +24,9 @@ class AlgoConfig:
     bounds: str = "clip"  # clip (eq. 61) | xi (eq. 62) | none
     xi: float = 0.01
     trace: str = "accumulating"  # accumulating (the paper's) | replacing | dutch (true online)
+    # λ from g over the whole θ (SPEC §1) | state: eq. 54 with the state features φ_t, φ_{t-1}
+    lambda_from: str = "gradient"
+    update_rows: str = "all"  # all: θ ← θ + αδe (SPEC §1) | taken: only θ(a_t), eq. 53/56
 
 
 @dataclass

@@ -29,12 +29,19 @@ Trace kinds (:data:`TRACE_KINDS`), each usable with every λ form, in :func:`tra
                     θ ← θ + α(δ_t + Q_t − Q_old) e_t − α(Q_t − Q_old) g_t (van Seijen et al., 2016)
 ==================  ==============================================================================
 
+Where λ_t comes from (``lambda_from`` of :class:`~torch_homing.loss.TDConjLoss`): SPEC §1 computes
+it from g over the whole θ (``gradient``, the default). For a per-action linear Q, eq. 54 can also
+be read with the *state* features φ_t, φ_{t-1} and the state part of the trace (``state``): pass
+``project`` to :func:`conj_trace_step`, and λ is computed from project(g_t), project(g_{t-1}),
+project(e_{t-1}) while the trace itself stays per action.
+
 Every function is batched: the leading dimension holds independent runs that never mix.
 Vectors are flattened parameters, shape ``[runs, P]``; scalars are ``[runs]``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -247,6 +254,7 @@ def conj_trace_step(
     first: Tensor,
     kind: str = "accumulating",
     alpha: Tensor | float | None = None,
+    project: Callable[[Tensor], Tensor] | None = None,
 ) -> ConjStep:
     """One backward-view step of TD(λ_t): choose λ_t, then decay and extend the trace.
 
@@ -258,8 +266,14 @@ def conj_trace_step(
         first: ``[runs]`` bool, True on an episode's first step.
         kind: the trace kind (:data:`TRACE_KINDS`); ``dutch`` also needs ``alpha``.
         alpha: the step size of this update, ``[runs]`` or a float (dutch traces only).
+        project: None (SPEC §1: λ from the vectors themselves), or a map ``[runs, P] ->
+            [runs, k]`` applied to g_t, g_{t-1} and e_{t-1} before λ is computed (e.g.
+            :meth:`~torch_homing.qnet.LinearQNetwork.state_part`: λ from the state features).
     """
-    lam_raw, degenerate = raw_lambda(spec, delta, delta_prev, grad, grad_prev, trace_prev)
+    views = (grad, grad_prev, trace_prev)
+    if project is not None:
+        views = tuple(project(v) for v in views)
+    lam_raw, degenerate = raw_lambda(spec, delta, delta_prev, *views)
     zero = torch.zeros_like(lam_raw)
     lam_raw = torch.where(first, zero, lam_raw)
     degenerate = degenerate & ~first

@@ -54,6 +54,13 @@ class TDConjLoss(LossModule):
             previous call's (s', a'), as in Sarsa.
         alpha: the optimizer's step size (SGD ``lr``); required by ``trace="dutch"``, whose
             trace depends on α. Each run's α is ``alpha * step_weight``.
+        lambda_from: ``"gradient"`` (default, SPEC §1: λ from g over the whole θ) or ``"state"``
+            (eq. 54 read with the state features φ_t, φ_{t-1} and the state part of the trace;
+            needs a :class:`~torch_homing.qnet.LinearQNetwork`). Under ``gradient`` the hs λ is
+            negative whenever the action changes, since the two gradients are orthogonal
+            (docs/learning.md).
+        update_rows: ``"all"`` (default, SPEC §1: θ ← θ + α δ_t e_t) or ``"taken"`` (eq. 53/56
+            as printed: only θ(a_t) moves, by α δ_t e_t(a_t); needs a ``LinearQNetwork``).
 
     Keys read (set with :meth:`set_keys`): ``features``, ``action``, ``("next", features)``,
     ``("next", reward)``, ``("next", done)``, ``("next", terminated)``, ``("next", action)`` (a'),
@@ -111,6 +118,8 @@ class TDConjLoss(LossModule):
         mode: str = "control",
         trace: str = "accumulating",
         alpha: float | None = None,
+        lambda_from: str = "gradient",
+        update_rows: str = "all",
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
@@ -133,12 +142,25 @@ class TDConjLoss(LossModule):
                 "trace='dutch' needs alpha > 0, the optimizer's step size (SGD lr; each run's "
                 f"step is alpha * step_weight), got alpha={alpha!r}"
             )
+        if lambda_from not in ("gradient", "state"):
+            raise ValueError(f"lambda_from must be 'gradient' or 'state', got {lambda_from!r}")
+        if update_rows not in ("all", "taken"):
+            raise ValueError(f"update_rows must be 'all' or 'taken', got {update_rows!r}")
         self.alpha = alpha
         self.mode = mode
+        self.lambda_from, self.update_rows = lambda_from, update_rows
         self.value_network = net
         runs = net.num_runs
         flat = net.flat_params().detach()
         zeros = torch.zeros_like(flat)
+        try:  # fail now, not at the first step, if the network cannot do what was asked
+            if lambda_from == "state":
+                net.state_part(zeros)
+            if update_rows == "taken":
+                net.action_rows(torch.zeros(runs, dtype=torch.long, device=flat.device))
+        except NotImplementedError as err:
+            raise ValueError(str(err)) from None
+        self.register_buffer("row_mask", torch.ones_like(flat))  # θ(a_t) of the last step
         self.register_buffer("trace", zeros.clone())
         self.register_buffer("grad_prev", zeros.clone())
         self.register_buffer("delta_prev", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
@@ -217,14 +239,19 @@ class TDConjLoss(LossModule):
         weight = torch.ones_like(delta) if weight is None else weight.reshape(-1).to(delta)
         first = ~self.has_prev
         alpha = None if self.alpha is None else self.alpha * weight
+        project = net.state_part if self.lambda_from == "state" else None
         step = conj_trace_step(
             self.spec, delta, grad, self.delta_prev, self.grad_prev, self.trace, first,
-            self.trace_kind, alpha,
+            self.trace_kind, alpha, project,
         )  # fmt: skip
         q_old = torch.where(first, q, self.q_old)
         c_e, c_g = step_coefficients(self.trace_kind, delta, q, q_old)
         theta = net.flat_params()
-        direction = c_e.unsqueeze(-1) * step.trace + c_g.unsqueeze(-1) * grad
+        trace = step.trace
+        if self.update_rows == "taken":  # g lies in row a_t already; only e needs the mask
+            self.row_mask.copy_(net.action_rows(action))
+            trace = trace * self.row_mask
+        direction = c_e.unsqueeze(-1) * trace + c_g.unsqueeze(-1) * grad
         loss_td = -(weight * (direction * theta).sum(-1)).sum()
 
         self.q_diff.copy_(q - q_old)
@@ -255,18 +282,23 @@ class TDConjLoss(LossModule):
         """
         net = self.value_network
         flat = net.flat_params().detach().clone()
+        trace = self.applied_trace()
         if self.trace_kind == "dutch":
             c_e, c_g = td_error + self.q_diff, -self.q_diff
             alpha = torch.as_tensor(alpha, dtype=flat.dtype, device=flat.device)
             a = alpha.reshape(-1, 1) if alpha.ndim else alpha
-            flat.add_(a * (c_e.unsqueeze(-1) * self.trace + c_g.unsqueeze(-1) * self.grad_prev))
+            flat.add_(a * (c_e.unsqueeze(-1) * trace + c_g.unsqueeze(-1) * self.grad_prev))
         else:
-            td_update_(flat, alpha, td_error, self.trace)
+            td_update_(flat, alpha, td_error, trace)
         offset = 0
         for p in net.parameters():
             size = p[0].numel()
             p.copy_(flat[:, offset : offset + size].reshape(p.shape))
             offset += size
+
+    def applied_trace(self) -> Tensor:
+        """The trace the last step moved θ along: e_t, or e_t(a_t) with ``update_rows="taken"``."""
+        return self.trace if self.update_rows == "all" else self.trace * self.row_mask
 
     def out_of_bounds_share(self) -> Tensor:
         """Per run, the share of updates whose raw λ fell outside [0, 1] (the paper: 0.0058 %)."""

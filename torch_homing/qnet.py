@@ -56,6 +56,20 @@ class RunBatchedValue(nn.Module):
         """θ per run, ``[runs, P]``, in ``parameters()`` order."""
         return torch.cat([p.reshape(self.num_runs, -1) for p in self.parameters()], dim=-1)
 
+    def state_part(self, vector: Tensor) -> Tensor:
+        """A parameter-shaped vector ``[runs, P]`` mapped to the state-feature space."""
+        raise NotImplementedError(
+            f"{type(self).__name__} has no per-action rows of state features: lambda_from='state' "
+            "needs a LinearQNetwork (use lambda_from='gradient')"
+        )
+
+    def action_rows(self, action: Tensor) -> Tensor:
+        """A ``[runs, P]`` 0/1 mask of the parameters that belong to each run's ``action``."""
+        raise NotImplementedError(
+            f"{type(self).__name__} has no per-action parameter rows: update_rows='taken' "
+            "needs a LinearQNetwork (use update_rows='all')"
+        )
+
     def value_and_grad(self, features: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         """Q(s, a) and its gradient over the whole parameter vector of each run."""
         self._check_features(features)
@@ -167,6 +181,25 @@ class LinearQNetwork(RunBatchedValue):
         if self.bias is None:
             return self.weight.view(self.num_runs, -1)
         return super().flat_params()
+
+    def state_part(self, vector: Tensor) -> Tensor:
+        """Sum over the action rows: φ(s) for a gradient g, the state trace for an accumulating e.
+
+        ``[runs, P] -> [runs, n (+1 with a bias)]``; used by ``lambda_from="state"``, the reading
+        of eq. 54 with the state features φ_t, φ_{t-1}.
+        """
+        r, a, n = self.weight.shape
+        state = vector[:, : a * n].reshape(r, a, n).sum(1)
+        if self.bias is None:
+            return state
+        return torch.cat([state, vector[:, a * n :].sum(-1, keepdim=True)], dim=-1)
+
+    def action_rows(self, action: Tensor) -> Tensor:
+        """Mask of θ(a_t): row ``action`` of the weights (and its bias), ``[runs, P]``."""
+        action = self._check_action(action)
+        onehot = torch.nn.functional.one_hot(action, self.num_actions).to(self.weight.dtype)
+        mask = onehot.unsqueeze(-1).expand_as(self.weight).reshape(self.num_runs, -1)
+        return mask if self.bias is None else torch.cat([mask, onehot], dim=-1)
 
     def value_and_grad(self, features: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         self._check_features(features)

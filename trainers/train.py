@@ -113,7 +113,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     # alpha=1.0 is the SGD lr below; each run's α_ep enters as its step_weight
     loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
                       bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
-                      alpha=1.0)  # fmt: skip
+                      alpha=1.0, lambda_from=cfg.algo.lambda_from,
+                      update_rows=cfg.algo.update_rows)  # fmt: skip
     optimizer = torch.optim.SGD(q.parameters(), lr=1.0)  # α_ep enters per run as step_weight
     policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
 
@@ -226,7 +227,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             # -- measure ----------------------------------------------------------------------
             delta = out["td_error"].detach().cpu().numpy()
             lam = out["lambda"].cpu().numpy()
-            trace_l1 = loss.trace.abs().sum(-1).cpu().numpy()
+            trace_l1 = loss.applied_trace().abs().sum(-1).cpu().numpy()
             acc.ret += reward * active
             acc.steps += active
             acc.dtheta += alpha * active * np.abs(delta) * trace_l1

@@ -1,0 +1,156 @@
+"""The two optional readings of eq. 53-56: λ from the state features, and the taken-row update."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from torch_homing import LinearQNetwork, TDConjLoss
+from torch_homing.conj import LambdaSpec, raw_lambda
+from torch_homing.qnet import EnsembleValue
+
+
+def step_td(phi, action, phi_next, action_next, reward=-1.0):
+    runs = phi.shape[0]
+    return TensorDict(
+        {
+            "features": phi,
+            "action": torch.as_tensor(action),
+            "next": {
+                "features": phi_next,
+                "action": torch.as_tensor(action_next),
+                "reward": torch.full((runs, 1), reward, dtype=phi.dtype),
+                "done": torch.zeros(runs, 1, dtype=torch.bool),
+                "terminated": torch.zeros(runs, 1, dtype=torch.bool),
+            },
+        },
+        batch_size=[runs],
+    )
+
+
+def update(loss, q, td, alpha=0.1):
+    out = loss(td)
+    loss.apply_update_(out["td_error"], alpha)
+    return out
+
+
+@pytest.mark.parametrize("bias", [False, True])
+def test_state_part_of_a_gradient_is_the_state_features(bias):
+    q = LinearQNetwork(4, 3, 2, bias=bias, dtype=torch.float64)
+    phi = torch.rand(2, 4, dtype=torch.float64)
+    _, grad = q.value_and_grad(phi, torch.tensor([2, 0]))
+    state = q.state_part(grad)
+    torch.testing.assert_close(state[:, :4], phi)
+    if bias:
+        torch.testing.assert_close(state[:, 4], torch.ones(2, dtype=torch.float64))
+    mask = q.action_rows(torch.tensor([2, 0]))
+    assert torch.equal(mask * grad, grad) and mask.sum(-1).tolist() == [4 + bias] * 2
+
+
+def test_state_lambda_on_an_action_switch_by_hand():
+    """Orthogonal per-action gradients make the hs λ about −1; the state reading does not."""
+    phi0 = torch.tensor([[1.0, 0.5]], dtype=torch.float64)
+    phi1 = torch.tensor([[0.8, 0.6]], dtype=torch.float64)
+    phi2 = torch.tensor([[0.7, 0.9]], dtype=torch.float64)
+    g0, g1 = torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 6, dtype=torch.float64)
+    g0[0, 0:2], g1[0, 2:4] = phi0, phi1  # rows of actions 0 and 1
+    lams = {}
+    for reading in ("gradient", "state"):
+        q = LinearQNetwork(2, 3, 1, dtype=torch.float64)
+        loss = TDConjLoss(q, form="hs", bounds="none", lambda_from=reading)
+        d0 = update(loss, q, step_td(phi0, [0], phi1, [1]))["td_error"]
+        out = loss(step_td(phi1, [1], phi2, [1]))  # a_1 = 1: the action switched
+        d1 = out["td_error"]
+        if reading == "gradient":  # e_0 = g_0
+            expected, _ = raw_lambda(LambdaSpec("hs"), d1, d0, g1, g0, g0)
+        else:
+            expected, _ = raw_lambda(LambdaSpec("hs"), d1, d0, phi1, phi0, phi0)
+        torch.testing.assert_close(out["lambda_raw"], expected)
+        lams[reading] = float(out["lambda_raw"])
+    assert lams["gradient"] < 0 < lams["state"]
+
+
+def test_state_trace_is_the_sum_of_the_action_rows_for_accumulating_traces():
+    torch.manual_seed(0)
+    q = LinearQNetwork(5, 3, 2, dtype=torch.float64)
+    loss = TDConjLoss(q, form="fixed", lam=0.7, lambda_from="state")
+    state_trace = torch.zeros(2, 5, dtype=torch.float64)
+    phi, a = torch.rand(2, 5, dtype=torch.float64), torch.randint(3, (2,))
+    for _ in range(6):
+        phi_next, a_next = torch.rand(2, 5, dtype=torch.float64), torch.randint(3, (2,))
+        update(loss, q, step_td(phi, a, phi_next, a_next))
+        state_trace = 0.7 * state_trace + phi
+        torch.testing.assert_close(q.state_part(loss.trace), state_trace)
+        phi, a = phi_next, a_next
+
+
+@pytest.mark.parametrize("trace", ["accumulating", "replacing", "dutch"])
+def test_taken_row_update_moves_only_the_taken_actions_row(trace):
+    torch.manual_seed(1)
+    q = LinearQNetwork(4, 3, 2, dtype=torch.float64)
+    q_all = LinearQNetwork(4, 3, 2, dtype=torch.float64)
+    kw = dict(form="fixed", lam=0.9, trace=trace, alpha=0.1)
+    taken = TDConjLoss(q, update_rows="taken", **kw)
+    every = TDConjLoss(q_all, **kw)
+    phi, a = torch.rand(2, 4, dtype=torch.float64), torch.tensor([0, 1])
+    for a_next in ([1, 2], [2, 0], [0, 0]):
+        phi_next = torch.rand(2, 4, dtype=torch.float64)
+        before = q.weight.detach().clone()
+        update(taken, q, step_td(phi, a, phi_next, a_next))
+        update(every, q_all, step_td(phi, a, phi_next, a_next))
+        moved = (q.weight.detach() != before).any(-1)
+        for r in range(2):
+            assert moved[r].tolist() == [i == int(a[r]) for i in range(3)]
+        phi, a = phi_next, torch.tensor(a_next)
+    # the full-vector update moved rows that were not taken (their traces are non-zero)
+    assert not torch.allclose(q.weight, q_all.weight)
+
+
+def test_taken_row_surrogate_gradient_equals_the_direct_update():
+    torch.manual_seed(2)
+    qa, qb = LinearQNetwork(4, 3, 2), LinearQNetwork(4, 3, 2)
+    la = TDConjLoss(qa, form="hs", update_rows="taken", lambda_from="state")
+    lb = TDConjLoss(qb, form="hs", update_rows="taken", lambda_from="state")
+    opt = torch.optim.SGD(qa.parameters(), lr=0.05)
+    phi, a = torch.rand(2, 4), torch.tensor([0, 2])
+    for a_next in ([1, 2], [2, 0], [0, 1], [1, 1]):
+        td = step_td(phi, a, torch.rand(2, 4), a_next)
+        opt.zero_grad()
+        la(td)["loss_td"].backward()
+        opt.step()
+        update(lb, qb, td, alpha=0.05)
+        phi, a = td["next", "features"], torch.tensor(a_next)
+    torch.testing.assert_close(qa.weight, qb.weight)
+
+
+def test_bad_readings_are_clear_errors():
+    q = LinearQNetwork(4, 3, 1)
+    with pytest.raises(ValueError, match="lambda_from must be 'gradient' or 'state'"):
+        TDConjLoss(q, lambda_from="states")
+    with pytest.raises(ValueError, match="update_rows must be 'all' or 'taken'"):
+        TDConjLoss(q, update_rows="row")
+    ens = EnsembleValue(lambda: torch.nn.Linear(4, 3), num_runs=1, in_features=4, num_actions=3)
+    with pytest.raises(ValueError, match="needs a LinearQNetwork"):
+        TDConjLoss(ens, lambda_from="state")
+    with pytest.raises(ValueError, match="needs a LinearQNetwork"):
+        TDConjLoss(ens, update_rows="taken")
+
+
+def test_the_trainer_takes_both_readings_from_the_command_line(tmp_path):
+    from tests.test_train import config, read_rows
+    from torch_homing.trainers.train import train
+
+    cfg = config("algo.lambda_from=state", "algo.update_rows=taken", "episodes=2")
+    assert train(cfg, tmp_path)["status"] == "finished"
+    rows = read_rows(tmp_path)
+    assert len(rows) == 4 and all(float(r["sum_abs_dtheta"]) > 0 for r in rows)
+
+
+def test_a_misspelt_reading_fails_before_training(tmp_path):
+    from tests.test_train import config
+    from torch_homing.trainers.train import train
+
+    with pytest.raises(ValueError, match="lambda_from must be"):
+        train(config("algo.lambda_from=states"), tmp_path)
+    assert not (tmp_path / "episodes.csv").exists()
