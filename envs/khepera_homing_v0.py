@@ -112,6 +112,7 @@ class KheperaHomingEnv(gym.Env):
     | render_width/height  | 460, 400     | size of render() images                       |
     | render_camera        | "top"        | "top" (room from above) or "eye"              |
     | xml_file             | None         | another MJCF world (same names)               |
+    | observe_pose         | False        | add the true pose to obs (oracle diagnostic)  |
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -143,6 +144,7 @@ class KheperaHomingEnv(gym.Env):
         render_height: int = 400,
         render_camera: str = "top",
         xml_file: str | None = None,
+        observe_pose: bool = False,
     ) -> None:
         if start not in ("train", "random"):
             raise ValueError(f"start must be 'train' or 'random', got {start!r}")
@@ -168,6 +170,7 @@ class KheperaHomingEnv(gym.Env):
         self.render_mode = render_mode
         self.render_width, self.render_height = int(render_width), int(render_height)
         self.render_camera = render_camera
+        self.observe_pose = bool(observe_pose)
 
         # ---- model: the MJCF edited through MjSpec (buffer size, timestep) before compiling
         if xml_file is None:
@@ -210,6 +213,11 @@ class KheperaHomingEnv(gym.Env):
                 ),
                 "features": spaces.Box(0.0, 1.0, (n,), dtype=np.float32),
                 "nrb": spaces.Box(0.0, 1.0, (1,), dtype=np.float32),
+                **(
+                    {"pose": spaces.Box(-np.pi, np.pi, (3,), dtype=np.float32)}
+                    if self.observe_pose
+                    else {}
+                ),
             }
         )
         self._t = 0
@@ -483,6 +491,8 @@ class KheperaHomingEnv(gym.Env):
             "features": feats,
             "nrb": np.array([nrb], dtype=np.float32),
         }
+        if self.observe_pose:  # the oracle input of docs/learning.md's diagnostic, never default
+            obs["pose"] = self.pose().astype(np.float32)
         return obs, per_view, nrb
 
     def _info(
