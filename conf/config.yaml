@@ -6,7 +6,10 @@ defaults:
   - env: khepera_homing
   - logger: tensorboard
   - preset: quick
-  - override hydra/launcher: joblib   # -m sweeps run their jobs in parallel processes
+  # -m sweeps run their jobs in parallel processes, one per core (the joblib launcher's default
+  # n_jobs=-1; set hydra.launcher.n_jobs=N to change it). Any other Hydra launcher is a config
+  # choice: hydra/launcher=submitit_local or submitit_slurm (docs/results.md, "Scaling out").
+  - override hydra/launcher: joblib
   - _self_
 
 hydra:
@@ -17,5 +20,3 @@ hydra:
     subdir: ${hydra.job.num}_${algo.name}_seed${seed}
   job:
     chdir: false
-  launcher:
-    n_jobs: -1   # one job per core
