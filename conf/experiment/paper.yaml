@@ -1,0 +1,18 @@
+# @package _global_
+# The comparison of the paper's sections 5–6 (Fig. 5–9): the eight algorithms of Fig. 8/9.
+#   homing-train -m +experiment=paper                  # the reduced default, ~30 min on 2 cores
+#   homing-train -m +experiment=paper preset=paper     # Table 1's scale: 10 run sets x 500
+#   homing-report outputs/paper/<date>/*               # the figures, the table and report.md
+defaults:
+  - override /preset: reduced
+  - _self_
+
+progress: false   # parallel jobs: one tqdm bar per job would interleave on the terminal
+
+hydra:
+  sweep:
+    dir: outputs/paper/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${algo.name}_seed${seed}   # one folder per algorithm, named for the report
+  sweeper:
+    params:
+      +paper_algo: sarsa_lambda_0,sarsa_lambda_0.4,sarsa_lambda_0.8,sarsa_lambda_0.9,sarsa_lambda_0.95,td_conj_hs,td_conj_fr,td_conj_pr
