@@ -104,7 +104,9 @@ class TrainConfig:
     vector: str = "sync"  # sync | async (one process per run)
     torch_threads: int = 1  # intra-op threads of the learner (its tensors are small)
     checkpoint_every: int = 25  # episodes (of the slowest run) between checkpoints; 0 = only at end
-    resume: str | None = None  # path to a checkpoint (.pt) or a run folder
+    # path to a checkpoint (.pt) or a run folder; "auto": this run's own folder if it holds a
+    # checkpoint (a fresh start if not, nothing to do if it finished): restarts a whole sweep
+    resume: str | None = None
     stop_after_episodes: int | None = None  # testing aid: stop (and checkpoint) after N episodes
     progress: bool = True
 

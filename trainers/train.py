@@ -86,6 +86,13 @@ def _flush_denormal(fn):
 def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Train ``cfg.runs`` agents for ``cfg.episodes`` episodes each, evaluate, return results."""
     run_dir = Path(run_dir)
+    resume = cfg.resume
+    if resume == "auto":  # a sweep restarted in its own folder: each job goes on where it was
+        done = _read_json(run_dir / "results.json")
+        if done.get("status") == "finished":
+            log.info("resume=auto: %s already finished; nothing to do", run_dir)
+            return done
+        resume = run_dir if (run_dir / CHECKPOINT_NAME).is_file() else None
     device = resolve_device(cfg.device)
     dtype = getattr(torch, cfg.dtype)
     runs, episodes = cfg.runs, cfg.episodes
@@ -146,8 +153,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     obs, _ = envs.reset(seed=[cfg.seed * 10_007 + r for r in range(runs)])
     feats = features(vector.observation(obs, fkey))
-    if cfg.resume:
-        ckpt = load_checkpoint(cfg.resume, fp)
+    if resume:
+        ckpt = load_checkpoint(resume, fp)
         q.load_state_dict(ckpt["q"])
         loss.load_state_dict(ckpt["loss"])
         optimizer.load_state_dict(ckpt["optimizer"])
@@ -160,7 +167,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         total_steps, wall_before = ckpt["total_steps"], ckpt["wall_time"]
         samples, rows = ckpt["samples"], ckpt["rows"]
         acc.load_state(ckpt["accumulator"], time.perf_counter(), ckpt["episode_elapsed"])
-        log.info("resumed from %s at %s episodes per run", cfg.resume, completed.tolist())
+        log.info("resumed from %s at %s episodes per run", resume, completed.tolist())
     else:
         acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
         action, explored = act(feats, epsilon_of(completed + 1))
@@ -348,6 +355,12 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     import json
 
     path.write_text(json.dumps(data, indent=2, default=float))
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    import json
+
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 register_configs()
