@@ -8,7 +8,7 @@ from torch_homing import LinearQNetwork, TDConjLoss
 
 
 def test_mean_starts_at_the_first_view_and_moves_only_at_episode_ends():
-    q = LinearQNetwork(3, 2, num_runs=2, center=True, dtype=torch.float64)
+    q = LinearQNetwork(3, 2, num_runs=2, center=True, center_bias="mean_norm", dtype=torch.float64)
     a = torch.tensor([[1.0, 2.0, 3.0], [0.0, 0.0, 4.0]], dtype=torch.float64)
     b = torch.tensor([[3.0, 2.0, 1.0], [2.0, 2.0, 0.0]], dtype=torch.float64)
     q.observe_features(a)
@@ -24,8 +24,30 @@ def test_mean_starts_at_the_first_view_and_moves_only_at_episode_ends():
     assert q.feature_count.tolist() == [2.0, 3.0]
 
 
+def test_rms_bias_input_is_the_rms_norm_of_the_centred_features():
+    torch.manual_seed(3)
+    q = LinearQNetwork(5, 3, num_runs=2, center=True, dtype=torch.float64)
+    views = 4 * torch.rand(7, 2, 5, dtype=torch.float64) + 3.0  # a large common mode
+    for v in views:
+        q.observe_features(v)
+    assert torch.equal(q.bias_input, torch.ones(2, dtype=torch.float64))  # one view: no spread
+    q.end_episode(torch.tensor([True, True]))
+    mu = views.mean(0)
+    rms = ((views - mu) ** 2).sum(-1).mean(0).sqrt()
+    torch.testing.assert_close(q.feature_mean, mu)
+    torch.testing.assert_close(q.bias_input, rms.clamp_min(1.0))
+    assert (q.bias_input > 1.5).all() and (q.bias_input < mu.norm(dim=-1) / 3).all()
+
+
+def test_unknown_center_bias_is_a_clear_error():
+    import pytest
+
+    with pytest.raises(ValueError, match="center_bias must be 'rms' or 'mean_norm'"):
+        LinearQNetwork(3, 2, center=True, center_bias="norm")
+
+
 def test_centered_q_and_its_gradient():
-    q = LinearQNetwork(3, 2, num_runs=1, center=True, dtype=torch.float64)
+    q = LinearQNetwork(3, 2, num_runs=1, center=True, center_bias="mean_norm", dtype=torch.float64)
     assert q.bias is not None  # centering needs the bias to carry the common level
     mu = torch.tensor([[1.0, 1.0, 1.0]], dtype=torch.float64)
     q.observe_features(mu)

@@ -100,6 +100,8 @@ class TrainConfig:
     # learn on φ − (running mean of φ) with a bias: a preconditioner, not the paper's (see
     # torch_homing.qnet.LinearQNetwork and docs/learning.md)
     feature_centering: bool = False
+    # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
+    centering_bias: str = "rms"
     max_steps_per_run: int | None = None  # hard cap on env steps per run (None: no cap)
     vector: str = "sync"  # sync | async (one process per run)
     torch_threads: int = 1  # intra-op threads of the learner (its tensors are small)

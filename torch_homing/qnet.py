@@ -94,9 +94,14 @@ class LinearQNetwork(RunBatchedValue):
         num_runs: independent parameter sets held side by side.
         bias: add a per-action bias (the paper has none).
         center: learn on φ − μ, μ the run's mean feature vector so far (updated by
-            :meth:`observe_features` and :meth:`end_episode`), with a bias whose input is ‖μ‖
-            (so the common level learns as fast as it did through φ). The same functions
-            θ·φ + b, far better conditioned when φ has a large common mode (docs/learning.md).
+            :meth:`observe_features` and :meth:`end_episode`), with a per-action bias. The same
+            functions θ·φ + b, far better conditioned when φ has a large common mode
+            (docs/learning.md).
+        center_bias: the bias's input when centering. ``"rms"`` (default): the RMS norm of the
+            centred features, sqrt(E‖φ‖² − ‖μ‖²), so the bias takes steps of the same size as
+            the informative directions and α can be chosen for them. ``"mean_norm"``: ‖μ‖, so
+            the level learns as fast as it did through φ (and α stays capped by the common
+            mode, as without centering; calibration runs 10-12 used this).
         dtype, device: of the parameters.
 
     Example:
@@ -116,8 +121,11 @@ class LinearQNetwork(RunBatchedValue):
         dtype: torch.dtype | None = None,
         device: torch.device | str | None = None,
         center: bool = False,
+        center_bias: str = "rms",
     ) -> None:
         super().__init__()
+        if center_bias not in ("rms", "mean_norm"):
+            raise ValueError(f"center_bias must be 'rms' or 'mean_norm', got {center_bias!r}")
         if in_features < 1 or num_actions < 1 or num_runs < 1:
             raise ValueError(
                 "in_features, num_actions and num_runs must be positive, got "
@@ -128,13 +136,14 @@ class LinearQNetwork(RunBatchedValue):
         self.weight = nn.Parameter(torch.zeros(num_runs, num_actions, in_features, **kw))
         bias = bias or center  # centering removes the common level: a bias must carry it
         self.bias = nn.Parameter(torch.zeros(num_runs, num_actions, **kw)) if bias else None
-        self.center = center
+        self.center, self.center_bias = center, center_bias
         if center:
             self.register_buffer("feature_mean", torch.zeros(num_runs, in_features, **kw))
             f64 = {"dtype": torch.float64, "device": device}
             self.register_buffer("feature_total", torch.zeros(num_runs, in_features, **f64))
             self.register_buffer("feature_count", torch.zeros(num_runs, **f64))
-        # the bias's input: 1, or ‖μ‖ when centering
+            self.register_buffer("feature_sq_total", torch.zeros(num_runs, **f64))  # Σ‖φ‖²
+        # the bias's input: 1, or (centering) the RMS of ‖φ − μ‖ or ‖μ‖
         self.register_buffer("bias_input", torch.ones(num_runs, **kw))
 
     def _input(self, features: Tensor) -> Tensor:
@@ -152,11 +161,13 @@ class LinearQNetwork(RunBatchedValue):
         count = self.feature_count
         weight = torch.ones_like(count) if runs is None else runs.to(count)
         first = (self.feature_count == 0) & (weight > 0)
-        self.feature_total += weight.unsqueeze(-1) * features.to(self.feature_total)
+        f64 = features.to(self.feature_total)
+        self.feature_total += weight.unsqueeze(-1) * f64
+        self.feature_sq_total += weight * (f64 * f64).sum(-1)
         self.feature_count += weight
         if first.any():
             self.feature_mean[first] = features[first].to(self.feature_mean)
-            self.bias_input.copy_(self.feature_mean.norm(dim=-1).clamp_min(1.0))
+            self._set_bias_input()
 
     @torch.no_grad()
     def end_episode(self, runs: Tensor) -> None:
@@ -170,7 +181,18 @@ class LinearQNetwork(RunBatchedValue):
         if runs.any():
             mean = self.feature_total[runs] / self.feature_count[runs].unsqueeze(-1)
             self.feature_mean[runs] = mean.to(self.feature_mean)
-            self.bias_input.copy_(self.feature_mean.norm(dim=-1).clamp_min(1.0))
+            self._set_bias_input()
+
+    def _set_bias_input(self) -> None:
+        mean = self.feature_mean.to(self.feature_total)
+        if self.center_bias == "mean_norm":
+            value = mean.norm(dim=-1)
+        else:  # E‖φ − μ‖² = E‖φ‖² − ‖μ‖², with μ the mean at this moment
+            count = self.feature_count.clamp_min(1.0)
+            second = self.feature_sq_total / count
+            centred = second - 2 * (mean * self.feature_total).sum(-1) / count
+            value = (centred + (mean * mean).sum(-1)).clamp_min(0.0).sqrt()
+        self.bias_input.copy_(value.clamp_min(1.0))
 
     def forward(self, features: Tensor) -> Tensor:
         self._check_features(features)

@@ -26,14 +26,14 @@ def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
     """A network holding ``copies`` identical parameter sets: the mean over q's runs."""
     mean = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
                           dtype=q.weight.dtype, device=q.weight.device,
-                          center=q.center)  # fmt: skip
+                          center=q.center, center_bias=q.center_bias)  # fmt: skip
     with torch.no_grad():
         for target, source in zip(mean.parameters(), q.parameters(), strict=True):
             target.copy_(source.mean(0, keepdim=True).expand_as(target))
         if q.center:  # the runs' mean feature map goes with their mean θ
             mu = q.feature_mean.mean(0, keepdim=True)
             mean.feature_mean.copy_(mu.expand_as(mean.feature_mean))
-            mean.bias_input.fill_(float(mu.norm().clamp_min(1.0)))
+            mean.bias_input.fill_(float(q.bias_input.mean()))  # each run's θ_b learnt with it
     return mean
 
 

@@ -59,6 +59,7 @@ def fingerprint(cfg: DictConfig, n_features: int, n_actions: int) -> dict[str, A
         "n_features": n_features, "n_actions": n_actions, "form": cfg.algo.form,
         "lam": cfg.algo.lam, "bounds": cfg.algo.bounds, "dtype": cfg.dtype, "bias": cfg.bias,
         "feature_centering": cfg.feature_centering,
+        **({"centering_bias": cfg.centering_bias} if cfg.feature_centering else {}),
         # absent = accumulating, so checkpoints from before trace kinds existed still resume
         **({"trace": cfg.algo.trace} if cfg.algo.trace != "accumulating" else {}),
     }  # fmt: skip
@@ -116,7 +117,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         phi.n_features if phi is not None else int(np.prod(vector.observation(space, fkey).shape))
     )
     q = LinearQNetwork(n_features, n_actions, runs, bias=cfg.bias, dtype=dtype, device=device,
-                       center=cfg.feature_centering)  # fmt: skip
+                       center=cfg.feature_centering,
+                       center_bias=cfg.centering_bias)  # fmt: skip
     # alpha=1.0 is the SGD lr below; each run's α_ep enters as its step_weight
     loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
                       bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
