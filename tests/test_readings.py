@@ -1,4 +1,4 @@
-"""The two optional readings of eq. 53-56: λ from the state features, and the taken-row update."""
+"""Optional readings: λ from the state features, the taken-row update, per-run evaluation θ."""
 
 from __future__ import annotations
 
@@ -154,3 +154,18 @@ def test_a_misspelt_reading_fails_before_training(tmp_path):
     with pytest.raises(ValueError, match="lambda_from must be"):
         train(config("algo.lambda_from=states"), tmp_path)
     assert not (tmp_path / "episodes.csv").exists()
+
+
+def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
+    import csv
+
+    from tests.test_train import config
+    from torch_homing.trainers.train import train
+
+    results = train(config("eval.theta=per_run", "eval.random_starts=false"), tmp_path)
+    assert results["evaluation"]["train_start"]["episodes"] == 4
+    with open(tmp_path / "eval_episodes.csv") as f:
+        envs = sorted(int(r["env"]) for r in csv.DictReader(f))
+    assert envs == [0, 0, 1, 1]  # two episodes with each of the two runs' θ
+    with pytest.raises(ValueError, match="eval.theta must be 'mean' or 'per_run'"):
+        train(config("eval.theta=median"), tmp_path / "bad")

@@ -74,6 +74,9 @@ class EvalConfig:
     episodes: int = 100
     epsilon: float | None = None  # None: the last training ε
     random_starts: bool = True  # also evaluate from random start poses
+    # mean: θ = the runs' mean θ (SPEC §3) | per_run: each run's own θ (independent learners can
+    # learn different paths, and the mean of two good Q functions need not be a good one)
+    theta: str = "mean"
     success_steps: list[int] = field(default_factory=lambda: [175, 185])
 
 

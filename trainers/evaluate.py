@@ -90,7 +90,8 @@ def run_episodes(
 
 
 def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> dict[str, Any]:
-    """Evaluate the runs' mean θ; write ``eval.json``, ``eval_episodes.csv`` and TensorBoard."""
+    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``); write ``eval.json``,
+    ``eval_episodes.csv`` and TensorBoard scalars."""
     ev = cfg.eval
     if ev.episodes <= 0:
         return {}
@@ -98,8 +99,13 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     if epsilon is None:  # the last training ε
         n0 = cfg.n0_epsilon * cfg.episodes
         epsilon = float(decay_schedule(cfg.epsilon0, n0, cfg.episodes))
-    copies = max(1, min(cfg.runs, ev.episodes))
-    q_mean = mean_network(q, copies)
+    if ev.theta not in ("mean", "per_run"):
+        raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {ev.theta!r}")
+    if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ
+        copies = max(1, min(cfg.runs, ev.episodes))
+        q_eval = mean_network(q, copies)
+    else:  # each run's own θ (its episodes are the rows whose env is that run)
+        copies, q_eval = cfg.runs, q
     homing = cfg.env.homing
     feature_state = vector.mean_feature_state(train_envs) if homing else None
     frozen = {"sigma2_freeze_after": 0} if homing else {}  # no learning: σ̂² stays fixed too
@@ -119,7 +125,7 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
                 vector.freeze_features(envs, feature_state)
             summary, rows = run_episodes(
                 envs,
-                q_mean,
+                q_eval,
                 epsilon,
                 ev.episodes,
                 cfg.env.features_key,

@@ -101,6 +101,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise ValueError(
             f"runs and episodes must be positive, got runs={runs}, episodes={episodes}"
         )
+    if cfg.eval.theta not in ("mean", "per_run"):  # checked now, not after hours of training
+        raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {cfg.eval.theta!r}")
     torch.manual_seed(cfg.seed)
     # Per-step tensors are tiny: extra intra-op threads only spin against the renderer and
     # other jobs (2 processes on 2 cores ran 6x slower with torch's default threads).
