@@ -29,21 +29,36 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
-def learning_curves(rows: list[dict], runs: int, keys=("return", "steps", "sum_abs_dtheta")):
-    """Mean over runs with a band of ± one standard deviation, and a running-mean trend."""
+def learning_curves(
+    rows: list[dict], runs: int, keys=("return", "steps", "sum_abs_dtheta"), trend=None,
+    first: int = 1, titles: dict[str, str] | None = None,
+):  # fmt: skip
+    """Mean over runs with a band of ± one standard deviation, and a trend line.
+
+    ``trend(x, mean) -> (curve, label)`` draws a fitted trend instead of the running mean
+    (``homing-report`` passes its curve fit); ``first`` is the first episode drawn (the paper
+    leaves out episode 1, whose σ̂² start makes it unlike the rest).
+    """
     fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 3.4))
     for ax, key in zip(np.atleast_1d(axes), keys, strict=True):
-        data = by_episode(rows, key, runs)
+        data = by_episode(rows, key, runs)[:, first - 1 :]
         if data.size == 0:
             continue
-        x = np.arange(1, data.shape[1] + 1)
-        mean, std = np.nanmean(data, 0), np.nanstd(data, 0)
+        x = np.arange(first, first + data.shape[1])
+        with np.errstate(invalid="ignore"):
+            mean, std = np.nanmean(data, 0), np.nanstd(data, 0)
         ax.fill_between(x, mean - std, mean + std, alpha=0.2, label="± 1 s.d. over runs")
         ax.plot(x, mean, lw=0.8, label=f"mean of {runs} runs")
-        ax.plot(x, smooth(mean, max(1, len(x) // 10)), lw=2, label="running mean")
+        if trend is None:
+            ax.plot(x, smooth(mean, max(1, len(x) // 10)), lw=2, label="running mean")
+        else:
+            curve, label = trend(x, mean)
+            ax.plot(x, curve, lw=2, label=label)
+            ax.legend(fontsize=6)
         ax.set_xlabel("episode")
-        ax.set_title(key.replace("_", " "))
-    np.atleast_1d(axes)[0].legend(fontsize=7)
+        ax.set_title((titles or {}).get(key, key.replace("_", " ")))
+    if trend is None:
+        np.atleast_1d(axes)[0].legend(fontsize=7)
     fig.tight_layout()
     return fig
 
@@ -65,6 +80,9 @@ def trajectories(run_dir: Path, route: np.ndarray | None, bounds) -> plt.Figure 
         s = read_sample(path)
         if not s or np.isnan(s["x"]).all():
             continue
+        if bounds is not None:  # the arena's walls
+            (x0, x1), (y0, y1) = bounds
+            ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.4", lw=1.5)
         if route is not None:
             ax.plot(route[:, 0], route[:, 1], "k--", lw=1, label="optimal route")
         ax.plot(s["x"], s["y"], lw=1, label="robot")
@@ -72,8 +90,8 @@ def trajectories(run_dir: Path, route: np.ndarray | None, bounds) -> plt.Figure 
         ax.plot(s["x"][-1], s["y"][-1], "r*", ms=8, label="end")
         if bounds is not None:
             (x0, x1), (y0, y1) = bounds
-            ax.set_xlim(x0, x1)
-            ax.set_ylim(y0, y1)
+            ax.set_xlim(x0 - 0.02, x1 + 0.02)
+            ax.set_ylim(y0 - 0.02, y1 + 0.02)
         ax.set_aspect("equal")
         ax.set_title(f"{path.stem.replace('_', ' ')} ({len(s['x'])} steps)", fontsize=9)
     axes[0][0].legend(fontsize=6)

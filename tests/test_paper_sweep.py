@@ -1,0 +1,164 @@
+"""+experiment=paper, a real sweep through the submitit launcher, and homing-report on its output.
+
+One tiny sweep (two algorithms, a 32x24 camera, 25-step episodes) is run once for the module,
+through Hydra's submitit_local launcher: each job is a separate process started by submitit's
+local executor, as it would be a SLURM job with hydra/launcher=submitit_slurm.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from tests.test_train import TINY as TRAIN_TINY
+from torch_homing.config import register_configs
+from torch_homing.trainers.report import ReportError, load_runs, main
+from torch_homing.trainers.train import train
+
+register_configs()
+
+# test_train's tiny world (32x24 camera, 2 runs), with shorter episodes and a CSV-only logger
+TINY = [*TRAIN_TINY, "env.kwargs.max_episode_steps=25", "episodes=4", "eval.episodes=2",
+        "checkpoint_every=0", "logger=csv", "logger.plots=false"]  # fmt: skip
+JOBS = ["sarsa_lambda_0.9_seed0", "td_conj_hs_seed0"]
+FIGURES = ["fig5_learning", "fig6_internals", "fig7_trajectories", "fig7_timing", "fig8_returns",
+           "fig9_measures"]  # fmt: skip
+PAPER_ALGOS = {
+    "sarsa_lambda_0": ("fixed", 0.0), "sarsa_lambda_0.4": ("fixed", 0.4),
+    "sarsa_lambda_0.8": ("fixed", 0.8), "sarsa_lambda_0.9": ("fixed", 0.9),
+    "sarsa_lambda_0.95": ("fixed", 0.95), "td_conj_hs": ("hs", 0.0), "td_conj_fr": ("fr", 0.0),
+    "td_conj_pr": ("pr", 0.0),
+}  # fmt: skip
+
+
+def compose_cfg(*overrides, hydra: bool = True):
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        return compose("config", overrides=list(overrides), return_hydra_config=hydra)
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("paper_sweep")
+    args = [sys.executable, "-m", "torch_homing.trainers.train", "-m", "+experiment=paper",
+            "hydra/launcher=submitit_local", "+paper_algo=sarsa_lambda_0.9,td_conj_hs", *TINY,
+            f"hydra.sweep.dir={out}"]  # fmt: skip
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    assert "Submitit 'local' sweep output dir" in proc.stdout + proc.stderr
+    return out
+
+
+def test_experiment_paper_sweeps_the_eight_algorithms_at_two_scales():
+    cfg = compose_cfg("+experiment=paper")
+    names = cfg.hydra.sweeper.params["+paper_algo"].split(",")
+    assert dict.fromkeys(names) == dict.fromkeys(PAPER_ALGOS)
+    for name, (form, lam) in PAPER_ALGOS.items():
+        job = compose_cfg("+experiment=paper", f"+paper_algo={name}")
+        assert (job.algo.form, job.algo.lam, job.algo.bounds) == (form, lam, "clip")
+        assert (job.runs, job.episodes, job.env.kwargs.max_episode_steps) == (4, 75, 500)
+    full = compose_cfg("+experiment=paper", "+paper_algo=td_conj_hs", "preset=paper")
+    assert (full.runs, full.episodes, full.eval.episodes) == (10, 500, 100)
+    assert full.env.kwargs.max_episode_steps == 1000 and full.alpha0 == 2e-6
+    assert cfg.hydra.sweep.subdir == "td_conj_hs_seed0"  # ${algo.name}_seed${seed}
+    assert cfg.progress is False
+
+
+def test_launchers_are_a_config_choice():
+    for launcher in ("joblib", "submitit_local", "submitit_slurm"):
+        cfg = compose_cfg(f"hydra/launcher={launcher}")
+        assert launcher.split("_")[-1].lower() in cfg.hydra.launcher._target_.lower()
+
+
+def test_submitit_launcher_ran_both_jobs_and_collected_their_results(sweep):
+    jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
+    assert jobs == JOBS
+    returned = []
+    for pkl in sorted((sweep / ".submitit").glob("*/*_result.pkl")):
+        with open(pkl, "rb") as f:
+            outcome, job_return = pickle.load(f)
+        assert outcome == "success"
+        returned.append(job_return)
+    assert len(returned) == 2
+    for job in JOBS:
+        folder = sweep / job
+        with open(folder / "episodes.csv") as f:
+            assert len(list(csv.DictReader(f))) == 2 * 4
+        results = json.loads((folder / "results.json").read_text())
+        assert results["status"] == "finished" and results["completed"] == [4, 4]
+        mean_steps = json.loads((folder / "eval.json").read_text())["train_start"]["mean_steps"]
+        ret = [r for r in returned if r.cfg.algo.name == job.removesuffix("_seed0")]
+        assert len(ret) == 1 and ret[0].return_value == pytest.approx(mean_steps)
+
+
+def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
+    out = tmp_path / "report"
+    script = Path(sys.executable).parent / "homing-report"
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m",
+                                                  "torch_homing.trainers.report"]  # fmt: skip
+    proc = subprocess.run([*cmd, str(sweep), "--out", str(out)], capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for name in FIGURES:
+        assert (out / f"{name}.png").stat().st_size > 10_000, name
+    md = (out / "report.md").read_text()
+    for name in FIGURES:
+        assert f"]({name}.png)" in md
+    assert "| TD(0.9) |" in md and "| TD-conj hs |" in md
+    assert "Best TD(λ) by mean return during learning: **TD(0.9)**" in md
+    assert "Welch" in md and "Mann–Whitney" in md
+    with open(out / "table.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [r["algorithm"] for r in table] == ["TD(0.9)", "TD-conj hs"]
+    assert all(r["run_sets"] == "2" and r["return_n"] == "2" for r in table)
+    assert all(r["eval_steps_n"] == "2" for r in table)
+
+
+def test_report_reads_a_run_folder_list_and_labels_duplicates(sweep):
+    runs = load_runs([sweep / JOBS[1], sweep / JOBS[0], sweep])
+    assert [r.label for r in runs] == ["TD(0.9)", "TD-conj hs"]  # sorted, each folder once
+    assert [r.position for r in runs] == [0.9, 0.8]
+
+
+def test_report_errors_name_the_problem(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    cases = {
+        str(tmp_path / "missing"): "does not exist",
+        str(empty): "has no episodes.csv, and no sub-folder has one",
+    }
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "episodes.csv").write_text("run,episode,return,steps\n0,1,-5,5\n")
+    cases[str(bare)] = "has no .hydra/config.yaml"
+    for arg, message in cases.items():
+        with pytest.raises(SystemExit) as exit_info:
+            main([arg])
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+    (bare / ".hydra").mkdir()
+    (bare / ".hydra" / "config.yaml").write_text("runs: 1\n")
+    with pytest.raises(ReportError, match="has no 'algo'"):
+        load_runs([bare])
+
+
+def test_resume_auto_continues_a_stopped_job_and_skips_a_finished_one(tmp_path):
+    base = ["+experiment=paper", "+paper_algo=td_conj_hs", *TINY, "resume=auto"]
+    first = train(compose_cfg(*base, "stop_after_episodes=1", hydra=False), tmp_path)
+    assert first["status"] == "interrupted"
+    second = train(compose_cfg(*base, hydra=False), tmp_path)
+    assert second["status"] == "finished" and second["completed"] == [4, 4]
+    with open(tmp_path / "episodes.csv") as f:
+        assert len(list(csv.DictReader(f))) == 2 * 4
+    stamp = (tmp_path / "episodes.csv").stat().st_mtime_ns
+    third = train(compose_cfg(*base, hydra=False), tmp_path)
+    assert third == json.loads((tmp_path / "results.json").read_text())
+    assert (tmp_path / "episodes.csv").stat().st_mtime_ns == stamp  # nothing was run again

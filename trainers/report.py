@@ -1,0 +1,706 @@
+"""``homing-report RUN_DIRS...``: the paper's Fig. 5–9 and its comparison table, from logged runs.
+
+Reads what ``homing-train`` wrote into each run folder — ``episodes.csv``, ``samples/*.csv``,
+``eval.json`` / ``eval_episodes.csv``, ``results.json`` and ``.hydra/config.yaml`` — and writes
+PNG figures, ``table.csv`` and ``report.md`` into one output folder::
+
+    homing-train -m +experiment=paper                # the sweep: one folder per algorithm
+    homing-report outputs/paper/2026-12-14_18-40-00   # a sweep folder, or run folders
+
+Figures (SPEC §5): ``fig5_learning.png`` (return, steps, Σ|Δθ| of one algorithm with fitted
+curves), ``fig6_internals.png`` (α, ε, exploration share; δ_t and λ_t of a sample episode),
+``fig7_trajectories.png`` and ``fig7_timing.png`` (GPS paths of early, middle and late episodes;
+run timings), ``fig8_returns.png`` (the fitted return curves of every algorithm) and
+``fig9_measures.png`` (the nine measures in the paper's layout). Statistics: :mod:`.stats`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from torch_homing.trainers import plots, stats
+from torch_homing.trainers.metrics import EPISODE_COLUMNS
+
+plt = plots.plt  # matplotlib with the Agg backend, as plots.py set it up
+
+#: Where Fig. 9 puts the conj forms on its λ axis (the paper's section 6.2.1): beside TD(0.8),
+#: TD(0.9) and TD(0.95), in the order of eq. 54.
+CONJ_POSITIONS = {"hs": 0.8, "fr": 0.9, "pr": 0.95}
+#: The paper's names of the three forms: ¹λ, ²λ, ³λ (Hestenes–Stiefel, Fletcher–Reeves, Polak–R.)
+CONJ_ORDER = ("hs", "fr", "pr", "hs_true_gradient")
+
+
+@dataclass(frozen=True)
+class Measure:
+    key: str
+    title: str
+    better: str  # "higher" | "lower"
+    during: bool = True  # during learning (per run set) or after learning (per eval episode)
+
+    @property
+    def arrow(self) -> str:
+        return "↑" if self.better == "higher" else "↓"
+
+
+#: Fig. 9's nine measures, in its layout: two rows during learning, one row after.
+MEASURES = (
+    Measure("return", "Mean(R_T): return", "higher"),
+    Measure("steps", "Mean(T): steps", "lower"),
+    Measure("sum_abs_dtheta", "Mean(Σ|Δθ|)", "lower"),
+    Measure("positional_rms", "RMS(p): positional (m)", "lower"),
+    Measure("vectorial_rms", "RMS(w): vectorial (rad)", "lower"),
+    Measure("wall_time", "Mean(Time): s per episode", "lower"),
+    Measure("eval_steps", "after: mean steps", "lower", during=False),
+    Measure("eval_success_0", "after: success ≤ {0} steps", "higher", during=False),
+    Measure("eval_success_1", "after: success ≤ {1} steps", "higher", during=False),
+)
+#: Reported in the table beside the nine (not in Fig. 9): how often an episode reached home.
+EXTRA = (Measure("success", "reached home (share of episodes)", "higher"),)
+
+
+class ReportError(ValueError):
+    """Input the report cannot use; the message says what is wrong and what to pass."""
+
+
+@dataclass
+class RunSet:
+    """One ``homing-train`` run folder: one algorithm, ``runs`` independent run sets."""
+
+    path: Path
+    cfg: DictConfig
+    rows: list[dict[str, Any]]
+    evaluation: dict[str, Any] = field(default_factory=dict)
+    eval_rows: list[dict[str, Any]] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+    @property
+    def runs(self) -> int:
+        return int(self.cfg.runs)
+
+    @property
+    def form(self) -> str:
+        return str(self.cfg.algo.form)
+
+    @property
+    def is_lambda(self) -> bool:
+        return self.form == "fixed"
+
+    @property
+    def lam(self) -> float:
+        return float(self.cfg.algo.lam)
+
+    @property
+    def position(self) -> float:
+        """The x of Fig. 9: λ for TD(λ), the paper's neighbour for a conj form."""
+        return self.lam if self.is_lambda else CONJ_POSITIONS.get(self.form, 1.0)
+
+    @property
+    def sort_key(self) -> tuple:
+        if self.is_lambda:
+            return (0, self.lam, self.label)
+        order = CONJ_ORDER.index(self.form) if self.form in CONJ_ORDER else len(CONJ_ORDER)
+        return (1, order, self.label)
+
+    @property
+    def success_steps(self) -> list[int]:
+        return [int(k) for k in self.cfg.eval.success_steps]
+
+    def samples(self) -> dict[tuple[int, int], Path]:
+        """``(run, episode) -> CSV`` of the logged sample episodes."""
+        out = {}
+        for p in (self.path / "samples").glob("run*_episode*.csv"):
+            run, episode = p.stem.removeprefix("run").split("_episode")
+            out[(int(run), int(episode))] = p
+        return dict(sorted(out.items()))
+
+
+def algorithm_label(cfg: DictConfig) -> str:
+    """``TD(0.9)`` for Sarsa(λ) (the paper's TD(λ)), ``TD-conj hs`` for a conj form."""
+    algo = cfg.algo
+    if algo.form == "fixed":
+        label = f"TD({float(algo.lam):g})"
+    else:
+        label = f"TD-conj {algo.form}"
+        if algo.bounds != "clip":
+            label += f" ({algo.bounds})"
+    if algo.get("trace", "accumulating") != "accumulating":
+        label += f" [{algo.trace}]"
+    return label
+
+
+# -- reading -----------------------------------------------------------------------------------
+
+
+def _number(value: str) -> float | int:
+    try:
+        return int(value)
+    except ValueError:
+        try:
+            return float(value)
+        except ValueError:
+            return math.nan
+
+
+def read_table(path: Path) -> list[dict[str, Any]]:
+    with open(path, newline="") as f:
+        return [{k: _number(v) if k != "start" else v for k, v in row.items()}
+                for row in csv.DictReader(f)]  # fmt: skip
+
+
+def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
+    """Run folders from the arguments: a run folder itself, or a sweep folder holding some."""
+    if not paths:
+        raise ReportError("no run folders given: pass homing-train run folders or a sweep folder")
+    found: list[Path] = []
+    for arg in paths:
+        path = Path(arg)
+        if not path.exists():
+            raise ReportError(f"{path} does not exist")
+        if not path.is_dir():
+            raise ReportError(f"{path} is not a folder: pass a homing-train run or sweep folder")
+        if (path / "episodes.csv").is_file():
+            found.append(path)
+            continue
+        children = sorted(p.parent for p in path.glob("*/episodes.csv"))
+        if not children:
+            raise ReportError(
+                f"{path} has no episodes.csv, and no sub-folder has one: pass the folder of a "
+                "homing-train run (it writes episodes.csv) or a sweep folder that holds such "
+                "runs (logger.csv=false writes no table the report can read)"
+            )
+        found.extend(children)
+    unique = list(dict.fromkeys(p.resolve() for p in found))
+    return unique
+
+
+def load_run(path: Path) -> RunSet:
+    """One run folder; a clear :class:`ReportError` for anything the report cannot use."""
+    path = Path(path)
+    table = path / "episodes.csv"
+    if not table.is_file():
+        raise ReportError(f"{path} has no episodes.csv: is it a homing-train run folder?")
+    config = path / ".hydra" / "config.yaml"
+    if not config.is_file():
+        raise ReportError(
+            f"{path} has no .hydra/config.yaml: the report reads the algorithm and the settings "
+            "from it (run homing-train with Hydra's default hydra.output_subdir)"
+        )
+    cfg = OmegaConf.load(config)
+    for key in ("algo", "runs", "episodes", "eval"):
+        if key not in cfg:
+            raise ReportError(f"{config} has no '{key}': not a homing-train config")
+    rows = read_table(table)
+    if not rows:
+        raise ReportError(f"{table} has no episodes yet (only its header)")
+    missing = {"run", "episode", "return", "steps"} - set(rows[0])
+    if missing:
+        raise ReportError(f"{table} lacks the columns {sorted(missing)}: not a homing-train table")
+    for row in rows:
+        for key in EPISODE_COLUMNS:
+            row.setdefault(key, math.nan)  # a classic-control run has no route errors
+    run = RunSet(path, cfg, rows)
+    if (path / "eval.json").is_file():
+        run.evaluation = json.loads((path / "eval.json").read_text())
+    if (path / "eval_episodes.csv").is_file():
+        run.eval_rows = read_table(path / "eval_episodes.csv")
+    if (path / "results.json").is_file():
+        run.results = json.loads((path / "results.json").read_text())
+    run.label = algorithm_label(cfg)
+    return run
+
+
+def load_runs(paths: Sequence[str | Path]) -> list[RunSet]:
+    runs = [load_run(p) for p in expand_run_dirs(paths)]
+    labels = [r.label for r in runs]
+    for r in runs:  # the same algorithm twice (another seed, another sweep): tell them apart
+        if labels.count(r.label) > 1:
+            r.label = f"{r.label} · {r.path.name}"
+    return sorted(runs, key=lambda r: r.sort_key)
+
+
+# -- per run set values --------------------------------------------------------------------------
+
+
+def per_run(run: RunSet, key: str, first: int = 2) -> np.ndarray:
+    """One value per run set: the mean of ``key`` over its episodes ``first``..EP."""
+    data = plots.by_episode(run.rows, key, run.runs)[:, first - 1 :]
+    out = np.full(run.runs, np.nan)
+    for r in range(run.runs):
+        x = data[r][np.isfinite(data[r])]
+        if len(x):
+            out[r] = x.mean()
+    return out
+
+
+def eval_samples(run: RunSet, key: str, start: str = "train_start") -> np.ndarray:
+    """Per evaluation episode: its steps, or 1/0 for success within the k-th step limit."""
+    rows = [r for r in run.eval_rows if r.get("start") == start]
+    steps = np.array([r["steps"] for r in rows], dtype=float)
+    if key == "eval_steps":
+        return steps
+    k = run.success_steps[int(key.rsplit("_", 1)[1])]
+    success = np.array([r["success"] for r in rows], dtype=float)
+    return ((success == 1) & (steps <= k)).astype(float)
+
+
+def samples_of(run: RunSet, measure: Measure, first: int) -> np.ndarray:
+    return per_run(run, measure.key, first) if measure.during else eval_samples(run, measure.key)
+
+
+def summarise(run: RunSet, measure: Measure, first: int, confidence: float) -> stats.MeanCI:
+    x = samples_of(run, measure, first)
+    if measure.key.startswith("eval_success"):
+        return stats.proportion_ci(x, confidence)
+    return stats.mean_ci(x, confidence)
+
+
+def measure_title(measure: Measure, run: RunSet | None) -> str:
+    steps = run.success_steps if run is not None else [175, 185]
+    return measure.title.format(*steps, *([""] * 2))
+
+
+# -- fitted trends -------------------------------------------------------------------------------
+
+
+def _exponential(x, a, b, c):
+    return a + b * np.exp(-x / c)
+
+
+def fit_trend(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, str]:
+    """The paper's "exponential shape": least squares of y = a + b·exp(−(x − x₀)/c).
+
+    scipy's ``curve_fit`` from a start that reads a, b, c off the curve, with 0.3 ≤ c ≤ 10·span.
+    Where it fails (too few points, no convergence, non-finite parameters) or fits worse than a
+    straight line, the trend is a running mean over a tenth of the episodes instead, and the
+    label says so.
+    """
+    from scipy.optimize import curve_fit
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    curve = np.full_like(y, np.nan)
+    if ok.sum() >= 4 and np.ptp(y[ok]) > 0:
+        xs, ys = x[ok] - x[ok][0], y[ok]
+        span = max(xs[-1], 1.0)
+        tail = ys[-max(1, len(ys) // 5) :].mean()
+        try:
+            params, _ = curve_fit(_exponential, xs, ys, p0=(tail, ys[0] - tail, span / 3),
+                                  bounds=([-np.inf, -np.inf, 0.3], [np.inf, np.inf, 10 * span]),
+                                  maxfev=5000)  # fmt: skip
+            fitted = _exponential(xs, *params)
+            line = np.polyval(np.polyfit(xs, ys, 1), xs)
+            if np.isfinite(fitted).all() and ((ys - fitted) ** 2).sum() <= (
+                (ys - line) ** 2
+            ).sum() * (1 + 1e-9):
+                curve[ok] = fitted
+                return curve, f"fit a + b·exp(−x/c), c = {params[2]:.3g}"
+        except (RuntimeError, ValueError):
+            pass
+    window = max(1, int(ok.sum()) // 10)
+    if ok.any():
+        curve[ok] = plots.smooth(y[ok], window)
+    return curve, f"running mean ({window} episodes)"
+
+
+# -- figures -------------------------------------------------------------------------------------
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _colour(run: RunSet, runs: list[RunSet]) -> Any:
+    lambdas = [r for r in runs if r.is_lambda]
+    conj = [r for r in runs if not r.is_lambda]
+    group, cmap = (lambdas, plt.cm.Blues) if run.is_lambda else (conj, plt.cm.Reds)
+    i = group.index(run)
+    return cmap(0.45 + 0.55 * (i + 1) / (len(group) + 0.5))
+
+
+def fig5_learning(run: RunSet, first: int) -> Any:
+    titles = {"return": "(a) return", "steps": "(b) steps", "sum_abs_dtheta": "(c) Σ|Δθ|"}
+    fig = plots.learning_curves(run.rows, run.runs, trend=fit_trend, first=first, titles=titles)
+    fig.suptitle(f"Fig. 5 — {run.label}: learning ({run.runs} run sets)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _sample_episode(run: RunSet) -> tuple[tuple[int, int], Path] | None:
+    samples = run.samples()
+    if not samples:
+        return None
+    keys = list(samples)
+    key = keys[len(keys) // 2]  # the middle one of early, middle, late
+    return key, samples[key]
+
+
+def fig6_internals(run: RunSet, first: int) -> Any:
+    fig, axes = plt.subplots(1, 5, figsize=(19, 3.4))
+    for ax, key, title in zip(axes[:3], ("alpha", "epsilon", "exploration_share"),
+                              ("(a) α per episode", "(b) ε per episode",
+                               "(c) exploration share"), strict=True):  # fmt: skip
+        data = plots.by_episode(run.rows, key, run.runs)[:, first - 1 :]
+        x = np.arange(first, first + data.shape[1])
+        ax.plot(x, np.nanmean(data, 0), lw=1)
+        ax.set_xlabel("episode")
+        ax.set_title(title, fontsize=9)
+    share = float(np.nanmean([r["exploration_share"] for r in run.rows]))
+    axes[2].set_title(
+        f"(c) exploration {100 * share:.1f} % / exploitation {100 * (1 - share):.1f} %", fontsize=9
+    )
+    axes[2].set_ylim(0, 1)
+    sample = _sample_episode(run)
+    if sample is not None:
+        (r, ep), path = sample
+        s = plots.read_sample(path)
+        for ax, key, title in ((axes[3], "td_error", "(d) δ_t"), (axes[4], "lambda", "(e) λ_t")):
+            if s:
+                ax.plot(s["t"], s[key], lw=0.6)
+            ax.set_xlabel("step")
+            ax.set_title(f"{title}, run {r} episode {ep}", fontsize=9)
+        if s:
+            axes[4].set_ylim(-0.05, 1.05)
+            above = float(np.mean(s["lambda"] > 0.5))
+            axes[4].text(0.02, 0.03, f"{100 * above:.0f} % of steps above 0.5",
+                         transform=axes[4].transAxes, fontsize=7)  # fmt: skip
+    else:
+        for ax in axes[3:]:
+            ax.text(0.5, 0.5, "no sample episode logged", ha="center", transform=ax.transAxes)
+    fig.suptitle(f"Fig. 6 — {run.label}: internal variables", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def fig7_trajectories(run: RunSet) -> Any:
+    from torch_homing.envs.geometry import ARENA_BOUNDS, optimal_route
+
+    fig = plots.trajectories(run.path, optimal_route(), ARENA_BOUNDS)
+    if fig is None:
+        fig, ax = plt.subplots(figsize=(4, 3))
+        ax.text(0.5, 0.5, "no sample episode logged", ha="center", transform=ax.transAxes)
+    fig.suptitle(f"Fig. 7 (a–c) — {run.label}: GPS paths, early to late", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def fig7_timing(runs: list[RunSet], focus: RunSet) -> Any:
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.6))
+    data = plots.by_episode(focus.rows, "wall_time", focus.runs)
+    x = np.arange(1, data.shape[1] + 1)
+    for r in range(focus.runs):
+        ax1.plot(x, np.nancumsum(data[r]), lw=1, label=f"run set {r}")
+    ax1.set_xlabel("episode")
+    ax1.set_ylabel("cumulative wall time (s)")
+    ax1.set_title(f"(d) {focus.label}: time of each run set", fontsize=9)
+    if focus.runs <= 10:
+        ax1.legend(fontsize=6)
+    totals = [float(r.results.get("wall_time", math.nan)) for r in runs]
+    ax2.bar(range(len(runs)), totals, color=[_colour(r, runs) for r in runs])
+    ax2.set_xticks(range(len(runs)), [r.label for r in runs], rotation=45, ha="right", fontsize=7)
+    ax2.set_ylabel("wall time of the job (s)")
+    ax2.set_title("every algorithm: training wall time (its run sets side by side)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def fig8_returns(runs: list[RunSet], first: int) -> Any:
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for run in runs:
+        data = plots.by_episode(run.rows, "return", run.runs)[:, first - 1 :]
+        x = np.arange(first, first + data.shape[1])
+        mean = np.nanmean(data, 0)
+        curve, how = fit_trend(x, mean)
+        style = "-" if run.is_lambda else "--"
+        ax.plot(x, curve, style, lw=2, color=_colour(run, runs),
+                label=f"{run.label} ({how.split(',')[0]})")  # fmt: skip
+    ax.set_xlabel("episode")
+    ax.set_ylabel("return (fitted)")
+    ax.set_title(f"Fig. 8 — fitted return curves, mean of each algorithm's run sets "
+                 f"(episodes {first}..)", fontsize=10)  # fmt: skip
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def fig9_measures(runs: list[RunSet], first: int, confidence: float) -> Any:
+    fig = plt.figure(figsize=(12, 10.5), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=(2, 1.05))
+    axes = [*top.subplots(2, 3).flat, *bottom.subplots(1, 3).flat]
+    lambdas = [r for r in runs if r.is_lambda]
+    conj = [r for r in runs if not r.is_lambda]
+    ticks = sorted({0.0, 0.4, 0.8, 0.9, 0.95} | {r.position for r in runs})
+    for i, (ax, measure) in enumerate(zip(axes, MEASURES, strict=True)):
+        for group, colour, marker in ((lambdas, "tab:blue", "o"), (conj, "tab:red", "s")):
+            if not group:
+                continue
+            cis = [summarise(r, measure, first, confidence) for r in group]
+            xs = np.array([r.position for r in group])
+            if group is conj:  # beside, not on top of, the TD(λ) point it is compared with
+                xs = xs + 0.015
+            means = np.array([c.mean for c in cis])
+            lo = np.array([c.mean - c.low if math.isfinite(c.low) else np.nan for c in cis])
+            hi = np.array([c.high - c.mean if math.isfinite(c.high) else np.nan for c in cis])
+            ax.errorbar(xs, means, yerr=np.vstack([lo, hi]), fmt=marker,
+                        ls="-" if group is lambdas else "none", color=colour, capsize=3,
+                        ms=5, lw=1, label="TD(λ)" if group is lambdas else "TD-conj")  # fmt: skip
+            if group is conj:
+                for x, m, r in zip(xs, means, group, strict=True):
+                    ax.annotate(r.form, (x, m), textcoords="offset points", xytext=(4, 4),
+                                fontsize=7, color=colour)  # fmt: skip
+        ax.set_title(f"{measure.arrow} {measure_title(measure, runs[0])}", fontsize=9)
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks], rotation=60)
+        ax.tick_params(labelsize=7)
+        if i >= 3:  # the bottom row of each block
+            ax.set_xlabel("λ of TD(λ); the conj forms sit beside 0.8, 0.9, 0.95", fontsize=7)
+    axes[0].legend(fontsize=7)
+    top.suptitle(f"during learning: each run set's mean over episodes {first}..EP, "
+                 f"± {100 * confidence:g} % CI over run sets", fontsize=10)  # fmt: skip
+    bottom.suptitle("after learning: θ = the run sets' mean, ε-greedy, from the training "
+                    f"start; ± {100 * confidence:g} % CI over evaluation episodes",
+                    fontsize=10)  # fmt: skip
+    fig.suptitle("Fig. 9 — the nine measures (arrows: the better direction)", fontsize=11)
+    return fig
+
+
+# -- tables --------------------------------------------------------------------------------------
+
+
+def best_lambda(runs: list[RunSet], first: int) -> RunSet | None:
+    """The TD(λ) with the highest mean return during learning (the paper's criterion)."""
+    lambdas = [r for r in runs if r.is_lambda]
+    if not lambdas:
+        return None
+    return max(lambdas, key=lambda r: np.nan_to_num(np.nanmean(per_run(r, "return", first)),
+                                                    nan=-np.inf))  # fmt: skip
+
+
+def find_focus(runs: list[RunSet], name: str | None) -> RunSet:
+    if name is None:
+        hs = [r for r in runs if r.form == "hs" and r.cfg.algo.bounds == "clip"]
+        return hs[0] if hs else runs[0]
+    for r in runs:
+        if name in (r.label, r.path.name, str(r.cfg.algo.name)):
+            return r
+    raise ReportError(f"--focus {name!r} matches no run: choose one of "
+                      f"{[r.label for r in runs]} or a folder name")  # fmt: skip
+
+
+def comparison_table(runs: list[RunSet], first: int, confidence: float) -> list[dict[str, Any]]:
+    table = []
+    for run in runs:
+        row = {"algorithm": run.label, "folder": run.path.name, "run_sets": run.runs}
+        for m in (*MEASURES, *EXTRA):
+            ci = summarise(run, m, first, confidence)
+            row[m.key] = ci
+        table.append(row)
+    return table
+
+
+def significance(a: RunSet, b: RunSet, first: int) -> list[dict[str, Any]]:
+    out = []
+    for m in MEASURES:
+        x, y = samples_of(a, m, first), samples_of(b, m, first)
+        out.append({"measure": m, "welch": stats.welch_t_test(x, y),
+                    "mwu": stats.mann_whitney_u(x, y)})  # fmt: skip
+    return out
+
+
+def _md(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _p(p: float) -> str:
+    return "–" if not math.isfinite(p) else (f"{p:.3f}" if p >= 0.001 else f"{p:.1e}")
+
+
+def write_table_csv(table: list[dict[str, Any]], path: Path) -> Path:
+    keys = [m.key for m in (*MEASURES, *EXTRA)]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["algorithm", "folder", "run_sets",
+                    *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")]])  # fmt: skip
+        for row in table:
+            cells = [row["algorithm"], row["folder"], row["run_sets"]]
+            for k in keys:
+                ci = row[k]
+                cells += [ci.mean, ci.low, ci.high, ci.n]
+            w.writerow(cells)
+    return path
+
+
+# -- the report ----------------------------------------------------------------------------------
+
+
+def write_report(
+    paths: Sequence[str | Path], out: str | Path | None = None, focus: str | None = None,
+    first: int = 2, confidence: float = 0.95,
+) -> Path:  # fmt: skip
+    """Load the run folders, draw every figure, write ``table.csv`` and ``report.md``."""
+    if first < 1:
+        raise ReportError(f"--first must be ≥ 1, got {first}")
+    if not 0 < confidence < 1:
+        raise ReportError(f"--confidence must lie in (0, 1), got {confidence}")
+    runs = load_runs(paths)
+    if out is None:
+        parents = {r.path.parent for r in runs}
+        out = (parents.pop() if len(parents) == 1 else Path.cwd()) / "report"
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    lead = find_focus(runs, focus)
+    shortest = min(int(r.cfg.episodes) for r in runs)
+    if first > shortest:
+        first = 1  # too few episodes to leave the first out
+    figures: dict[str, tuple[Path, str]] = {}
+
+    def figure(name: str, draw: Callable[[], Any], caption: str) -> None:
+        figures[name] = (_save(draw(), out / f"{name}.png"), caption)
+
+    figure(
+        "fig5_learning",
+        lambda: fig5_learning(lead, first),
+        f"Fig. 5: {lead.label}, mean over run sets ± 1 s.d., with the fitted trend.",
+    )
+    figure(
+        "fig6_internals",
+        lambda: fig6_internals(lead, first),
+        f"Fig. 6: {lead.label}'s α, ε and exploration share per episode; δ_t and λ_t of a "
+        "sample episode.",
+    )
+    homing = bool(lead.cfg.env.get("homing", True))
+    if homing:
+        figure(
+            "fig7_trajectories",
+            lambda: fig7_trajectories(lead),
+            f"Fig. 7 (a–c): {lead.label}'s GPS paths of the logged early, middle and late "
+            "episodes (run set 0), over the arena and the designated optimal route.",
+        )
+    figure(
+        "fig7_timing",
+        lambda: fig7_timing(runs, lead),
+        "Fig. 7 (d): wall time of each run set, and of each algorithm's job.",
+    )
+    figure(
+        "fig8_returns",
+        lambda: fig8_returns(runs, first),
+        "Fig. 8: the fitted return curves of every algorithm.",
+    )
+    figure(
+        "fig9_measures",
+        lambda: fig9_measures(runs, first, confidence),
+        f"Fig. 9: the nine measures, ± {100 * confidence:g} % confidence intervals.",
+    )
+    table = comparison_table(runs, first, confidence)
+    write_table_csv(table, out / "table.csv")
+    best = best_lambda(runs, first)
+    tests = significance(lead, best, first) if best is not None and best is not lead else []
+    md = _markdown(runs, lead, best, table, tests, figures, out, first, confidence, homing)
+    (out / "report.md").write_text(md)
+    return out / "report.md"
+
+
+def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, homing) -> str:
+    c = f"{100 * confidence:g} %"
+    lines = ["# TD-conj against TD(λ): the paper's sections 5–6 for this world", ""]
+    lines += ["Made by `homing-report` from these run folders:", "",
+              "| algorithm | folder | run sets × episodes | step cap | status | job wall time "
+              "| agent-steps/s |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in runs:
+        cap = r.cfg.env.get("kwargs", {}).get("max_episode_steps", "–")
+        wall = r.results.get("wall_time", math.nan)
+        sps = r.results.get("steps_per_second", math.nan) * r.runs
+        status = r.results.get("status", "no results.json")
+        lines.append(f"| {r.label} | `{r.path}` | {r.runs} × {r.cfg.episodes} | {cap} | "
+                     f"{status} | {wall:.0f} s | {sps:.0f} |")  # fmt: skip
+    lines += ["", "## Figures", ""]
+    for name, (path, caption) in figures.items():
+        lines += [f"![{name}]({path.relative_to(out)})", "", caption, ""]
+    if not homing:
+        lines += ["No Fig. 7 (a–c): this env has no GPS pose.", ""]
+    lines += ["## Table", "",
+              f"Mean ± half-width of the {c} confidence interval. During learning: over run sets "
+              "(Student t, n − 1 degrees of freedom), each run set's value being its mean over "
+              f"episodes {first}..EP. After learning (one evaluation of the run sets' mean θ from "
+              "the training start): over evaluation episodes — t for the steps, Wilson score "
+              "intervals for the success shares.", ""]  # fmt: skip
+    keys = (*MEASURES, *EXTRA)
+    lines.append("| algorithm | " + " | ".join(_md(f"{m.arrow} {measure_title(m, runs[0])}")
+                                              for m in keys) + " |")  # fmt: skip
+    lines.append("|---" * (len(keys) + 1) + "|")
+    for row in table:
+        lines.append(f"| {row['algorithm']} | "
+                     + " | ".join(row[m.key].format() for m in keys) + " |")  # fmt: skip
+    lines += ["", "## TD-conj hs against the best TD(λ)", ""]
+    if not tests:
+        lines += ["Not tested: the report needs a TD-conj run and at least one TD(λ) run.", ""]
+    else:
+        lines += [f"Best TD(λ) by mean return during learning: **{best.label}**. Two-sided tests "
+                  f"of {lead.label} against it: Welch's t-test (unequal variances) and the "
+                  "Mann–Whitney U test, over run sets during learning and over evaluation "
+                  "episodes after learning. With few run sets these tests have little power; "
+                  "a p-value above 0.05 is no evidence of equality.", "",
+                  f"| measure | {lead.label} | {best.label} | Welch t | p | "
+                  "Mann–Whitney U | p |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for t in tests:
+            m = t["measure"]
+            a = summarise(lead, m, first, confidence).format()
+            b = summarise(best, m, first, confidence).format()
+            w, u = t["welch"], t["mwu"]
+            lines.append(f"| {_md(f'{m.arrow} {measure_title(m, lead)}')} | {a} | {b} "
+                         f"| {w.statistic:.3g} "
+                         f"| {_p(w.p_value)} | {u.statistic:.3g} | {_p(u.p_value)} |")  # fmt: skip
+    lines += ["", "## How the numbers are made", "",
+              f"- Episode 1 is left out of the curves and the during-learning means (episodes "
+              f"{first}..EP), as the paper does: σ̂² starts from the stored views' spread and "
+              "makes the first episode unlike the rest.",
+              "- Trends: least squares of y = a + b·exp(−x/c) (scipy.optimize.curve_fit) to the "
+              "mean curve over run sets; where that fails or fits worse than a straight line, a "
+              "running mean over a tenth of the episodes (each curve's label says which).",
+              "- Fig. 9 puts TD-conj hs, fr and pr beside TD(0.8), TD(0.9) and TD(0.95), as the "
+              "paper does; their λ varies every step.",
+              "- Σ|Δθ| is Σ_t α|δ_t|‖e_t‖₁ per episode; RMS(p) is the distance to the optimal "
+              "route, RMS(w) the angle between the robot's motion and the route's direction.",
+              "- `table.csv` holds every cell's mean, interval and n."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="homing-report",
+        description="The paper's Fig. 5-9 and the comparison table from homing-train run folders.",
+    )
+    parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                        help="run folders, or sweep folders holding them")  # fmt: skip
+    parser.add_argument("--out", help="output folder (default: <the runs' parent>/report)")
+    parser.add_argument("--focus", help="the algorithm of Fig. 5-7 (default: TD-conj hs)")
+    parser.add_argument(
+        "--first",
+        type=int,
+        default=2,
+        help="first episode used (default 2: the paper leaves out episode 1)",
+    )
+    parser.add_argument("--confidence", type=float, default=0.95)
+    args = parser.parse_args(argv)
+    try:
+        path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
+    except ReportError as err:
+        parser.error(str(err))
+    print(f"wrote {path} and its figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
