@@ -124,6 +124,13 @@ def test_taken_row_surrogate_gradient_equals_the_direct_update():
     torch.testing.assert_close(qa.weight, qb.weight)
 
 
+def test_the_row_mask_is_not_saved_so_older_checkpoints_still_load():
+    q = LinearQNetwork(4, 3, 1)
+    old = {k: v for k, v in TDConjLoss(q).state_dict().items()}
+    assert not any("row_mask" in k for k in old)
+    TDConjLoss(q, update_rows="taken").load_state_dict(old)
+
+
 def test_bad_readings_are_clear_errors():
     q = LinearQNetwork(4, 3, 1)
     with pytest.raises(ValueError, match="lambda_from must be 'gradient' or 'state'"):

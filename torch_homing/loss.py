@@ -160,7 +160,8 @@ class TDConjLoss(LossModule):
                 net.action_rows(torch.zeros(runs, dtype=torch.long, device=flat.device))
         except NotImplementedError as err:
             raise ValueError(str(err)) from None
-        self.register_buffer("row_mask", torch.ones_like(flat))  # θ(a_t) of the last step
+        # θ(a_t) of the last step: used within a step only, so not saved (old checkpoints load)
+        self.register_buffer("row_mask", torch.ones_like(flat), persistent=False)
         self.register_buffer("trace", zeros.clone())
         self.register_buffer("grad_prev", zeros.clone())
         self.register_buffer("delta_prev", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
