@@ -11,16 +11,18 @@ import csv
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
 
 from tests.test_train import TINY as TRAIN_TINY
 from torch_homing.config import register_configs
-from torch_homing.trainers.report import ReportError, load_runs, main
+from torch_homing.trainers.report import ReportError, eval_samples, load_runs, main
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -126,6 +128,30 @@ def test_report_reads_a_run_folder_list_and_labels_duplicates(sweep):
     runs = load_runs([sweep / JOBS[1], sweep / JOBS[0], sweep])
     assert [r.label for r in runs] == ["TD(0.9)", "TD-conj hs"]  # sorted, each folder once
     assert [r.position for r in runs] == [0.9, 0.8]
+
+
+def test_after_learning_unit_is_the_run_set_with_per_run_theta(sweep, tmp_path):
+    folder = tmp_path / "per_run"
+    shutil.copytree(sweep / JOBS[1], folder)
+    cfg = OmegaConf.load(folder / ".hydra" / "config.yaml")
+    cfg.eval.theta = "per_run"
+    OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
+    rows = [
+        "start,env,steps,return,success",
+        "train_start,0,10,-9,1",
+        "train_start,1,30,-30,0",
+        "train_start,0,200,-199,1",
+        "train_start,1,30,-30,0",
+        "random_start,0,5,-4,1",
+    ]
+    (folder / "eval_episodes.csv").write_text("\n".join(rows) + "\n")
+    (per_run,) = load_runs([folder])
+    assert eval_samples(per_run, "eval_steps").tolist() == [105.0, 30.0]  # per run set
+    assert eval_samples(per_run, "eval_success_0").tolist() == [0.5, 0.0]  # ≤ 175 steps
+    cfg.eval.theta = "mean"
+    OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
+    (mean_theta,) = load_runs([folder])
+    assert eval_samples(mean_theta, "eval_steps").tolist() == [10.0, 30.0, 200.0, 30.0]
 
 
 def test_report_errors_name_the_problem(tmp_path, capsys):

@@ -114,6 +114,11 @@ class RunSet:
         return (1, order, self.label)
 
     @property
+    def per_run_eval(self) -> bool:
+        """Evaluated with each run set's own θ (``eval.theta=per_run``), not their mean."""
+        return self.cfg.eval.get("theta", "mean") == "per_run"
+
+    @property
     def success_steps(self) -> list[int]:
         return [int(k) for k in self.cfg.eval.success_steps]
 
@@ -245,14 +250,23 @@ def per_run(run: RunSet, key: str, first: int = 2) -> np.ndarray:
 
 
 def eval_samples(run: RunSet, key: str, start: str = "train_start") -> np.ndarray:
-    """Per evaluation episode: its steps, or 1/0 for success within the k-th step limit."""
+    """Per evaluation episode: its steps, or 1/0 for success within the k-th step limit.
+
+    With ``eval.theta=per_run`` (each run set evaluated with its own θ) the unit is the run set:
+    one value per run set, the mean over its evaluation episodes.
+    """
     rows = [r for r in run.eval_rows if r.get("start") == start]
     steps = np.array([r["steps"] for r in rows], dtype=float)
     if key == "eval_steps":
-        return steps
-    k = run.success_steps[int(key.rsplit("_", 1)[1])]
-    success = np.array([r["success"] for r in rows], dtype=float)
-    return ((success == 1) & (steps <= k)).astype(float)
+        values = steps
+    else:
+        k = run.success_steps[int(key.rsplit("_", 1)[1])]
+        success = np.array([r["success"] for r in rows], dtype=float)
+        values = ((success == 1) & (steps <= k)).astype(float)
+    if not run.per_run_eval:
+        return values
+    envs = np.array([r["env"] for r in rows])
+    return np.array([values[envs == e].mean() for e in np.unique(envs)])
 
 
 def samples_of(run: RunSet, measure: Measure, first: int) -> np.ndarray:
@@ -261,7 +275,7 @@ def samples_of(run: RunSet, measure: Measure, first: int) -> np.ndarray:
 
 def summarise(run: RunSet, measure: Measure, first: int, confidence: float) -> stats.MeanCI:
     x = samples_of(run, measure, first)
-    if measure.key.startswith("eval_success"):
+    if measure.key.startswith("eval_success") and not run.per_run_eval:
         return stats.proportion_ci(x, confidence)
     return stats.mean_ci(x, confidence)
 
@@ -635,7 +649,8 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
               "(Student t, n − 1 degrees of freedom), each run set's value being its mean over "
               f"episodes {first}..EP. After learning (one evaluation of the run sets' mean θ from "
               "the training start): over evaluation episodes — t for the steps, Wilson score "
-              "intervals for the success shares.", ""]  # fmt: skip
+              "intervals for the success shares; a run evaluated with eval.theta=per_run (each "
+              "run set's own θ) is summarised over run sets instead.", ""]  # fmt: skip
     keys = (*MEASURES, *EXTRA)
     lines.append("| algorithm | " + " | ".join(_md(f"{m.arrow} {measure_title(m, runs[0])}")
                                               for m in keys) + " |")  # fmt: skip
