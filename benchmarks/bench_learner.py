@@ -1,7 +1,15 @@
-"""Time per TD-conj update: 10 runs batched in one TDConjLoss vs 10 separate single-run losses.
+"""The learner's cost alone: runs batched in one TDConjLoss vs separate single-run learners.
 
-Prints the median time per update (all runs) and the ratio, for the surrogate-loss + SGD path
-and the in-place path. Usage: python benchmarks/bench_learner.py [--runs 10] [--features 774]
+Two measures, both as the median over repeats:
+
+* ``update``: TDConjLoss forward + the update (the SGD surrogate path, and the in-place path);
+* ``agent step``: what the trainer does per step besides the env — Q(s') and the policy's a',
+  the transition's TensorDict, TDConjLoss, backward and SGD — for ``--runs`` batched, against
+  that many separate single-run learners stepped one after another.
+
+    python benchmarks/bench_learner.py [--runs 10] [--features 774] [--device cpu|cuda]
+
+``benchmarks/run_all.py`` runs the agent step at runs = 1, 10, 32 (and on CUDA when present).
 """
 
 from __future__ import annotations
@@ -14,13 +22,16 @@ import torch
 from tensordict import TensorDict
 
 from torch_homing import LinearQNetwork, TDConjLoss
+from torch_homing.policy import GibbsEpsilonGreedy
 
 
-def make_transition(runs: int, n: int, g: torch.Generator) -> TensorDict:
+def make_transition(runs: int, n: int, g: torch.Generator, device: str = "cpu") -> TensorDict:
     return TensorDict(
         {
             "features": torch.rand(runs, n, generator=g),
             "action": torch.randint(3, (runs,), generator=g),
+            "step_weight": torch.full((runs,), 2e-6),
+            "epsilon": torch.full((runs,), 0.3),
             "next": {
                 "features": torch.rand(runs, n, generator=g),
                 "action": torch.randint(3, (runs,), generator=g),
@@ -30,14 +41,19 @@ def make_transition(runs: int, n: int, g: torch.Generator) -> TensorDict:
             },
         },
         batch_size=[runs],
-    )
+    ).to(device)
+
+
+# CPU time of this thread: other jobs on the machine do not inflate it (the learner runs on
+# one thread, torch.set_num_threads(1)); CUDA work is timed by the wall clock.
+cpu_clock = time.thread_time
 
 
 def time_updates(learners, batches, path: str, repeats: int) -> float:
-    """Median seconds for one update of every learner (each learner gets its own batch)."""
+    """Median CPU seconds for one update of every learner (each learner gets its own batch)."""
     times = []
     for i in range(repeats):
-        start = time.perf_counter()
+        start = cpu_clock()
         for (loss, opt), td in zip(learners, batches[i % len(batches)], strict=True):
             out = loss(td)
             if path == "sgd":
@@ -46,7 +62,7 @@ def time_updates(learners, batches, path: str, repeats: int) -> float:
                 opt.step()
             else:
                 loss.apply_update_(out["td_error"], 2e-6)
-        times.append(time.perf_counter() - start)
+        times.append(cpu_clock() - start)
     times.sort()
     return times[len(times) // 2]
 
@@ -56,19 +72,81 @@ def learner(runs: int, n: int, form: str):
     return TDConjLoss(q, form=form), torch.optim.SGD(q.parameters(), lr=2e-6)
 
 
+class Agent:
+    """The trainer's learner and policy for ``runs`` runs: α_ep as step_weight, SGD at lr=1."""
+
+    def __init__(self, runs: int, n: int, form: str = "hs", device: str = "cpu") -> None:
+        self.q = LinearQNetwork(n, 3, num_runs=runs, device=device)
+        self.loss = TDConjLoss(self.q, form=form, alpha=1.0)
+        self.opt = torch.optim.SGD(self.q.parameters(), lr=1.0)
+        self.policy = GibbsEpsilonGreedy(seed=0, device=device)
+
+    def step(self, t: TensorDict) -> torch.Tensor:
+        """a' from Q(s') (pre-update θ), then one TD-conj update on (s, a, r, s', a')."""
+        with torch.no_grad():
+            next_action, _ = self.policy(self.q(t["next", "features"]), t["epsilon"])
+        td = TensorDict({
+            "features": t["features"], "action": t["action"], "step_weight": t["step_weight"],
+            "next": {"features": t["next", "features"], "action": next_action,
+                     "reward": t["next", "reward"], "terminated": t["next", "terminated"],
+                     "done": t["next", "done"]},
+        }, batch_size=t.batch_size)  # fmt: skip
+        out = self.loss(td)
+        self.opt.zero_grad(set_to_none=False)
+        out["loss_td"].backward()
+        self.opt.step()
+        return next_action
+
+
+def time_agent_steps(agents: list[Agent], batches: list[list[TensorDict]], repeats: int) -> float:
+    """Median seconds for one step of every agent (each gets its own transition): CPU time of
+    this thread on the CPU, wall time on CUDA."""
+    cuda = any(a.q.weight.is_cuda for a in agents)
+    clock = time.perf_counter if cuda else cpu_clock
+    times = []
+    for i in range(repeats):
+        if cuda:
+            torch.cuda.synchronize()
+        start = clock()
+        for agent, td in zip(agents, batches[i % len(batches)], strict=True):
+            action = agent.step(td)
+        if cuda:
+            torch.cuda.synchronize()
+        action.cpu()  # the trainer hands a' to the envs as numpy every step
+        times.append(clock() - start)
+    times.sort()
+    return times[len(times) // 2]
+
+
+def agent_step(runs: int, repeats: int, n: int = 774, device: str = "cpu",
+               separate: bool = False) -> float:  # fmt: skip
+    """Median seconds per step of ``runs`` runs: one batched agent, or ``runs`` single-run ones."""
+    g = torch.Generator().manual_seed(0)
+    full = [make_transition(runs, n, g, device) for _ in range(16)]
+    if separate:
+        agents = [Agent(1, n, device=device) for _ in range(runs)]
+        batches = [[td[r : r + 1] for r in range(runs)] for td in full]
+    else:
+        agents, batches = [Agent(runs, n, device=device)], [[td] for td in full]
+    time_agent_steps(agents, batches, min(50, repeats))  # warm up
+    return time_agent_steps(agents, batches, repeats)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--features", type=int, default=774)
     parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--device", default="cpu")
     parser.add_argument("--json", default=None, help="also write the results to this file")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    torch.set_flush_denormal(True)  # as train() does
     g = torch.Generator().manual_seed(0)
     runs, n = args.runs, args.features
     full = [make_transition(runs, n, g) for _ in range(16)]
-    results = {"runs": runs, "features": n, "threads": 1}
-    print(f"TD-conj update, {runs} runs x {n} features x 3 actions, float32, 1 thread")
+    results = {"runs": runs, "features": n, "threads": 1, "device": args.device}
+    print(f"TD-conj update, {runs} runs x {n} features x 3 actions, float32, 1 thread, cpu")
     print(f"{'form':<6}{'path':<9}{'batched ms':>12}{'separate ms':>13}{'ratio':>8}")
     for form in ("hs", "fixed"):
         for path in ("sgd", "inplace"):
@@ -82,6 +160,11 @@ def main() -> None:
             ts = time_updates(separate, s_batches, path, max(args.repeats // runs, 100))
             print(f"{form:<6}{path:<9}{tb * 1e3:>12.3f}{ts * 1e3:>13.3f}{tb / ts:>8.3f}")
             results[f"{form}_{path}"] = {"batched_s": tb, "separate_s": ts, "ratio": tb / ts}
+    tb = agent_step(runs, args.repeats, n, args.device)
+    ts = agent_step(runs, max(args.repeats // runs, 100), n, args.device, separate=True)
+    print(f"agent step (policy + loss + SGD), {args.device}: batched {tb * 1e3:.3f} ms, "
+          f"{runs} separate {ts * 1e3:.3f} ms, ratio {tb / ts:.3f}")  # fmt: skip
+    results["agent_step"] = {"batched_s": tb, "separate_s": ts, "ratio": tb / ts}
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

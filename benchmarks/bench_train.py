@@ -1,8 +1,14 @@
 """Training-loop throughput against the env alone, measured in one run.
 
-For each ``runs``: agent-steps/s of the same vector env driven by random actions (env only),
-and of ``homing-train``'s loop (policy + TD-conj + logging) on it; the ratio is what the
-learner costs. Usage: python benchmarks/bench_train.py [--runs 1 4] [--episodes 3]
+For each ``runs``: agent-steps/s of the trainer's own vector env (same kind, same worker
+processes) driven by random actions (env only), and of ``homing-train``'s loop (policy +
+TD-conj + logging) on it; the ratio is what the learner costs. Episodes never terminate
+(ψ_upper > 1), so every run makes ``--steps`` steps (rounded down to equal episodes of at
+most 1000).
+
+    python benchmarks/bench_train.py [--runs 1 10] [--steps 2000] [--vector sync|async|workers]
+
+``benchmarks/run_all.py`` runs it at runs = 1, 10, 32.
 """
 
 from __future__ import annotations
@@ -20,46 +26,67 @@ from torch_homing.trainers import vector
 from torch_homing.trainers.train import train
 
 
+def config(runs: int, steps: int, *overrides: str):
+    """The default trainer config for ``runs`` runs of ``steps`` steps, no eval or plots."""
+    register_configs()
+    episodes = -(-steps // 1000)  # the env's 1000-step limit: equal episodes of at most 1000
+    episode = steps // episodes
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        return compose("config", overrides=[
+            f"runs={runs}", f"episodes={episodes}", "eval.episodes=0",
+            "progress=false", "checkpoint_every=0", "logger.plots=false",
+            "logger.sample_runs=[]",  # 3 episodes of 500 in a real run: not worth timing
+            f"env.kwargs.max_episode_steps={episode}", "env.kwargs.psi_upper=1.01", *overrides,
+        ])  # fmt: skip
+
+
 def env_only(cfg, steps: int) -> float:
+    """Agent-steps/s of ``cfg``'s vector env under random actions."""
     envs = vector.make(cfg.env, cfg.runs, cfg.vector)
-    rng = np.random.default_rng(0)
-    envs.reset(seed=0)
-    start = time.perf_counter()
-    for _ in range(steps):
-        envs.step(rng.integers(0, 3, cfg.runs))
-    elapsed = time.perf_counter() - start
-    envs.close()
+    try:
+        rng = np.random.default_rng(0)
+        envs.reset(seed=0)
+        envs.step(rng.integers(0, 3, cfg.runs))  # warm up
+        start = time.perf_counter()
+        for _ in range(steps):
+            envs.step(rng.integers(0, 3, cfg.runs))
+        elapsed = time.perf_counter() - start
+    finally:
+        envs.close()
     return steps * cfg.runs / elapsed
+
+
+def loop(cfg) -> float:
+    """Agent-steps/s of ``train(cfg)``'s loop (building the envs is not timed)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = train(cfg, tmp)
+    return out["steps_per_second"] * cfg.runs
+
+
+def bench(runs: int, steps: int, *overrides: str) -> dict[str, float]:
+    cfg = config(runs, steps, *overrides)
+    trained = loop(cfg)
+    alone = env_only(cfg, steps)
+    return {"runs": runs, "steps_per_run": steps, "vector": cfg.vector,
+            "env_steps_per_s": alone, "train_steps_per_s": trained,
+            "ratio": trained / alone}  # fmt: skip
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--runs", type=int, nargs="+", default=[1, 4])
-    p.add_argument("--episodes", type=int, default=2)
+    p.add_argument("--runs", type=int, nargs="+", default=[1, 10])
+    p.add_argument("--steps", type=int, default=2000, help="steps per run")
+    p.add_argument("--vector", default=None, help="the vector env kind (default: the config's)")
     p.add_argument("--json", default=None)
     args = p.parse_args()
-    register_configs()
+    extra = [f"vector={args.vector}"] if args.vector else []
     results = []
     print(f"{'runs':>5}{'env-only steps/s':>18}{'train steps/s':>15}{'ratio':>8}")
     for runs in args.runs:
-        overrides = [
-            f"runs={runs}",
-            f"episodes={args.episodes}",
-            "eval.episodes=0",
-            "progress=false",
-            "checkpoint_every=0",
-            "logger.plots=false",
-            "env.kwargs.psi_upper=1.01",
-        ]  # never terminate: every episode is 1000 steps
-        with initialize_config_module("torch_homing.conf", version_base="1.3"):
-            cfg = compose("config", overrides=overrides)
-        with tempfile.TemporaryDirectory() as tmp:
-            out = train(cfg, tmp)
-        trained = out["steps_per_second"] * runs
-        bare = env_only(cfg, 1000)
-        results.append({"runs": runs, "env_steps_per_s": bare, "train_steps_per_s": trained,
-                        "ratio": trained / bare})  # fmt: skip
-        print(f"{runs:>5}{bare:>18.0f}{trained:>15.0f}{trained / bare:>8.2f}")
+        r = bench(runs, args.steps, *extra)
+        results.append(r)
+        print(f"{runs:>5}{r['env_steps_per_s']:>18.0f}{r['train_steps_per_s']:>15.0f}"
+              f"{r['ratio']:>8.2f}")  # fmt: skip
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)
