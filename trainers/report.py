@@ -537,6 +537,10 @@ def _md(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _g(x: float) -> str:
+    return f"{x:.3g}" if math.isfinite(x) else "–"
+
+
 def _p(p: float) -> str:
     return "–" if not math.isfinite(p) else (f"{p:.3f}" if p >= 0.001 else f"{p:.1e}")
 
@@ -675,8 +679,8 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
             b = summarise(best, m, first, confidence).format()
             w, u = t["welch"], t["mwu"]
             lines.append(f"| {_md(f'{m.arrow} {measure_title(m, lead)}')} | {a} | {b} "
-                         f"| {w.statistic:.3g} "
-                         f"| {_p(w.p_value)} | {u.statistic:.3g} | {_p(u.p_value)} |")  # fmt: skip
+                         f"| {_g(w.statistic)} "
+                         f"| {_p(w.p_value)} | {_g(u.statistic)} | {_p(u.p_value)} |")  # fmt: skip
     lines += ["", "## How the numbers are made", "",
               f"- Episode 1 is left out of the curves and the during-learning means (episodes "
               f"{first}..EP), as the paper does: σ̂² starts from the stored views' spread and "
