@@ -176,3 +176,23 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
     assert envs == [0, 0, 1, 1]  # two episodes with each of the two runs' θ
     with pytest.raises(ValueError, match="eval.theta must be 'mean' or 'per_run'"):
         train(config("eval.theta=median"), tmp_path / "bad")
+
+
+def test_tuning_presets_compose_paper_by_default_and_calibrated_on_request():
+    from hydra import compose, initialize_config_module
+
+    from torch_homing.config import register_configs
+
+    register_configs()
+
+    def config(*overrides):
+        with initialize_config_module("torch_homing.conf", version_base="1.3"):
+            return compose("config", overrides=list(overrides))
+
+    paper = config()
+    assert paper.alpha0 == 2e-6 and paper.epsilon0 == 0.5 and not paper.feature_centering
+    cal = config("tuning=calibrated")
+    assert cal.env.kwargs.psi_upper == 0.96 and cal.env.kwargs.psi_lower == 0.94
+    assert cal.feature_centering and cal.centering_bias == "rms" and cal.alpha0 == 0.01
+    assert cal.gibbs_weight == 0.0 and cal.eval.theta == "per_run"
+    assert config("tuning=calibrated", "alpha0=0.003").alpha0 == 0.003  # overrides still win
