@@ -116,7 +116,7 @@ def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
         assert f"]({name}.png)" in md
     assert "| TD(0.9) |" in md and "| TD-conj hs |" in md
     assert "Best TD(λ) by mean return during learning: **TD(0.9)**" in md
-    assert "Welch" in md and "Mann–Whitney" in md
+    assert "Welch" in md and "Mann–Whitney" in md and "raw λ outside [0, 1]" in md
     with open(out / "table.csv") as f:
         table = list(csv.DictReader(f))
     assert [r["algorithm"] for r in table] == ["TD(0.9)", "TD-conj hs"]

@@ -45,12 +45,12 @@ CONJ_ORDER = ("hs", "fr", "pr", "hs_true_gradient")
 class Measure:
     key: str
     title: str
-    better: str  # "higher" | "lower"
+    better: str  # "higher" | "lower" | "neither"
     during: bool = True  # during learning (per run set) or after learning (per eval episode)
 
     @property
     def arrow(self) -> str:
-        return "↑" if self.better == "higher" else "↓"
+        return {"higher": "↑", "lower": "↓"}.get(self.better, "·")
 
 
 #: Fig. 9's nine measures, in its layout: two rows during learning, one row after.
@@ -65,8 +65,13 @@ MEASURES = (
     Measure("eval_success_0", "after: success ≤ {0} steps", "higher", during=False),
     Measure("eval_success_1", "after: success ≤ {1} steps", "higher", during=False),
 )
-#: Reported in the table beside the nine (not in Fig. 9): how often an episode reached home.
-EXTRA = (Measure("success", "reached home (share of episodes)", "higher"),)
+#: Reported in the table beside the nine (not in Fig. 9): how often an episode reached home, the
+#: mean λ_t, and the share of steps whose raw λ fell outside [0, 1] (the paper: 0.0058 % for hs).
+EXTRA = (
+    Measure("success", "reached home (share of episodes)", "higher"),
+    Measure("lambda_mean", "mean λ_t", "neither"),
+    Measure("lambda_out_of_bounds_share", "raw λ outside [0, 1] (share of steps)", "neither"),
+)
 
 
 class ReportError(ValueError):
@@ -656,12 +661,11 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
               "intervals for the success shares; a run evaluated with eval.theta=per_run (each "
               "run set's own θ) is summarised over run sets instead.", ""]  # fmt: skip
     keys = (*MEASURES, *EXTRA)
-    lines.append("| algorithm | " + " | ".join(_md(f"{m.arrow} {measure_title(m, runs[0])}")
-                                              for m in keys) + " |")  # fmt: skip
-    lines.append("|---" * (len(keys) + 1) + "|")
-    for row in table:
-        lines.append(f"| {row['algorithm']} | "
-                     + " | ".join(row[m.key].format() for m in keys) + " |")  # fmt: skip
+    lines.append("| measure | " + " | ".join(row["algorithm"] for row in table) + " |")
+    lines.append("|---" * (len(table) + 1) + "|")
+    for m in keys:  # one row per measure: eight algorithms fit across, twelve measures do not
+        lines.append(f"| {_md(f'{m.arrow} {measure_title(m, runs[0])}')} | "
+                     + " | ".join(row[m.key].format() for row in table) + " |")  # fmt: skip
     lines += ["", "## TD-conj hs against the best TD(λ)", ""]
     if not tests:
         lines += ["Not tested: the report needs a TD-conj run and at least one TD(λ) run.", ""]
