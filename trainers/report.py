@@ -635,6 +635,19 @@ def write_report(
     return out / "report.md"
 
 
+def _settings(run: RunSet) -> str:
+    """The constants that decide whether anything learns: Table 1's, or a calibration's."""
+    c, kw = run.cfg, run.cfg.env.get("kwargs", {})
+    parts = [f"α₀={c.alpha0:g}", f"ε₀={c.epsilon0:g}", f"Gibbs weight={c.gibbs_weight:g}",
+             f"γ={c.gamma:g}"]  # fmt: skip
+    if "psi_upper" in kw:
+        parts.append(f"ψ={kw.psi_upper:g}/{kw.get('psi_lower', math.nan):g}")
+    if c.get("feature_centering", False):
+        parts.append("centred features")
+    parts.append(f"eval θ={c.eval.get('theta', 'mean')}")
+    return ", ".join(parts)
+
+
 def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, homing) -> str:
     c = f"{100 * confidence:g} %"
     lines = ["# TD-conj against TD(λ): the paper's sections 5–6 for this world", ""]
@@ -648,7 +661,10 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
         status = r.results.get("status", "no results.json")
         lines.append(f"| {r.label} | `{r.path}` | {r.runs} × {r.cfg.episodes} | {cap} | "
                      f"{status} | {wall:.0f} s | {sps:.0f} |")  # fmt: skip
-    lines += ["", "## Figures", ""]
+    settings = sorted({_settings(r) for r in runs})
+    lines += ["", "Settings: " + "; ".join(f"`{x}`" for x in settings)
+              + (" (they differ between runs!)" if len(settings) > 1 else ""), ""]  # fmt: skip
+    lines += ["## Figures", ""]
     for name, (path, caption) in figures.items():
         lines += [f"![{name}]({path.relative_to(out)})", "", caption, ""]
     if not homing:
