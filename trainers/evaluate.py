@@ -119,7 +119,8 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     results: dict[str, Any] = {}
     all_rows = []
     for name, overrides in settings.items():
-        envs = vector.make(cfg.env, copies, cfg.vector, **overrides)
+        envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers,
+                           vector.loop_keys(cfg.env), **overrides)  # fmt: skip
         try:
             if feature_state is not None:
                 vector.freeze_features(envs, feature_state)

@@ -110,7 +110,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     homing, fkey = cfg.env.homing, cfg.env.features_key
 
     # -- the world, the learner, the policy -------------------------------------------------
-    envs = vector.make(cfg.env, runs, cfg.vector)
+    envs = vector.make(cfg.env, runs, cfg.vector, cfg.vector_workers, vector.loop_keys(cfg.env))
+    # with worker processes the envs take a' and step while the learner updates (Sarsa's a'
+    # comes from the pre-update θ, so the results are the same as one after the other)
+    pipelined = cfg.pipeline and vector.can_step_async(envs)
     n_actions = int(envs.single_action_space.n)
     # φ(s): the env's own features, or a transform of its raw observation (env.features)
     phi = vector.feature_transform(cfg.env, envs.single_observation_space, device)
@@ -204,17 +207,26 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     next_checkpoint = _next_multiple(completed.min(), cfg.checkpoint_every)
     status = "finished"
     checkpoint_every, stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
+    in_flight = False  # the envs are already stepping with `action` (sent before learning)
     try:
         while (completed < episodes).any():
             active = completed < episodes
             alpha, eps = alpha_of(completed + 1), epsilon_of(completed + 1)
 
             # -- act in the world; s' is the final observation where an episode ended ---------
-            obs, reward, terminated, truncated, info = envs.step(action.cpu().numpy())
+            if in_flight:
+                obs, reward, terminated, truncated, info = envs.step_wait()
+            else:
+                obs, reward, terminated, truncated, info = envs.step(action.cpu().numpy())
             done = terminated | truncated
             next_feats_np = vector.final_observation(obs, info, done, fkey)
             next_feats = features(next_feats_np)
             next_action, next_explored = act(next_feats, eps)
+            # a' is the next action unless an episode ended (its run starts afresh below, from
+            # the updated θ): then send it now, and learn while the envs step
+            in_flight = pipelined and not done.any() and stop["signal"] is None
+            if in_flight:
+                envs.step_async(next_action.cpu().numpy())
 
             # -- learn: one TD-conj step per run (a frozen run gets weight 0) ---------------
             td = TensorDict({
@@ -303,7 +315,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             if checkpoint_every and completed.min() >= next_checkpoint:
                 checkpoint()
                 next_checkpoint = _next_multiple(completed.min(), checkpoint_every)
-            if stop["signal"] is not None:
+            if stop["signal"] is not None and not in_flight:  # else stop after the next step
                 raise TrainingStopped(stop["signal"])
             if stop_after is not None and completed.min() >= stop_after:
                 raise TrainingStopped(f"stop_after_episodes={stop_after}")

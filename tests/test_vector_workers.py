@@ -1,0 +1,134 @@
+"""vector=workers: worker processes that step slices of the envs, and the pipelined trainer.
+
+Both must change nothing but the speed: the same observations and infos as one SyncVectorEnv,
+and bit-identical learning whether the envs step while the learner updates or after it.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from hydra import compose, initialize_config_module
+
+from torch_homing.config import register_configs
+from torch_homing.trainers import vector
+from torch_homing.trainers.train import train
+
+register_configs()
+
+SMALL = ["env.kwargs.camera_width=32", "env.kwargs.camera_height=24"]
+TINY = [*SMALL, "env.kwargs.max_episode_steps=40", "runs=3", "episodes=3", "eval.episodes=0",
+        "progress=false", "checkpoint_every=0", "alpha0=1e-3", "logger.plots=false",
+        "logger.tensorboard=false"]  # fmt: skip
+
+
+def config(*overrides):
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        return compose("config", overrides=[*TINY, *overrides])
+
+
+def assert_same(a, b, path="") -> None:
+    """Equal structure, types, dtypes and values (object arrays: None or equal entries)."""
+    if isinstance(a, dict):
+        assert sorted(a) == sorted(b), (path, sorted(a), sorted(b))
+        for k in a:
+            assert_same(a[k], b[k], f"{path}/{k}")
+    elif isinstance(a, (tuple, list)) or (isinstance(a, np.ndarray) and a.dtype == object):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            if x is None:
+                assert y is None, f"{path}[{i}]"
+            else:
+                assert_same(x, y, f"{path}[{i}]")
+    else:
+        assert type(a) is type(b), (path, type(a), type(b))
+        x, y = np.asarray(a), np.asarray(b)
+        assert x.dtype == y.dtype, (path, x.dtype, y.dtype)
+        assert np.array_equal(x, y), path
+
+
+def test_workers_give_what_gymnasiums_sync_vector_env_gives():
+    env_cfg = config("env.kwargs.max_episode_steps=7").env  # episodes end at different steps
+    sync = vector.make(env_cfg, 5, "sync")
+    gym_sync = SyncVectorEnv(sync.env_fns, autoreset_mode=AutoresetMode.SAME_STEP)
+    workers = vector.make(env_cfg, 5, "workers", workers=2)  # slices of 2 and 3 envs
+    try:
+        assert isinstance(workers, vector.WorkerVectorEnv) and vector.can_step_async(workers)
+        assert workers.single_observation_space == sync.single_observation_space
+        assert workers.num_envs == 5
+        seeds = [3, 1, 4, 1, 5]
+        expected = gym_sync.reset(seed=seeds)
+        for got in (sync.reset(seed=seeds), workers.reset(seed=seeds)):
+            assert_same(expected, got)
+        rng = np.random.default_rng(0)
+        ended = 0
+        for _ in range(16):
+            actions = rng.integers(0, 3, 5)
+            expected = gym_sync.step(actions)
+            workers.step_async(actions)
+            for got in (sync.step(actions), workers.step_wait()):
+                assert_same(expected, got)
+            ended += int((expected[2] | expected[3]).sum())
+        assert ended >= 5  # final_obs and final_info were compared too
+        assert_same(sync.get_attr("sim_state"), workers.get_attr("sim_state"))
+        assert vector.sigma2(workers) == vector.sigma2(sync)
+        states = vector.get_states(sync)
+        workers.reset(seed=0)
+        vector.set_states(workers, states)  # set_attr, one value per env
+        assert_same(sync.step(np.zeros(5, int)), workers.step(np.zeros(5, int)))
+    finally:
+        for envs in (gym_sync, sync, workers):
+            envs.close()
+
+
+def test_an_error_in_a_worker_is_raised_in_the_trainer():
+    envs = vector.make(config().env, 2, "workers", workers=2)
+    try:
+        envs.reset(seed=0)
+        with pytest.raises(ValueError, match="invalid action"):
+            envs.step(np.array([0, 7]))
+    finally:
+        envs.close()
+
+
+def read_rows(run_dir):
+    with open(run_dir / "episodes.csv") as f:
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in csv.DictReader(f)]
+
+
+def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch):
+    calls = {"step": 0, "step_async": 0}
+    for method in calls:
+        original = getattr(vector.WorkerVectorEnv, method)
+
+        def counted(self, *args, _original=original, _method=method):
+            calls[_method] += 1
+            return _original(self, *args)
+
+        monkeypatch.setattr(vector.WorkerVectorEnv, method, counted)
+    outs, sent_ahead = {}, {}
+    for name, overrides in {
+        "sync": ["vector=sync"],
+        "workers": ["vector=workers", "vector_workers=2", "pipeline=false"],
+        "pipelined": ["vector=workers", "vector_workers=2", "pipeline=true"],
+    }.items():
+        before = calls["step_async"] - calls["step"]
+        train(config(*overrides), tmp_path / name)
+        sent_ahead[name] = calls["step_async"] - calls["step"] - before
+        outs[name] = torch.load(tmp_path / name / "checkpoint.pt", weights_only=True)
+    assert sent_ahead == {"sync": 0, "workers": 0, "pipelined": sent_ahead["pipelined"]}
+    assert sent_ahead["pipelined"] > 50  # most steps: a' went out before the update
+    ref = outs["sync"]
+    assert ref["total_steps"] > 40  # episodes ended, and steps ran pipelined in between
+    for name in ("workers", "pipelined"):
+        got = outs[name]
+        assert got["total_steps"] == ref["total_steps"]
+        for part in ("q", "loss"):
+            for key, value in ref[part].items():
+                assert torch.equal(value, got[part][key]), (name, part, key)
+        assert torch.equal(ref["policy_rng"], got["policy_rng"])
+        assert read_rows(tmp_path / name) == read_rows(tmp_path / "sync")
