@@ -661,6 +661,14 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
         status = r.results.get("status", "no results.json")
         lines.append(f"| {r.label} | `{r.path}` | {r.runs} × {r.cfg.episodes} | {cap} | "
                      f"{status} | {wall:.0f} s | {sps:.0f} |")  # fmt: skip
+    starts = [(r.path / ".hydra" / "config.yaml").stat().st_mtime for r in runs]
+    ends = [(r.path / "results.json").stat().st_mtime for r in runs
+            if (r.path / "results.json").is_file()]  # fmt: skip
+    if ends:  # Hydra writes the config as a job starts; the trainer its results as it ends
+        span = max(ends) - min(starts)
+        lines += ["", f"Wall time from the first job's start to the last job's end: "
+                  f"{span / 60:.1f} min ({span:.0f} s; from the folders' file times, so only "
+                  "meaningful for one uninterrupted sweep)."]  # fmt: skip
     settings = sorted({_settings(r) for r in runs})
     lines += ["", "Settings: " + "; ".join(f"`{x}`" for x in settings)
               + (" (they differ between runs!)" if len(settings) > 1 else ""), ""]  # fmt: skip
