@@ -325,6 +325,16 @@ class KheperaHomingEnv(gym.Env):
         self.features.load_feature_state(state)
 
     @property
+    def features_state(self) -> dict[str, float | int]:
+        """:meth:`feature_state` as a settable attribute, so a vector env can give each sub-env
+        its own with ``set_attr("features_state", states)``."""
+        return self.feature_state()
+
+    @features_state.setter
+    def features_state(self, state: dict[str, float | int]) -> None:
+        self.load_feature_state(state)
+
+    @property
     def sim_state(self) -> dict[str, Any]:
         """Everything the next step depends on, mid-episode included (for exact resume).
 

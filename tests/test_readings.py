@@ -196,3 +196,25 @@ def test_tuning_presets_compose_paper_by_default_and_calibrated_on_request():
     assert cal.feature_centering and cal.centering_bias == "rms" and cal.alpha0 == 0.01
     assert cal.gibbs_weight == 0.0 and cal.eval.theta == "per_run"
     assert config("tuning=calibrated", "alpha0=0.003").alpha0 == 0.003  # overrides still win
+
+
+@pytest.mark.parametrize("mode", ["sync", "workers"])
+def test_each_env_can_be_given_its_own_feature_state(mode):
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers import vector
+
+    env_cfg = OmegaConf.create(
+        {"id": "torch_homing/KheperaHoming-v0", "features_key": "features",
+         "kwargs": {"camera_width": 32, "camera_height": 24, "sigma2_freeze_after": 0}}
+    )  # fmt: skip
+    envs = vector.make(env_cfg, 2, mode, 2)
+    try:
+        states = [dict(s) for s in envs.call("feature_state")]
+        states[0]["sigma2"], states[1]["sigma2"] = 4e-3, 6e-3
+        vector.freeze_features(envs, states)
+        assert [s["sigma2"] for s in envs.call("feature_state")] == [4e-3, 6e-3]
+        vector.freeze_features(envs, states[0])  # one state for all
+        assert [s["sigma2"] for s in envs.call("feature_state")] == [4e-3, 4e-3]
+    finally:
+        envs.close()

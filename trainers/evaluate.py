@@ -107,7 +107,11 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     else:  # each run's own θ (its episodes are the rows whose env is that run)
         copies, q_eval = cfg.runs, q
     homing = cfg.env.homing
-    feature_state = vector.mean_feature_state(train_envs) if homing else None
+    feature_state = None
+    if homing and ev.theta == "mean":  # the mean θ goes with the mean σ̂²
+        feature_state = vector.mean_feature_state(train_envs)
+    elif homing:  # each run's θ with its own feature map
+        feature_state = [dict(s) for s in train_envs.call("feature_state")]
     frozen = {"sigma2_freeze_after": 0} if homing else {}  # no learning: σ̂² stays fixed too
     settings = {"train_start": frozen}
     if homing and ev.random_starts and cfg.env.eval_kwargs:

@@ -596,6 +596,12 @@ def mean_feature_state(envs: VectorEnv) -> dict[str, float | int]:
     return mean
 
 
-def freeze_features(envs: VectorEnv, state: dict[str, float | int]) -> None:
-    """Load ``state`` into every env; envs made with ``sigma2_freeze_after=0`` then keep it."""
-    envs.call("load_feature_state", state)
+def freeze_features(
+    envs: VectorEnv, state: dict[str, float | int] | list[dict[str, float | int]]
+) -> None:
+    """Load ``state`` into every env, or ``state[i]`` into env i (a list: each run's own σ̂²);
+    envs made with ``sigma2_freeze_after=0`` then keep it."""
+    if isinstance(state, list):
+        envs.set_attr("features_state", state)
+    else:
+        envs.call("load_feature_state", state)
