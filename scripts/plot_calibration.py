@@ -1,7 +1,10 @@
 """Learning curves of the calibration runs (docs/learning.md) from their episodes.csv tables.
 
 Usage: python scripts/plot_calibration.py [docs/data/calibration] [--out docs/figures/...png]
+    [--only 19 23 24 25]    # runs whose file names start with these numbers
 Each CSV is one `homing-train` run's `episodes.csv`; its file name says the settings.
+docs/learning.md's figures: the default (runs 01-18), and
+`--only 19 20 23 24 25 27 28 --out docs/figures/calibration_oracle_vs_vision.png`.
 """
 
 from __future__ import annotations
@@ -36,8 +39,15 @@ def main() -> None:
     p.add_argument("folder", nargs="?", default="docs/data/calibration")
     p.add_argument("--out", default="docs/figures/calibration_learning_curves.png")
     p.add_argument("--block", type=int, default=20)
+    p.add_argument("--only", nargs="*", help="run numbers (file-name prefixes) to draw")
     args = p.parse_args()
     files = sorted(Path(args.folder).glob("*.csv"))
+    if args.only:
+        files = [f for f in files if f.name.split("_")[0] in args.only]
+    elif args.only is None:
+        files = [f for f in files if int(f.name.split("_")[0]) <= 18]  # the first session's
+    if not files:
+        raise SystemExit(f"no runs selected in {args.folder}")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
     for path in files:
         x, steps, success = blocks(path, args.block)
