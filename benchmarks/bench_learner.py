@@ -92,7 +92,7 @@ class Agent:
                      "done": t["next", "done"]},
         }, batch_size=t.batch_size)  # fmt: skip
         out = self.loss(td)
-        self.opt.zero_grad(set_to_none=False)
+        self.opt.zero_grad()
         out["loss_td"].backward()
         self.opt.step()
         return next_action

@@ -261,9 +261,9 @@ class TDConjLoss(LossModule):
         self.grad_prev.copy_(grad)
         self.delta_prev.copy_(delta)
         self.has_prev.copy_(~done)
-        self.n_updates += 1
-        self.n_out_of_bounds += step.out_of_bounds.long()
-        self.n_degenerate += step.degenerate.long()
+        self.n_updates.add_(1)  # in place: `+=` would re-register each buffer (slow)
+        self.n_out_of_bounds.add_(step.out_of_bounds.long())
+        self.n_degenerate.add_(step.degenerate.long())
         return TensorDict(
             {
                 "loss_td": loss_td,

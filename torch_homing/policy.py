@@ -56,20 +56,26 @@ class GibbsEpsilonGreedy(nn.Module):
         self.generator = torch.Generator(device=device).manual_seed(seed)
 
     def probabilities(self, action_value: Tensor, epsilon: Tensor) -> Tensor:
+        return self._probabilities(action_value, epsilon)[0]
+
+    def _probabilities(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
+        """π(·|s) ``[runs, A]`` and the greedy action ``[runs]``."""
         n_actions = action_value.shape[-1]
         epsilon = torch.as_tensor(epsilon, dtype=action_value.dtype, device=action_value.device)
         epsilon = epsilon.reshape(-1, 1).expand(action_value.shape[0], 1)
-        greedy = nn.functional.one_hot(action_value.argmax(-1), n_actions).to(action_value.dtype)
+        best = action_value.argmax(-1)
+        # the one-hot of the greedy action (one_hot() checks its input on every call: slower)
+        greedy = torch.zeros_like(action_value).scatter_(-1, best.unsqueeze(-1), 1.0)
         eps_greedy = epsilon / n_actions + (1.0 - epsilon) * greedy
         if self.gibbs_weight == 0.0:
-            return eps_greedy
+            return eps_greedy, best
         gibbs = torch.softmax(action_value / self.tau, dim=-1)
-        return self.gibbs_weight * gibbs + (1.0 - self.gibbs_weight) * eps_greedy
+        return self.gibbs_weight * gibbs + (1.0 - self.gibbs_weight) * eps_greedy, best
 
     def forward(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
-        probs = self.probabilities(action_value, epsilon)
+        probs, best = self._probabilities(action_value, epsilon)
         action = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)
-        return action, action != action_value.argmax(-1)
+        return action, action != best
 
     def get_rng_state(self) -> Tensor:
         return self.generator.get_state()

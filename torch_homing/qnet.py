@@ -45,11 +45,13 @@ class RunBatchedValue(nn.Module):
             )
         if action.dtype.is_floating_point:
             raise ValueError(f"action must be an integer index tensor, got dtype {action.dtype}")
-        if action.numel() and (int(action.min()) < 0 or int(action.max()) >= self.num_actions):
-            raise ValueError(
-                f"action indices must lie in [0, {self.num_actions - 1}], "
-                f"got min {int(action.min())}, max {int(action.max())}"
-            )
+        if action.numel():
+            low, high = (int(v) for v in torch.aminmax(action))  # one pass, one sync
+            if low < 0 or high >= self.num_actions:
+                raise ValueError(
+                    f"action indices must lie in [0, {self.num_actions - 1}], "
+                    f"got min {low}, max {high}"
+                )
         return action.long()
 
     def flat_params(self) -> Tensor:
@@ -196,7 +198,9 @@ class LinearQNetwork(RunBatchedValue):
 
     def forward(self, features: Tensor) -> Tensor:
         self._check_features(features)
-        q = torch.einsum("ran,rn->ra", self.weight, self._input(features))
+        # one matrix-vector product per run: einsum("ran,rn->ra") bit for bit, without the
+        # cost of parsing the equation on every call
+        q = torch.bmm(self.weight, self._input(features).unsqueeze(-1)).squeeze(-1)
         return q + self.bias * self.bias_input.unsqueeze(-1) if self.bias is not None else q
 
     def flat_params(self) -> Tensor:
