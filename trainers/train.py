@@ -21,6 +21,7 @@ import hydra
 import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict
 
@@ -90,8 +91,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     resume = cfg.resume
     if resume == "auto":  # a sweep restarted in its own folder: each job goes on where it was
         done = _read_json(run_dir / "results.json")
-        if done.get("status") == "finished":
-            log.info("resume=auto: %s already finished; nothing to do", run_dir)
+        if done.get("status") in ("finished", "diverged"):
+            log.info("resume=auto: %s already %s; nothing to do", run_dir, done["status"])
             return done
         resume = run_dir if (run_dir / CHECKPOINT_NAME).is_file() else None
     device = resolve_device(cfg.device)
@@ -393,10 +394,18 @@ register_configs()
 @hydra.main(config_path="pkg://torch_homing.conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
     """Hydra entry point: train in Hydra's run folder; a clear one-line error on bad input."""
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    hydra_cfg = HydraConfig.get()
+    run_dir = Path(hydra_cfg.runtime.output_dir)
     try:
         results = train(cfg, run_dir)
-    except (CheckpointError, ValueError, DivergenceError, RuntimeError) as err:
+    except DivergenceError as err:
+        # recorded, so a report shows it and resume=auto does not rerun a deterministic failure
+        _write_json(run_dir / "results.json", {"status": "diverged", "error": str(err)})
+        log.error("DivergenceError: %s", err)
+        if hydra_cfg.mode == RunMode.MULTIRUN:
+            return None  # one diverging job of a sweep must not stop the others
+        raise SystemExit(2) from err
+    except (CheckpointError, ValueError, RuntimeError) as err:
         log.error("%s: %s", type(err).__name__, err)
         raise SystemExit(2) from err
     ev = results.get("evaluation") or {}
