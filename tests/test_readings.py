@@ -194,7 +194,7 @@ def test_tuning_presets_compose_paper_by_default_and_calibrated_on_request():
     cal = config("tuning=calibrated")
     assert cal.env.kwargs.psi_upper == 0.96 and cal.env.kwargs.psi_lower == 0.94
     assert cal.feature_centering and cal.centering_bias == "rms" and cal.alpha0 == 0.01
-    assert cal.gibbs_weight == 0.0 and cal.eval.theta == "per_run"
+    assert cal.gibbs_weight == 0.0 and cal.eval.theta == "per_run" and cal.algo.trace == "dutch"
     assert config("tuning=calibrated", "alpha0=0.003").alpha0 == 0.003  # overrides still win
 
 

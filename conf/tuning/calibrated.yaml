@@ -19,6 +19,10 @@ alpha0: 0.01
 # 10-20 is greedy on noise, and ε₀ = 0.5 keeps the robot wandering for the first half of training.
 epsilon0: 0.05
 gibbs_weight: 0.0
+# True online (dutch) traces: with accumulating ones, λ = 0.95-0.98 diverges at this α (runs 29
+# and the first calibrated sweep), while high λ is what fits this world's values (LSTD, point 6).
+algo:
+  trace: dutch
 eval:
   # independent runs learn different paths; the mean of their θ need not home (oracle run O1)
   theta: per_run
