@@ -543,7 +543,7 @@ def _md(text: str) -> str:
 
 
 def _g(x: float) -> str:
-    return f"{x:.3g}" if math.isfinite(x) else "–"
+    return (f"{x:.0f}" if abs(x) >= 100 else f"{x:.3g}") if math.isfinite(x) else "–"
 
 
 def _p(p: float) -> str:
@@ -660,7 +660,13 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
         sps = r.results.get("steps_per_second", math.nan) * r.runs
         status = r.results.get("status", "no results.json")
         lines.append(f"| {r.label} | `{r.path}` | {r.runs} × {r.cfg.episodes} | {cap} | "
-                     f"{status} | {wall:.0f} s | {sps:.0f} |")  # fmt: skip
+                     f"{status} | {_g(wall)} s | {_g(sps)} |")  # fmt: skip
+    unfinished = [f"{r.label} ({r.results.get('status', 'no results.json: stopped or running')}"
+                  f", {len(r.rows)} of {r.runs * int(r.cfg.episodes)} episodes)"
+                  for r in runs if r.results.get("status") != "finished"]  # fmt: skip
+    if unfinished:
+        lines += ["", "**Not finished:** " + "; ".join(unfinished) + ". Their curves stop where "
+                  "they stopped and they have no after-learning measures."]  # fmt: skip
     starts = [(r.path / ".hydra" / "config.yaml").stat().st_mtime for r in runs]
     ends = [(r.path / "results.json").stat().st_mtime for r in runs
             if (r.path / "results.json").is_file()]  # fmt: skip
@@ -698,7 +704,10 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
                   f"of {lead.label} against it: Welch's t-test (unequal variances) and the "
                   "Mann–Whitney U test, over run sets during learning and over evaluation "
                   "episodes after learning. With few run sets these tests have little power; "
-                  "a p-value above 0.05 is no evidence of equality.", "",
+                  "a p-value above 0.05 is no evidence of equality."
+                  + ("" if all(r.results.get("status") == "finished" for r in (lead, best)) else
+                     " **One of the two is not finished: they cover different episodes.**"),
+                  "",
                   f"| measure | {lead.label} | {best.label} | Welch t | p | "
                   "Mann–Whitney U | p |", "|---|---|---|---|---|---|---|"]  # fmt: skip
         for t in tests:
