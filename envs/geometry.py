@@ -110,7 +110,8 @@ class RouteErrors:
     def __call__(self, xy: np.ndarray, prev_xy: np.ndarray, yaw: float) -> tuple[float, float]:
         """(positional error m, vectorial error rad) of a step from ``prev_xy`` to ``xy``."""
         ap = xy - self._a
-        t = np.clip((ap * self._ab).sum(1) * self._inv, 0.0, 1.0)
+        t = (ap * self._ab).sum(1) * self._inv
+        t = np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip, without its wrappers
         d = ap - t[:, None] * self._ab
         d2 = (d * d).sum(1)
         i = int(np.argmin(d2))

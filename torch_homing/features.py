@@ -263,13 +263,14 @@ class HistogramRBF(torch.nn.Module):
         c = self._numpy_cache()
         d = self.histogram_numpy(image)[None] - c["stored"]
         d *= d
+        # sums divided by counts: what .mean() computes, without its wrapper's overhead
         if accumulate and not c["frozen"]:
             p = self._pending
-            p["sum"] += float(d.mean())
+            p["sum"] += float(d.sum() / d.size)
             p["count"] += 1
         d *= c["neg_inv_2s2"]
         phi = np.exp(d, out=d)
-        per_view = phi.reshape(self.n_views, -1).mean(1)
+        per_view = phi.reshape(self.n_views, -1).sum(1) / (phi.size // self.n_views)
         phi[phi < _FLOAT32_TINY] = 0.0  # see _flush_subnormal
         return phi.astype(np.float32).ravel(), per_view
 

@@ -160,6 +160,28 @@ def make_gl_context(width: int, height: int) -> Any:
     return ctx
 
 
+def _current_test(ctx: Any):
+    """A cheap test that ``ctx`` is this thread's current GL context (EGL; other backends: never
+    known, so the renderer makes its context current every time, as before).
+
+    Making an already current EGL context current again costs ~5 µs of wrapper calls per frame;
+    asking which context is current costs ~1 µs, and stays right when something else (another
+    renderer, ``mujoco.Renderer``) made its own context current in between.
+    """
+    context = getattr(ctx, "_context", None)
+    if context is None or type(ctx).__module__ != "mujoco.egl":
+        return lambda: False
+    from mujoco.egl import EGL
+
+    address = context.address
+
+    def is_current() -> bool:
+        current = EGL.eglGetCurrentContext()
+        return bool(current) and current.address == address
+
+    return is_current
+
+
 class CameraRenderer:
     """Render one fixed camera of a model into uint8 RGB images, reusing every GL resource.
 
@@ -186,6 +208,7 @@ class CameraRenderer:
         self.model = model
         self.width, self.height = int(width), int(height)
         self._ctx = make_gl_context(self.width, self.height)
+        self._is_current = _current_test(self._ctx)
         try:
             self._mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._mjr)
@@ -219,7 +242,7 @@ class CameraRenderer:
         mj = self._mujoco
         if self._mjr is None:
             raise RuntimeError("render called after close()")
-        if self._ctx is not None:
+        if self._ctx is not None and not self._is_current():
             self._ctx.make_current()
         mj.mjv_updateScene(self.model, data, self._opt, None, self._cam, self._catmask, self._scene)
         mj.mjr_render(self._rect, self._scene, self._mjr)
