@@ -481,6 +481,10 @@ def fig9_measures(runs: list[RunSet], first: int, confidence: float) -> Any:
                     ax.annotate(r.form, (x, m), textcoords="offset points", xytext=(4, 4),
                                 fontsize=7, color=colour)  # fmt: skip
         ax.set_title(f"{measure.arrow} {measure_title(measure, runs[0])}", fontsize=9)
+        values = np.array([summarise(r, measure, first, confidence).mean for r in runs])
+        values = values[np.isfinite(values)]
+        if len(values) and values.min() > 0 and values.max() / values.min() > 1e3:
+            ax.set_yscale("log")  # a diverged run's Σ|Δθ| would flatten every other point
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks], rotation=60)
         ax.tick_params(labelsize=7)
         if i >= 3:  # the bottom row of each block
@@ -488,9 +492,11 @@ def fig9_measures(runs: list[RunSet], first: int, confidence: float) -> Any:
     axes[0].legend(fontsize=7)
     top.suptitle(f"during learning: each run set's mean over episodes {first}..EP, "
                  f"± {100 * confidence:g} % CI over run sets", fontsize=10)  # fmt: skip
-    bottom.suptitle("after learning: θ = the run sets' mean, ε-greedy, from the training "
-                    f"start; ± {100 * confidence:g} % CI over evaluation episodes",
-                    fontsize=10)  # fmt: skip
+    per_run = all(r.per_run_eval for r in runs)
+    bottom.suptitle("after learning, ε-greedy from the training start, "
+                    + ("each run set's own θ; " if per_run else "θ = the run sets' mean; ")
+                    + f"± {100 * confidence:g} % CI over "
+                    + ("run sets" if per_run else "evaluation episodes"), fontsize=10)  # fmt: skip
     fig.suptitle("Fig. 9 — the nine measures (arrows: the better direction)", fontsize=11)
     return fig
 
@@ -635,6 +641,14 @@ def write_report(
     return out / "report.md"
 
 
+def _shown(path: Path) -> Path:
+    """A folder as the reader would type it: relative to the working folder when inside it."""
+    try:
+        return path.relative_to(Path.cwd().resolve())
+    except ValueError:
+        return path
+
+
 def _settings(run: RunSet) -> str:
     """The constants that decide whether anything learns: Table 1's, or a calibration's."""
     c, kw = run.cfg, run.cfg.env.get("kwargs", {})
@@ -659,7 +673,7 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
         wall = r.results.get("wall_time", math.nan)
         sps = r.results.get("steps_per_second", math.nan) * r.runs
         status = r.results.get("status", "no results.json")
-        lines.append(f"| {r.label} | `{r.path}` | {r.runs} × {r.cfg.episodes} | {cap} | "
+        lines.append(f"| {r.label} | `{_shown(r.path)}` | {r.runs} × {r.cfg.episodes} | {cap} | "
                      f"{status} | {_g(wall)} s | {_g(sps)} |")  # fmt: skip
     unfinished = [f"{r.label} ({r.results.get('status', 'no results.json: stopped or running')}"
                   f", {len(r.rows)} of {r.runs * int(r.cfg.episodes)} episodes)"
@@ -670,8 +684,11 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
     starts = [(r.path / ".hydra" / "config.yaml").stat().st_mtime for r in runs]
     ends = [(r.path / "results.json").stat().st_mtime for r in runs
             if (r.path / "results.json").is_file()]  # fmt: skip
-    if ends:  # Hydra writes the config as a job starts; the trainer its results as it ends
-        span = max(ends) - min(starts)
+    longest = max([float(r.results.get("wall_time", 0.0)) for r in runs] + [0.0])
+    span = max(ends) - min(starts) if ends else 0.0
+    # Hydra writes the config as a job starts, the trainer its results as it ends; copied or
+    # checked-out folders lose those times (then the span is shorter than a job, and not shown)
+    if span >= longest > 0:
         lines += ["", f"Wall time from the first job's start to the last job's end: "
                   f"{span / 60:.1f} min ({span:.0f} s; from the folders' file times, so only "
                   "meaningful for one uninterrupted sweep)."]  # fmt: skip
