@@ -42,7 +42,8 @@ def config(runs: int, steps: int, *overrides: str):
 
 def env_only(cfg, steps: int) -> float:
     """Agent-steps/s of ``cfg``'s vector env (as the trainer makes it) under random actions."""
-    envs = vector.make(cfg.env, cfg.runs, cfg.vector, cfg.vector_workers, vector.loop_keys(cfg.env))
+    keys = vector.loop_keys(cfg.env)
+    envs = vector.make(cfg.env, cfg.runs, cfg.vector, cfg.vector_workers, **keys)
     try:
         rng = np.random.default_rng(0)
         envs.reset(seed=0)

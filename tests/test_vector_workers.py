@@ -85,6 +85,31 @@ def test_workers_give_what_gymnasiums_sync_vector_env_gives():
             envs.close()
 
 
+def test_workers_send_back_only_the_entries_asked_for():
+    env_cfg = config("env.kwargs.max_episode_steps=3").env
+    keys = vector.loop_keys(env_cfg)
+    envs = vector.make(env_cfg, 3, "workers", workers=2, **keys)
+    sync = vector.make(env_cfg, 3, "sync")
+    try:
+        assert list(envs.single_observation_space.spaces) == ["features", "nrb"]
+        for a, b in zip(sync.reset(seed=0), envs.reset(seed=0), strict=True):
+            assert_same({k: v for k, v in a.items() if k in b}, b)
+        for _ in range(3):  # the third step ends every episode
+            full, got = sync.step(np.zeros(3, int)), envs.step(np.zeros(3, int))
+        obs, _, _, truncated, info = got
+        assert truncated.all() and set(obs) == {"features", "nrb"}
+        names = {k.lstrip("_") for k in info}
+        assert names == {*vector.HOMING_INFO, "final_obs", "final_info"}
+        assert {k.lstrip("_") for k in info["final_info"]} == set(vector.HOMING_INFO)
+        assert all(set(o) == {"features", "nrb"} for o in info["final_obs"])
+        for key in vector.HOMING_INFO:
+            assert_same(full[4][key], info[key])
+            assert_same(full[4]["final_info"][key], info["final_info"][key])
+    finally:
+        envs.close()
+        sync.close()
+
+
 def test_an_error_in_a_worker_is_raised_in_the_trainer():
     envs = vector.make(config().env, 2, "workers", workers=2)
     try:

@@ -124,7 +124,7 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     all_rows = []
     for name, overrides in settings.items():
         envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers,
-                           vector.loop_keys(cfg.env), **overrides)  # fmt: skip
+                           **vector.loop_keys(cfg.env), **overrides)  # fmt: skip
         try:
             if feature_state is not None:
                 vector.freeze_features(envs, feature_state)

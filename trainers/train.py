@@ -111,7 +111,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     homing, fkey = cfg.env.homing, cfg.env.features_key
 
     # -- the world, the learner, the policy -------------------------------------------------
-    envs = vector.make(cfg.env, runs, cfg.vector, cfg.vector_workers, vector.loop_keys(cfg.env))
+    envs = vector.make(cfg.env, runs, cfg.vector, cfg.vector_workers, **vector.loop_keys(cfg.env))
     # with worker processes the envs take a' and step while the learner updates (Sarsa's a'
     # comes from the pre-update θ, so the results are the same as one after the other)
     pipelined = cfg.pipeline and vector.can_step_async(envs)

@@ -100,12 +100,14 @@ def make(
     mode: str = "sync",
     workers: int = 0,
     obs_keys: tuple[str, ...] | None = None,
+    info_keys: tuple[str, ...] | None = None,
     **overrides: Any,
 ) -> VectorEnv:
     """``runs`` copies of ``env_cfg.id`` built with ``env_cfg.kwargs`` (plus ``overrides``).
 
     ``mode`` is ``sync``, ``async`` or ``workers`` (``workers`` processes; 0: one per core);
-    ``obs_keys`` are the Dict-observation entries a ``workers`` env sends back (None: all).
+    ``obs_keys`` and ``info_keys`` are the Dict-observation and info entries a ``workers`` env
+    sends back (None: all; ``final_obs`` and ``final_info`` always, filtered alike).
     """
     import torch_homing.envs  # noqa: F401  (registers torch_homing/* ids)
 
@@ -133,7 +135,9 @@ def make(
     if mode not in VECTOR_KINDS:
         raise ValueError(f"vector must be one of {', '.join(VECTOR_KINDS)}, got {mode!r}")
     if mode == "workers":
-        return WorkerVectorEnv([factory] * runs, workers or default_workers(runs), obs_keys)
+        return WorkerVectorEnv(
+            [factory] * runs, workers or default_workers(runs), obs_keys, info_keys
+        )
     cls = SyncVectorEnv if mode == "sync" else AsyncVectorEnv
     return cls([factory] * runs, autoreset_mode=AutoresetMode.SAME_STEP)
 
@@ -141,9 +145,12 @@ def make(
 VECTOR_KINDS = ("sync", "async", "workers")
 
 
-def loop_keys(env_cfg: DictConfig) -> tuple[str, ...]:
-    """The observation entries the trainer reads: φ's (and the homing env's NRB), no image."""
-    return (env_cfg.features_key, "nrb") if env_cfg.homing else (env_cfg.features_key,)
+def loop_keys(env_cfg: DictConfig) -> dict[str, tuple[str, ...]]:
+    """``obs_keys`` and ``info_keys`` of :func:`make`: what the trainer and the evaluation read
+    (φ's entry, the homing env's NRB and measures; no image)."""
+    if env_cfg.homing:
+        return {"obs_keys": (env_cfg.features_key, "nrb"), "info_keys": HOMING_INFO}
+    return {"obs_keys": (env_cfg.features_key,), "info_keys": ()}
 
 
 def default_workers(runs: int) -> int:
@@ -279,7 +286,24 @@ def _keep_keys(obs: Any, keys: tuple[str, ...] | None) -> Any:
     return {k: obs[k] for k in keys} if keys and isinstance(obs, dict) else obs
 
 
-def _worker(pipe, env_fns: CloudpickleWrapper, obs_keys: tuple[str, ...] | None) -> None:
+def _keep_info(info: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    """The entries ``keys`` of a vector info (with their ``_`` masks), and the final ones."""
+    out = {}
+    for key, value in info.items():
+        name = key[1:] if key.startswith("_") else key
+        if name in keys or name == "final_obs":
+            out[key] = value
+        elif name == "final_info":
+            out[key] = _keep_info(value, keys) if key == "final_info" else value
+    return out
+
+
+def _worker(
+    pipe,
+    env_fns: CloudpickleWrapper,
+    obs_keys: tuple[str, ...] | None,
+    info_keys: tuple[str, ...] | None,
+) -> None:
     """A worker process: a SyncVectorEnv over its slice, driven by commands on ``pipe``.
 
     Steps and resets answer with one message of raw bytes: ``P``, a header (the layout only
@@ -313,7 +337,9 @@ def _worker(pipe, env_fns: CloudpickleWrapper, obs_keys: tuple[str, ...] | None)
                     for j in np.flatnonzero(info["_final_obs"]):
                         finals[j] = _keep_keys(finals[j], obs_keys)
                     info["final_obs"] = finals
-                result = (_keep_keys(result[0], obs_keys), *result[1:])
+                if info_keys is not None:
+                    info = _keep_info(info, info_keys)
+                result = (_keep_keys(result[0], obs_keys), *result[1:-1], info)
                 layout, block, rest = _pack(result)
                 header = b""  # most steps: the same layout and nothing else to pickle
                 if layout != last_layout or rest:
@@ -353,7 +379,8 @@ class WorkerVectorEnv(VectorEnv):
     Workers are forked from a clean server process (``forkserver``, which imports the homing
     env once), never from the caller, whose GL contexts and threads must not be inherited.
     A step's arrays travel as one block of bytes (the layout only when it changes); with
-    ``obs_keys`` a Dict observation keeps only those entries (the trainer needs no images).
+    ``obs_keys`` a Dict observation keeps only those entries (the trainer needs no images), with
+    ``info_keys`` the info only those (plus ``final_obs``/``final_info``, filtered alike).
     """
 
     def __init__(
@@ -361,6 +388,7 @@ class WorkerVectorEnv(VectorEnv):
         env_fns: list,
         workers: int,
         obs_keys: tuple[str, ...] | None = None,
+        info_keys: tuple[str, ...] | None = None,
         context: str = "forkserver",
     ) -> None:
         self.num_envs = len(env_fns)
@@ -378,7 +406,8 @@ class WorkerVectorEnv(VectorEnv):
         for sl in self._slices:
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_worker, daemon=True,
-                               args=(child, CloudpickleWrapper(env_fns[sl]), keys))  # fmt: skip
+                               args=(child, CloudpickleWrapper(env_fns[sl]), keys,
+                                     None if info_keys is None else tuple(info_keys)))  # fmt: skip
             with _bare_preparation():
                 proc.start()
             child.close()
