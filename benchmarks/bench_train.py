@@ -65,12 +65,19 @@ def loop(cfg) -> float:
 
 
 def bench(runs: int, steps: int, *overrides: str) -> dict[str, float]:
+    """The loop, its own vector env alone, and (for process envs) the envs in this process."""
     cfg = config(runs, steps, *overrides)
     trained = loop(cfg)
     alone = env_only(cfg, steps)
-    return {"runs": runs, "steps_per_run": steps, "vector": cfg.vector,
-            "env_steps_per_s": alone, "train_steps_per_s": trained,
-            "ratio": trained / alone}  # fmt: skip
+    workers = cfg.vector_workers or vector.default_workers(runs)
+    out = {"runs": runs, "steps_per_run": steps, "vector": cfg.vector,
+           "workers": workers if cfg.vector == "workers" else None,
+           "env_steps_per_s": alone, "train_steps_per_s": trained,
+           "ratio": trained / alone}  # fmt: skip
+    if cfg.vector != "sync":  # one core, no messages: what the processes must beat
+        sync = env_only(config(runs, steps, *overrides, "vector=sync"), steps)
+        out |= {"env_sync_steps_per_s": sync, "ratio_to_sync_env": trained / sync}
+    return out
 
 
 def main() -> None:
@@ -82,12 +89,14 @@ def main() -> None:
     args = p.parse_args()
     extra = [f"vector={args.vector}"] if args.vector else []
     results = []
-    print(f"{'runs':>5}{'env-only steps/s':>18}{'train steps/s':>15}{'ratio':>8}")
+    print(f"{'runs':>5}{'env-only steps/s':>18}{'train steps/s':>15}{'ratio':>8}"
+          f"{'env-only in 1 process':>23}")  # fmt: skip
     for runs in args.runs:
         r = bench(runs, args.steps, *extra)
         results.append(r)
+        sync = r.get("env_sync_steps_per_s", float("nan"))
         print(f"{runs:>5}{r['env_steps_per_s']:>18.0f}{r['train_steps_per_s']:>15.0f}"
-              f"{r['ratio']:>8.2f}")  # fmt: skip
+              f"{r['ratio']:>8.2f}{sync:>23.0f}")  # fmt: skip
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

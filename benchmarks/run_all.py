@@ -168,17 +168,17 @@ def features(repeats: int, runs: int, device: str) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
-def _sweep_job(steps: int, queue) -> None:
+def _sweep_job(steps: int, overrides: tuple[str, ...], queue) -> None:
     torch.set_num_threads(1)
-    cfg = bench_train.config(10, steps)
+    cfg = bench_train.config(10, steps, *overrides)
     queue.put(bench_train.loop(cfg))
 
 
-def sweep_rate(jobs: int, steps: int) -> float:
+def sweep_rate(jobs: int, steps: int, *overrides: str) -> float:
     """Agent-steps/s of ``jobs`` concurrent runs=10 ``train()`` jobs (the sweep's launcher)."""
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    procs = [ctx.Process(target=_sweep_job, args=(steps, queue)) for _ in range(jobs)]
+    procs = [ctx.Process(target=_sweep_job, args=(steps, overrides, queue)) for _ in range(jobs)]
     for p in procs:
         p.start()
     rates = [queue.get() for _ in procs]
@@ -232,10 +232,13 @@ def _ratio(a: float, b: float) -> float:
 def ratios(r: dict, cores: int) -> dict:
     env = r["render_env"]
     out = {f"loop_to_env_runs{t['runs']}": t["ratio"] for t in r["training"]}
+    for t in r["training"]:
+        if "ratio_to_sync_env" in t:  # not a target: the same loop against one process's envs
+            out[f"loop_to_env_in_1_process_runs{t['runs']}"] = t["ratio_to_sync_env"]
     lrn = r["learner"]["cpu"]
     out["batched10_to_separate10"] = _ratio(lrn["batched_s"]["10"], lrn["separate10_s"])
     for k in env["bare_render_fps"]:
-        out[f"env_to_bare_{k}_process"] = _ratio(
+        out[f"env_to_bare_{k}_process{'es' if k != '1' else ''}"] = _ratio(
             env["env_steps_per_s"][k], env["bare_render_fps"][k]
         )
     cpu = env["cpu_time"]
@@ -266,11 +269,14 @@ def print_report(r: dict, cores: int) -> None:
     cpu = env["cpu_time"]
     print(f"{'per CPU second of the process (1 process)':44}{cpu['bare_render_fps']:>12,.0f} "
           f"frames/s, {cpu['env_steps_per_s']:,.0f} steps/s")  # fmt: skip
-    print(f"\n{'training loop (agent-steps/s)':32}{'runs':>5}{'vector':>9}{'env only':>10}"
-          f"{'loop':>9}{'loop/env':>10}")  # fmt: skip
+    print(f"\n{'training loop, agent-steps/s':30}{'runs':>5}{'vector':>11}{'env only':>10}"
+          f"{'loop':>8}{'loop/env':>10}{'env in 1 process':>18}{'loop/that':>11}")  # fmt: skip
     for t in r["training"]:
-        print(f"{'':32}{t['runs']:>5}{t['vector']:>9}{t['env_steps_per_s']:>10,.0f}"
-              f"{t['train_steps_per_s']:>9,.0f}{t['ratio']:>10.2f}")  # fmt: skip
+        kind = t["vector"] + (f" x{t['workers']}" if t.get("workers") else "")
+        sync = t.get("env_sync_steps_per_s", t["env_steps_per_s"])
+        print(f"{'':30}{t['runs']:>5}{kind:>11}{t['env_steps_per_s']:>10,.0f}"
+              f"{t['train_steps_per_s']:>8,.0f}{t['ratio']:>10.2f}{sync:>18,.0f}"
+              f"{t['train_steps_per_s'] / sync:>11.2f}")  # fmt: skip
     for dev, lrn in r["learner"].items():
         if lrn.get("skipped"):
             continue
@@ -291,7 +297,9 @@ def print_report(r: dict, cores: int) -> None:
     print("\nratios (this run)                          value   target")
     rat = r["ratios"]
     for key, val in rat.items():
-        if key.startswith("loop_to_env"):
+        if "in_1_process" in key:
+            tgt = "(against the envs in one process: no target)"
+        elif key.startswith("loop_to_env"):
             tgt = f">= {TARGETS['loop_to_env']:.2f}"
         elif key.startswith("batched10"):
             tgt = f"<= {TARGETS['batched10_to_separate10']:.2f}"
@@ -300,9 +308,13 @@ def print_report(r: dict, cores: int) -> None:
         print(f"  {key:40}{val:7.3f}   {tgt}")
     p = r["projection"]
     s = p["sweep"]
-    print(f"\npaper sweep ({s['algorithms']} algorithms x {s['runs']} runs x {s['episodes']} "
-          f"episodes + {s['eval_episodes']} eval episodes each), {cores} jobs at once at "
-          f"{p['agent_steps_per_s']:,.0f} agent-steps/s measured:")  # fmt: skip
+    print(
+        f"\npaper sweep ({s['algorithms']} algorithms x {s['runs']} runs x {s['episodes']} "
+        f"episodes + {s['eval_episodes']} eval episodes each), {cores} jobs at once at "
+        f"{p['agent_steps_per_s']:,.0f} agent-steps/s measured (default config; "
+        + ", ".join(f"{k}: {v:,.0f}" for k, v in r["sweep_rates"].items())
+        + "):"
+    )
     for name, c in p["cases"].items():
         print(f"  {name:44} {c['steps_per_episode']:6.0f} steps/episode  {c['hours']:6.2f} h"
               f"   (rendering alone, all cores: {c['render_only_hours']:.2f} h)")  # fmt: skip
@@ -364,6 +376,9 @@ def main() -> None:
         r["learner"]["cuda"] = {"skipped": True, "reason": why}
     print(f"[4/5] paper-sweep throughput: {cores} concurrent runs=10 jobs ...", flush=True)
     rate = sweep_rate(cores, size["sweep"])
+    r["sweep_rates"] = {"default": rate}
+    if not args.quick:  # the jobs already fill the cores: do worker processes still pay?
+        r["sweep_rates"]["vector=sync"] = sweep_rate(cores, size["sweep"], "vector=sync")
     mixes = {"learned policy (lower bound)": STEPS_LEARNED}
     for name, mean in episode_steps([Path(c) for c in args.episodes_csv]).items():
         mixes[f"as logged in {name.split('_alpha')[0]}"] = mean

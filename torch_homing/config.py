@@ -106,8 +106,8 @@ class TrainConfig:
     # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
     centering_bias: str = "rms"
     max_steps_per_run: int | None = None  # hard cap on env steps per run (None: no cap)
-    # workers: a few processes (vector_workers; 0: one per core, at most one per run) that
-    # step slices of the envs | sync: all in this process | async: one process per run
+    # workers: a few processes (vector_workers; 0: one per core plus one, at most one per
+    # run) that step slices of the envs | sync: all in this process | async: one per run
     vector: str = "workers"
     vector_workers: int = 0
     pipeline: bool = True  # process envs step while the learner updates (the same results)

@@ -154,8 +154,12 @@ def loop_keys(env_cfg: DictConfig) -> dict[str, tuple[str, ...]]:
 
 
 def default_workers(runs: int) -> int:
-    """One worker process per core this process may use, at most one per run."""
-    return max(1, min(runs, len(os.sched_getaffinity(0))))
+    """One worker process per core this process may use, plus one, at most one per run.
+
+    The extra worker fills the cores while the trainer's own process receives and acts: on
+    2 cores at 10 runs, 3 workers trained at 1,739 agent-steps/s against 1,581 for 2.
+    """
+    return max(1, min(runs, len(os.sched_getaffinity(0)) + 1))
 
 
 def can_step_async(envs: VectorEnv) -> bool:
