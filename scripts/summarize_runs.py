@@ -13,6 +13,8 @@ from pathlib import Path
 
 def summarize(path: Path, block: int) -> str:
     table = path / "episodes.csv" if path.is_dir() else path
+    if not table.is_file():
+        return f"{path}: no episodes.csv yet"
     with open(table) as f:
         rows = list(csv.DictReader(f))
     if not rows:
