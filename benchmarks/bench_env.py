@@ -46,9 +46,13 @@ class Clock:
         self.wall, self.cpu = time.perf_counter() - self.wall, time.process_time() - self.cpu
 
 
-def env_time(env: KheperaHomingEnv, actions: np.ndarray, seed: int) -> Clock:
-    """Env steps along ``actions``, resetting where an episode ends; the time they took."""
-    env.reset(seed=seed)
+def env_time(env: KheperaHomingEnv, actions: np.ndarray, seed: int | None) -> Clock:
+    """Env steps along ``actions``, resetting where an episode ends; the time they took.
+
+    ``seed``: reset the env with it first (None: go on from where the last call stopped).
+    """
+    if seed is not None:
+        env.reset(seed=seed)
     with Clock() as clock:
         for a in actions:
             _, _, term, trunc, _ = env.step(int(a))
@@ -73,27 +77,35 @@ def render_time(env: KheperaHomingEnv, poses: list, renderer=None) -> Clock:
     return clock
 
 
-def bench(steps: int, width: int, height: int, seed: int = 0) -> dict[str, float]:
-    """Run the three loops once each, in this process; frames or steps per second of wall
-    time, and (``*_cpu``) of this process's CPU time."""
+def bench(steps: int, width: int, height: int, seed: int = 0, block: int = 250) -> dict:
+    """The three loops in this process, taking turns in blocks of ``block`` steps (so a
+    machine that speeds up or slows down, as a shared one does, changes all three alike);
+    frames or steps per second of wall time, and (``*_cpu``) of this process's CPU time."""
     env = KheperaHomingEnv(camera_width=width, camera_height=height, max_episode_steps=1000)
     actions, poses = random_path(env, steps, seed)
-    env_t = env_time(env, actions, seed)
-    bare_t = render_time(env, poses)
     ref = mujoco.Renderer(env.model, height, width)
-    ref_t = render_time(env, poses, ref)
+    total = {"env": [0.0, 0.0], "bare": [0.0, 0.0], "ref": [0.0, 0.0]}
+    for start in range(0, steps, block):
+        part = slice(start, start + block)
+        clocks = {"env": env_time(env, actions[part], seed if start == 0 else None),
+                  "bare": render_time(env, poses[part]),
+                  "ref": render_time(env, poses[part], ref)}  # fmt: skip
+        for key, clock in clocks.items():
+            total[key][0] += clock.wall
+            total[key][1] += clock.cpu
     ref.close()
     env.close()
+    (env_w, env_c), (bare_w, bare_c), (ref_w, _) = total["env"], total["bare"], total["ref"]
     return {
         "camera": f"{width}x{height}",
         "steps": steps,
-        "bare_render_fps": steps / bare_t.wall,
-        "mujoco_renderer_fps": steps / ref_t.wall,
-        "env_steps_per_s": steps / env_t.wall,
-        "ratio_env_to_bare": bare_t.wall / env_t.wall,
-        "bare_render_fps_cpu": steps / bare_t.cpu,
-        "env_steps_per_s_cpu": steps / env_t.cpu,
-        "ratio_env_to_bare_cpu": bare_t.cpu / env_t.cpu,
+        "bare_render_fps": steps / bare_w,
+        "mujoco_renderer_fps": steps / ref_w,
+        "env_steps_per_s": steps / env_w,
+        "ratio_env_to_bare": bare_w / env_w,
+        "bare_render_fps_cpu": steps / bare_c,
+        "env_steps_per_s_cpu": steps / env_c,
+        "ratio_env_to_bare_cpu": bare_c / env_c,
     }
 
 

@@ -118,18 +118,35 @@ def time_agent_steps(agents: list[Agent], batches: list[list[TensorDict]], repea
     return times[len(times) // 2]
 
 
-def agent_step(runs: int, repeats: int, n: int = 774, device: str = "cpu",
-               separate: bool = False) -> float:  # fmt: skip
-    """Median seconds per step of ``runs`` runs: one batched agent, or ``runs`` single-run ones."""
+def _agents(runs: int, n: int, device: str, separate: bool):
     g = torch.Generator().manual_seed(0)
     full = [make_transition(runs, n, g, device) for _ in range(16)]
     if separate:
         agents = [Agent(1, n, device=device) for _ in range(runs)]
-        batches = [[td[r : r + 1] for r in range(runs)] for td in full]
-    else:
-        agents, batches = [Agent(runs, n, device=device)], [[td] for td in full]
+        return agents, [[td[r : r + 1] for r in range(runs)] for td in full]
+    return [Agent(runs, n, device=device)], [[td] for td in full]
+
+
+def agent_step(runs: int, repeats: int, n: int = 774, device: str = "cpu",
+               separate: bool = False) -> float:  # fmt: skip
+    """Median seconds per step of ``runs`` runs: one batched agent, or ``runs`` single-run ones."""
+    agents, batches = _agents(runs, n, device, separate)
     time_agent_steps(agents, batches, min(50, repeats))  # warm up
     return time_agent_steps(agents, batches, repeats)
+
+
+def batched_vs_separate(runs: int, repeats: int, n: int = 774, device: str = "cpu",
+                        rounds: int = 5) -> tuple[float, float]:  # fmt: skip
+    """Seconds per step of ``runs`` batched and of ``runs`` separate agents, timed in turns
+    (``rounds`` of each; the median round of each), so that both see the same machine."""
+    batched, separate = _agents(runs, n, device, False), _agents(runs, n, device, True)
+    times: tuple[list[float], list[float]] = ([], [])
+    for i in range(rounds + 1):
+        for (agents, batches), out, k in ((batched, times[0], runs), (separate, times[1], 1)):
+            t = time_agent_steps(agents, batches, max(repeats * k // runs // rounds, 20))
+            if i:  # the first round warms up
+                out.append(t)
+    return sorted(times[0])[rounds // 2], sorted(times[1])[rounds // 2]
 
 
 def main() -> None:
@@ -160,8 +177,7 @@ def main() -> None:
             ts = time_updates(separate, s_batches, path, max(args.repeats // runs, 100))
             print(f"{form:<6}{path:<9}{tb * 1e3:>12.3f}{ts * 1e3:>13.3f}{tb / ts:>8.3f}")
             results[f"{form}_{path}"] = {"batched_s": tb, "separate_s": ts, "ratio": tb / ts}
-    tb = agent_step(runs, args.repeats, n, args.device)
-    ts = agent_step(runs, max(args.repeats // runs, 100), n, args.device, separate=True)
+    tb, ts = batched_vs_separate(runs, args.repeats, n, args.device)
     print(f"agent step (policy + loss + SGD), {args.device}: batched {tb * 1e3:.3f} ms, "
           f"{runs} separate {ts * 1e3:.3f} ms, ratio {tb / ts:.3f}")  # fmt: skip
     results["agent_step"] = {"batched_s": tb, "separate_s": ts, "ratio": tb / ts}

@@ -132,11 +132,11 @@ def training(steps: dict[int, int]) -> list[dict]:
 
 def learner(repeats: int, device: str) -> dict:
     out = {"device": device, "batched_s": {}}
-    for runs in (1, 10, 32):
+    for runs in (1, 32):
         out["batched_s"][str(runs)] = bench_learner.agent_step(runs, repeats, device=device)
-    out["separate10_s"] = bench_learner.agent_step(
-        10, max(repeats // 10, 50), device=device, separate=True
-    )
+    # the ratio's two numbers taken in turns, so that both see the same machine
+    batched, out["separate10_s"] = bench_learner.batched_vs_separate(10, repeats, device=device)
+    out["batched_s"] = {"1": out["batched_s"]["1"], "10": batched, "32": out["batched_s"]["32"]}
     return out
 
 
@@ -324,15 +324,17 @@ def print_report(r: dict, cores: int) -> None:
 
 
 def time_split(r: dict, cores: int) -> dict:
-    """Per agent-step CPU time of the sweep: rendering, the env's other work, the rest."""
-    env = r["render_env"]
-    per_step = cores / r["projection"]["agent_steps_per_s"]
-    k = str(cores) if str(cores) in env["bare_render_fps"] else "1"
-    n = int(k)
-    render = n / env["bare_render_fps"][k]
-    env_other = n / env["env_steps_per_s"][k] - render
-    return {"render": render, "env other": env_other,
-            "learner and loop": per_step - render - env_other, "total": per_step}  # fmt: skip
+    """Where a sweep's agent-step goes, in CPU seconds: the render and the env's other work
+    (CPU time of one process), the learner (batched at 10 runs, per run), and the rest of the
+    loop (messages between processes, logging, idle cores) as what the sweep's rate leaves."""
+    cpu = r["render_env"]["cpu_time"]
+    render = 1 / cpu["bare_render_fps"]
+    env_other = 1 / cpu["env_steps_per_s"] - render
+    learner = r["learner"]["cpu"]["batched_s"]["10"] / 10
+    total = cores / r["projection"]["agent_steps_per_s"]
+    return {"render": render, "env other": env_other, "learner": learner,
+            "rest of the loop": total - render - env_other - learner,
+            "total": total}  # fmt: skip
 
 
 def main() -> None:
