@@ -40,10 +40,18 @@ def config(runs: int, steps: int, *overrides: str):
         ])  # fmt: skip
 
 
+def _make(cfg):
+    """The trainer's vector env for ``cfg`` (also with the code of before vector=workers, so
+    that older commits can be benchmarked by this script)."""
+    if not hasattr(vector, "loop_keys"):
+        return vector.make(cfg.env, cfg.runs, cfg.vector)
+    keys = vector.loop_keys(cfg.env)
+    return vector.make(cfg.env, cfg.runs, cfg.vector, cfg.vector_workers, **keys)
+
+
 def env_only(cfg, steps: int) -> float:
     """Agent-steps/s of ``cfg``'s vector env (as the trainer makes it) under random actions."""
-    keys = vector.loop_keys(cfg.env)
-    envs = vector.make(cfg.env, cfg.runs, cfg.vector, cfg.vector_workers, **keys)
+    envs = _make(cfg)
     try:
         rng = np.random.default_rng(0)
         envs.reset(seed=0)
@@ -69,7 +77,7 @@ def bench(runs: int, steps: int, *overrides: str) -> dict[str, float]:
     cfg = config(runs, steps, *overrides)
     trained = loop(cfg)
     alone = env_only(cfg, steps)
-    workers = cfg.vector_workers or vector.default_workers(runs)
+    workers = cfg.get("vector_workers") or getattr(vector, "default_workers", lambda r: 0)(runs)
     out = {"runs": runs, "steps_per_run": steps, "vector": cfg.vector,
            "workers": workers if cfg.vector == "workers" else None,
            "env_steps_per_s": alone, "train_steps_per_s": trained,

@@ -97,6 +97,8 @@ def machine() -> dict:
     import tensordict
     import torchrl
 
+    import torch_homing
+
     mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
     return {
         "host": socket.gethostname(), "platform": platform.platform(), "cpu": _cpu_model(),
@@ -106,6 +108,7 @@ def machine() -> dict:
                      "numpy": np.__version__, "gymnasium": gymnasium.__version__,
                      "tensordict": tensordict.__version__, "torchrl": torchrl.__version__},
         "MUJOCO_GL": os.environ.get("MUJOCO_GL"), "gl_renderer": _gl_renderer(),
+        "library": str(Path(torch_homing.__file__).parent),  # what was measured
         "git_commit": _run("git", "rev-parse", "HEAD").strip() or None,
         "git_dirty": bool(_run("git", "status", "--porcelain", "--untracked-files=no").strip()),
     }  # fmt: skip
@@ -253,6 +256,8 @@ def print_report(r: dict, cores: int) -> None:
     commit = (m["git_commit"] or "?")[:10] + (" (dirty)" if m["git_dirty"] else "")
     print(f"commit {commit} · torch {m['versions']['torch']} · mujoco {m['versions']['mujoco']}"
           f" · GL {m['gl_renderer']}")  # fmt: skip
+    if not m["library"].startswith(str(ROOT)):
+        print(f"measuring the torch_homing of {m['library']}, not this checkout's")
     la0, la1 = r["load_average_start"], r["load_average_end"]
     print(
         f"load average at start {la0[0]:.2f} {la0[1]:.2f} {la0[2]:.2f}, at end {la1[0]:.2f} "
