@@ -316,7 +316,7 @@ def print_report(r: dict, cores: int) -> None:
     print(
         f"\npaper sweep ({s['algorithms']} algorithms x {s['runs']} runs x {s['episodes']} "
         f"episodes + {s['eval_episodes']} eval episodes each), {cores} jobs at once at "
-        f"{p['agent_steps_per_s']:,.0f} agent-steps/s measured (default config; "
+        f"{p['agent_steps_per_s']:,.0f} agent-steps/s measured ("
         + ", ".join(f"{k}: {v:,.0f}" for k, v in r["sweep_rates"].items())
         + "):"
     )
@@ -382,10 +382,13 @@ def main() -> None:
         r["cuda"] = {"skipped": True, "reason": why}
         r["learner"]["cuda"] = {"skipped": True, "reason": why}
     print(f"[4/5] paper-sweep throughput: {cores} concurrent runs=10 jobs ...", flush=True)
-    rate = sweep_rate(cores, size["sweep"])
-    r["sweep_rates"] = {"default": rate}
+    # the sweep's own settings (+experiment=paper), at its runs=10; and with worker envs
+    rate = sweep_rate(cores, size["sweep"], "+experiment=paper")
+    r["sweep_rates"] = {"+experiment=paper": rate}
     if not args.quick:  # the jobs already fill the cores: do worker processes still pay?
-        r["sweep_rates"]["vector=sync"] = sweep_rate(cores, size["sweep"], "vector=sync")
+        r["sweep_rates"]["vector=workers"] = sweep_rate(
+            cores, size["sweep"], "+experiment=paper", "vector=workers"
+        )
     mixes = {"learned policy (lower bound)": STEPS_LEARNED}
     for name, mean in episode_steps([Path(c) for c in args.episodes_csv]).items():
         mixes[f"as logged in {name.split('_alpha')[0]}"] = mean
