@@ -53,7 +53,7 @@ STEPS_LEARNED, STEPS_TRUNCATED = 160, 1000
 CALIBRATION_CSVS = sorted((ROOT / "docs" / "data" / "calibration").glob("*table1_500ep*.csv"))
 SIZES = {  # steps per process / per run, and repeats, of each section
     "full": {"frames": 3000, "train": {1: 3000, 10: 1000, 32: 500}, "repeats": 2000,
-             "sweep": 500},
+             "sweep": 1000},
     "quick": {"frames": 300, "train": {1: 200, 10: 60, 32: 30}, "repeats": 100, "sweep": 60},
 }  # fmt: skip
 
@@ -251,6 +251,8 @@ def ratios(r: dict, cores: int) -> dict:
 
 def print_report(r: dict, cores: int) -> None:
     m, env = r["machine"], r["render_env"]
+    if r["mode"] == "quick":
+        print("\n--quick: a smoke run; too few steps for the numbers below to mean much")
     print(f"\ntorch-homing benchmarks · {r['date']} · {m['host']} · {m['cores']} cores · "
           f"{m['cpu']}")  # fmt: skip
     commit = (m["git_commit"] or "?")[:10] + (" (dirty)" if m["git_dirty"] else "")
