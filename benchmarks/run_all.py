@@ -66,6 +66,10 @@ def _run(*cmd: str) -> str:
         return ""
 
 
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
 def _cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -102,7 +106,7 @@ def machine() -> dict:
     mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
     return {
         "host": socket.gethostname(), "platform": platform.platform(), "cpu": _cpu_model(),
-        "cores": len(os.sched_getaffinity(0)), "memory_gib": round(mem, 1),
+        "cores": _cores(), "memory_gib": round(mem, 1),
         "python": platform.python_version(),
         "versions": {"torch": torch.__version__, "mujoco": mujoco.__version__,
                      "numpy": np.__version__, "gymnasium": gymnasium.__version__,
@@ -360,7 +364,7 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)
-    cores = len(os.sched_getaffinity(0))
+    cores = _cores()
     started = time.perf_counter()
     r: dict = {"date": datetime.datetime.now().isoformat(timespec="seconds"),
                "mode": "quick" if args.quick else "full", "load_average_start": os.getloadavg(),

@@ -159,7 +159,14 @@ def default_workers(runs: int) -> int:
     The extra worker fills the cores while the trainer's own process receives and acts: on
     2 cores at 10 runs, 3 workers trained at 1,739 agent-steps/s against 1,581 for 2.
     """
-    return max(1, min(runs, len(os.sched_getaffinity(0)) + 1))
+    return max(1, min(runs, usable_cores() + 1))
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (all of them where the OS cannot say)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def can_step_async(envs: VectorEnv) -> bool:
@@ -393,13 +400,15 @@ class WorkerVectorEnv(VectorEnv):
         workers: int,
         obs_keys: tuple[str, ...] | None = None,
         info_keys: tuple[str, ...] | None = None,
-        context: str = "forkserver",
+        context: str | None = None,
     ) -> None:
         self.num_envs = len(env_fns)
         workers = max(1, min(int(workers), self.num_envs))
         bounds = np.linspace(0, self.num_envs, workers + 1).round().astype(int)
         self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._sizes = [int(s.stop - s.start) for s in self._slices]
+        if context is None:  # forkserver where the platform has it (not on Windows)
+            context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         ctx = mp.get_context(context)
         if context == "forkserver":
             ctx.set_forkserver_preload(["torch_homing.envs.khepera_homing_v0"])
