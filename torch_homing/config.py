@@ -105,7 +105,6 @@ class TrainConfig:
     feature_centering: bool = False
     # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
     centering_bias: str = "rms"
-    max_steps_per_run: int | None = None  # hard cap on env steps per run (None: no cap)
     # workers: a few processes (vector_workers; 0: one per core plus one, at most one per
     # run) that step slices of the envs | sync: all in this process | async: one per run
     vector: str = "workers"
