@@ -1,0 +1,3 @@
+- +paper_algo=sarsa_lambda_0.8
+- +experiment=paper
+- resume=auto

@@ -1,0 +1,3 @@
+- +paper_algo=td_conj_hs
+- +experiment=paper
+- resume=auto

@@ -1,0 +1,3 @@
+- +paper_algo=td_conj_pr
+- +experiment=paper
+- resume=auto
