@@ -22,6 +22,12 @@ from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import vector
 
 
+def check_theta(theta: str) -> None:
+    """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3) or ``per_run``."""
+    if theta not in ("mean", "per_run"):
+        raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {theta!r}")
+
+
 def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
     """A network holding ``copies`` identical parameter sets: the mean over q's runs."""
     mean = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
@@ -99,8 +105,7 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     if epsilon is None:  # the last training ε
         n0 = cfg.n0_epsilon * cfg.episodes
         epsilon = float(decay_schedule(cfg.epsilon0, n0, cfg.episodes))
-    if ev.theta not in ("mean", "per_run"):
-        raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {ev.theta!r}")
+    check_theta(ev.theta)
     if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ
         copies = max(1, min(cfg.runs, ev.episodes))
         q_eval = mean_network(q, copies)

@@ -36,7 +36,7 @@ from torch_homing.trainers.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from torch_homing.trainers.evaluate import evaluate
+from torch_homing.trainers.evaluate import check_theta, evaluate
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
 
 log = logging.getLogger("torch_homing.train")
@@ -102,8 +102,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise ValueError(
             f"runs and episodes must be positive, got runs={runs}, episodes={episodes}"
         )
-    if cfg.eval.theta not in ("mean", "per_run"):  # checked now, not after hours of training
-        raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {cfg.eval.theta!r}")
+    check_theta(cfg.eval.theta)  # now, not after hours of training
     torch.manual_seed(cfg.seed)
     # Per-step tensors are tiny: extra intra-op threads only spin against the renderer and
     # other jobs (2 processes on 2 cores ran 6x slower with torch's default threads).
