@@ -85,7 +85,11 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
     part = tmp_path / "part"
     first = train(config("episodes=4", "stop_after_episodes=2"), part)
     assert first["status"] == "interrupted" and min(first["completed"]) >= 2
-    train(config("episodes=4", f"resume={part}"), part)
+    second = train(config("episodes=4", f"resume={part}"), part)
+    # the rate covers both sessions, not the resumed session's steps over its own short wall
+    assert second["steps_per_second"] == pytest.approx(
+        second["total_steps"] / second["wall_time"]
+    )
     a = torch.load(full / "checkpoint.pt", weights_only=True)
     b = torch.load(part / "checkpoint.pt", weights_only=True)
     assert torch.equal(a["q"]["weight"], b["q"]["weight"])

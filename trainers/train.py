@@ -339,7 +339,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     path = run_dir / CHECKPOINT_NAME if status == "interrupted" else checkpoint()
     wall = wall_before + time.perf_counter() - t0
     results = {"status": status, "total_steps": total_steps, "wall_time": wall,
-               "steps_per_second": total_steps / max(time.perf_counter() - t0, 1e-9),
+               "steps_per_second": total_steps / max(wall, 1e-9),  # over every session
                "checkpoint": str(path), "completed": completed.tolist()}  # fmt: skip
     if status == "interrupted":
         _write_json(run_dir / "results.json", results)
