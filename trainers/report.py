@@ -671,7 +671,9 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
     for r in runs:
         cap = r.cfg.env.get("kwargs", {}).get("max_episode_steps", "–")
         wall = r.results.get("wall_time", math.nan)
-        sps = r.results.get("steps_per_second", math.nan) * r.runs
+        # from the totals, not results' own rate: older trainers divided a resumed run's steps
+        # by its last session's wall time alone
+        sps = r.results.get("total_steps", math.nan) * r.runs / wall if wall else math.nan
         status = r.results.get("status", "no results.json")
         lines.append(f"| {r.label} | `{_shown(r.path)}` | {r.runs} × {r.cfg.episodes} | {cap} | "
                      f"{status} | {_g(wall)} s | {_g(sps)} |")  # fmt: skip
