@@ -1,0 +1,4 @@
+- +paper_algo=sarsa_lambda_0.8
+- +experiment=paper
+- tuning=calibrated
+- resume=auto

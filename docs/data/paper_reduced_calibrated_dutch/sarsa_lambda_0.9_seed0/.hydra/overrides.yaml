@@ -1,0 +1,4 @@
+- +paper_algo=sarsa_lambda_0.9
+- +experiment=paper
+- tuning=calibrated
+- resume=auto

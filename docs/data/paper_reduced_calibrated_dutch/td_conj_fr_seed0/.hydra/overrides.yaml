@@ -1,0 +1,4 @@
+- +paper_algo=td_conj_fr
+- +experiment=paper
+- tuning=calibrated
+- resume=auto
