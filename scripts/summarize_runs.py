@@ -1,24 +1,50 @@
-"""Print the learning curve of one or more runs as blocks of mean steps and success share.
+"""Print the learning curve of runs as blocks of mean steps and success share, with progress.
 
-Usage: python scripts/summarize_runs.py RUN_DIR_OR_CSV... [--block 10]
-A quick look while runs train; `homing-report` draws the full figures.
+Usage: python scripts/summarize_runs.py RUN_DIR_OR_SWEEP_DIR_OR_CSV... [--block 10]
+A sweep folder (one holding run folders) stands for each of its runs. A quick look while runs
+train, also at a background sweep; `homing-report` draws the full figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 from pathlib import Path
 
+import yaml
 
-def summarize(path: Path, block: int) -> str:
-    table = path / "episodes.csv" if path.is_dir() else path
+
+def run_tables(path: Path) -> list[Path]:
+    """The episodes.csv files that ``path`` names: itself, its own, or its run folders'."""
+    if path.is_file():
+        return [path] if path.suffix == ".csv" else []
+    if (path / "episodes.csv").is_file() or (path / ".hydra").is_dir():
+        return [path / "episodes.csv"]
+    return sorted(p / "episodes.csv" for p in path.iterdir() if (p / ".hydra").is_dir())
+
+
+def progress(run_dir: Path, done: int) -> str:
+    """'done of planned episodes (status)' from the run's Hydra config and results.json."""
+    try:
+        cfg = yaml.safe_load((run_dir / ".hydra" / "config.yaml").read_text())
+        planned = f" of {int(cfg['runs']) * int(cfg['episodes'])}"
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        planned = ""
+    try:
+        status = json.loads((run_dir / "results.json").read_text())["status"]
+    except (OSError, KeyError, ValueError):
+        status = "running or stopped"
+    return f"{done}{planned} episodes, {status}"
+
+
+def summarize(table: Path, block: int) -> str:
     if not table.is_file():
-        return f"{path}: no episodes.csv yet"
+        return f"{table.parent}: no episodes.csv yet"
     with open(table) as f:
         rows = list(csv.DictReader(f))
     if not rows:
-        return f"{path}: no episodes yet"
+        return f"{table.parent}: no episodes yet"
     last = max(int(r["episode"]) for r in rows)
     parts = []
     for lo in range(0, last, block):
@@ -26,7 +52,8 @@ def summarize(path: Path, block: int) -> str:
         steps = sum(float(r["steps"]) for r in sel) / len(sel)
         success = sum(float(r["success"]) for r in sel) / len(sel)
         parts.append(f"{lo + 1}: {steps:.0f} {success:.2f}")
-    return f"{path} (episode: mean steps, success)\n  " + " | ".join(parts)
+    return (f"{table.parent} ({progress(table.parent, len(rows))}; episode: mean steps, "
+            f"success)\n  " + " | ".join(parts))  # fmt: skip
 
 
 def main() -> None:
@@ -35,7 +62,11 @@ def main() -> None:
     p.add_argument("--block", type=int, default=10)
     args = p.parse_args()
     for path in args.paths:
-        print(summarize(path, args.block))
+        tables = run_tables(path)
+        if not tables:
+            print(f"{path}: no run folder or episodes table here")
+        for table in tables:
+            print(summarize(table, args.block))
 
 
 if __name__ == "__main__":
