@@ -87,9 +87,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
     assert first["status"] == "interrupted" and min(first["completed"]) >= 2
     second = train(config("episodes=4", f"resume={part}"), part)
     # the rate covers both sessions, not the resumed session's steps over its own short wall
-    assert second["steps_per_second"] == pytest.approx(
-        second["total_steps"] / second["wall_time"]
-    )
+    assert second["steps_per_second"] == pytest.approx(second["total_steps"] / second["wall_time"])
     a = torch.load(full / "checkpoint.pt", weights_only=True)
     b = torch.load(part / "checkpoint.pt", weights_only=True)
     assert torch.equal(a["q"]["weight"], b["q"]["weight"])

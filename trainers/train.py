@@ -175,6 +175,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         samples, rows = ckpt["samples"], ckpt["rows"]
         acc.load_state(ckpt["accumulator"], time.perf_counter(), ckpt["episode_elapsed"])
         log.info("resumed from %s at %s episodes per run", resume, completed.tolist())
+        if (completed >= episodes).any():
+            vector.pause(envs, completed >= episodes)
     else:
         acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
         action, explored = act(feats, epsilon_of(completed + 1))
@@ -300,6 +302,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                 completed[ended] += 1
                 acc.reset(ended, now)
                 q.end_episode(torch.as_tensor(ended, device=device))
+                if (completed[ended] >= episodes).any():  # a run is done: its env stops
+                    vector.pause(envs, completed >= episodes)  # (the evaluation's reset wakes it)
             feats = features(vector.observation(obs, fkey))  # the reset obs where an episode ended
             if done.any():
                 fresh_action, fresh_explored = act(

@@ -75,6 +75,39 @@ class ClassicState(gym.Wrapper):
             wrapper._elapsed_steps = steps
 
 
+class Pausable(gym.Wrapper):
+    """An env that a vector env can hold still: while ``paused`` a step returns the last
+    observation with reward 0, neither terminating nor truncating, and simulates and renders
+    nothing. The next reset wakes it.
+
+    Why: a vector env steps all its envs, and a job's runs reach their last episode at different
+    times (a run that homes early finishes in half the steps of one that does not); without a
+    pause a finished run's env would simulate and render for nothing until the slowest is done.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.paused = False
+        self._last: tuple[Any, dict[str, Any]] | None = None  # (obs, info) of the last step/reset
+
+    def reset(self, **kwargs: Any):
+        self.paused = False
+        self._last = self.env.reset(**kwargs)
+        return self._last
+
+    def step(self, action: Any):
+        if self.paused and self._last is not None:
+            return self._last[0], 0.0, False, False, self._last[1]
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._last = (obs, info)
+        return obs, reward, terminated, truncated, info
+
+
+def pause(envs: VectorEnv, paused: np.ndarray) -> None:
+    """Hold still the envs where ``paused`` is true (:class:`Pausable`), wake the others."""
+    envs.set_attr("paused", [bool(p) for p in paused])
+
+
 def _check_kwargs(env_id: str, kwargs: dict[str, Any]) -> None:
     """Unknown constructor arguments fail here with the accepted list, not deep in gym.make."""
     spec = gym.spec(env_id)
@@ -128,9 +161,9 @@ def make(
 
     def factory():
         if native_limit:  # the env counts its own steps (and keeps them in its sim_state);
-            return creator(**{**spec.kwargs, **kwargs})  # gym.make would eat the argument
+            return Pausable(creator(**{**spec.kwargs, **kwargs}))  # gym.make would eat the arg
         env = gym.make(env_cfg.id, disable_env_checker=True, max_episode_steps=limit, **kwargs)
-        return env if hasattr(env.unwrapped, "sim_state") else ClassicState(env)
+        return Pausable(env if hasattr(env.unwrapped, "sim_state") else ClassicState(env))
 
     if mode not in VECTOR_KINDS:
         raise ValueError(f"vector must be one of {', '.join(VECTOR_KINDS)}, got {mode!r}")
