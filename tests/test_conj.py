@@ -69,6 +69,29 @@ def test_forms_on_a_hand_computed_step():
     assert lam.item() == pytest.approx(3.0)
 
 
+@pytest.mark.parametrize("gamma", [1.0, 0.9])
+def test_hs_lambda_settles_at_one_over_two_gamma_while_the_gradient_repeats(gamma):
+    """While g_t stays the same (consecutive camera frames nearly alike, one action repeated),
+    D ∝ g and hs's λ_t = ‖g‖² / (γ gᵀe_{t-1}) whatever the δ's; the trace then settles at
+    e = 2g and λ_t at 1/(2γ). This is why TD-conj hs's λ_t averages ~0.55 in the homing world
+    (docs/results.md), a property of the form, not of the task."""
+    spec = LambdaSpec(form="hs", gamma=gamma)
+    g = torch.tensor([[0.3, -1.2, 0.7]], dtype=torch.float64)
+    deltas = [-1.0, 0.4, -2.5, 3.0, -0.2, 1.7, -0.9, 0.05, 2.2, -1.4, 0.8, -3.1]
+    trace, delta_prev = torch.zeros_like(g), torch.zeros(1, dtype=torch.float64)
+    lams = []
+    for t, d in enumerate(deltas):
+        step = conj_trace_step(spec, torch.tensor([d], dtype=torch.float64), g, delta_prev, g,
+                               trace, torch.tensor([t == 0]))  # fmt: skip
+        trace, delta_prev = step.trace, torch.tensor([d], dtype=torch.float64)
+        lams.append(step.lam.item())
+    assert lams[0] == 0.0 and lams[1] == pytest.approx(min(1.0, 1 / gamma))  # e_0 = g
+    assert lams[-1] == pytest.approx(1 / (2 * gamma), rel=1e-6)
+    assert torch.allclose(trace, 2 * g, rtol=1e-6)
+    if gamma == 1.0:  # exactly from the second step on
+        assert lams[2:] == pytest.approx([0.5] * (len(deltas) - 2))
+
+
 def test_bounds_rules():
     raw = torch.tensor([-0.5, 0.3, 1.7])
     assert bound_lambda(LambdaSpec(bounds="clip"), raw).tolist() == pytest.approx([0, 0.3, 1])
