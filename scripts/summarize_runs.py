@@ -31,10 +31,14 @@ def progress(run_dir: Path, done: int) -> str:
         planned = f" of {int(cfg['runs']) * int(cfg['episodes'])}"
     except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
         planned = ""
+    results, table = run_dir / "results.json", run_dir / "episodes.csv"
     try:
-        status = json.loads((run_dir / "results.json").read_text())["status"]
+        status = json.loads(results.read_text())["status"]
     except (OSError, KeyError, ValueError):
         status = "running or stopped"
+    else:  # a resumed job logs episodes after its old results.json said "interrupted"
+        if status != "finished" and table.stat().st_mtime > results.stat().st_mtime + 1:
+            status = f"{status} earlier, running again or stopped hard"
     return f"{done}{planned} episodes, {status}"
 
 
