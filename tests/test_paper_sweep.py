@@ -22,7 +22,13 @@ from omegaconf import OmegaConf
 
 from tests.test_train import TINY as TRAIN_TINY
 from torch_homing.config import register_configs
-from torch_homing.trainers.report import ReportError, eval_samples, load_runs, main
+from torch_homing.trainers.report import (
+    ReportError,
+    eval_samples,
+    load_runs,
+    main,
+    run_set_lines,
+)
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -117,6 +123,7 @@ def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
     assert "| TD(0.9) |" in md and "| TD-conj hs |" in md
     assert "Best TD(λ) by mean return during learning: **TD(0.9)**" in md
     assert "Welch" in md and "Mann–Whitney" in md and "raw λ outside [0, 1]" in md
+    assert "## Each run set" in md and "| TD(0.9): steps, last episode |" in md
     with open(out / "table.csv") as f:
         table = list(csv.DictReader(f))
     assert [r["algorithm"] for r in table] == ["TD(0.9)", "TD-conj hs"]
@@ -148,10 +155,14 @@ def test_after_learning_unit_is_the_run_set_with_per_run_theta(sweep, tmp_path):
     (per_run,) = load_runs([folder])
     assert eval_samples(per_run, "eval_steps").tolist() == [105.0, 30.0]  # per run set
     assert eval_samples(per_run, "eval_success_0").tolist() == [0.5, 0.0]  # ≤ 175 steps
+    training, after = run_set_lines(per_run)  # the report's "Each run set" rows
+    assert training.startswith("| TD-conj hs: steps, last episode | ")
+    assert after == "| TD-conj hs: after, steps (≤ 185 steps) | 105 (1/2) | 30 (0/2) |"
     cfg.eval.theta = "mean"
     OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
     (mean_theta,) = load_runs([folder])
     assert eval_samples(mean_theta, "eval_steps").tolist() == [10.0, 30.0, 200.0, 30.0]
+    assert len(run_set_lines(mean_theta)) == 1  # the mean θ has no per-run-set evaluation
 
 
 def test_report_errors_name_the_problem(tmp_path, capsys):

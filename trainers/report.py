@@ -274,6 +274,30 @@ def eval_samples(run: RunSet, key: str, start: str = "train_start") -> np.ndarra
     return np.array([values[envs == e].mean() for e in np.unique(envs)])
 
 
+def run_set_lines(run: RunSet) -> list[str]:
+    """Per run set: mean steps over its last tenth of episodes and, where each run set was
+    evaluated with its own θ, its after-learning mean steps and how many episodes homed within
+    the last success limit. The means over run sets hide how far apart run sets end up."""
+    data = plots.by_episode(run.rows, "steps", run.runs)
+    tail = max(1, int(run.cfg.episodes) // 10)
+    cells = [f"{np.nanmean(d[np.isfinite(d)][-tail:]):.0f}" if np.isfinite(d).any() else "–"
+             for d in data]  # fmt: skip
+    last = f"last {tail} episodes" if tail > 1 else "last episode"
+    lines = [f"| {_md(run.label)}: steps, {last} | " + " | ".join(cells) + " |"]
+    rows = [r for r in run.eval_rows if r.get("start") == "train_start"]
+    if run.per_run_eval and rows:
+        k = run.success_steps[-1]
+        cells = []
+        for r in range(run.runs):
+            mine = [x for x in rows if int(x["env"]) == r]
+            homed = sum(1 for x in mine if x["success"] == 1 and x["steps"] <= k)
+            cells.append(f"{np.mean([x['steps'] for x in mine]):.0f} ({homed}/{len(mine)})"
+                         if mine else "–")  # fmt: skip
+        lines.append(f"| {_md(run.label)}: after, steps (≤ {k} steps) | " + " | ".join(cells)
+                     + " |")  # fmt: skip
+    return lines
+
+
 def samples_of(run: RunSet, measure: Measure, first: int) -> np.ndarray:
     return per_run(run, measure.key, first) if measure.during else eval_samples(run, measure.key)
 
@@ -737,6 +761,15 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
             lines.append(f"| {_md(f'{m.arrow} {measure_title(m, lead)}')} | {a} | {b} "
                          f"| {_g(w.statistic)} "
                          f"| {_p(w.p_value)} | {_g(u.statistic)} | {_p(u.p_value)} |")  # fmt: skip
+    width = max(r.runs for r in runs)
+    lines += ["", "## Each run set", "",
+              "Mean steps over each run set's last tenth of episodes; after learning (where each "
+              "run set was evaluated with its own θ), its mean steps from the training start and "
+              "how many of its evaluation episodes homed within the limit.", "",
+              "| | " + " | ".join(f"run set {i}" for i in range(width)) + " |",
+              "|---" * (width + 1) + "|"]  # fmt: skip
+    for r in runs:
+        lines += [line + " – |" * (width - r.runs) for line in run_set_lines(r)]
     lines += ["", "## How the numbers are made", "",
               f"- Episode 1 is left out of the curves and the during-learning means (episodes "
               f"{first}..EP), as the paper does: σ̂² starts from the stored views' spread and "
