@@ -82,8 +82,8 @@ def run_episodes(
                 }
             )
             finished[i] += 1
-        if (done & counting).any() and (finished >= quota).any():
-            vector.pause(envs, finished >= quota)  # an env with its episodes played stops
+        if (done & counting & (finished >= quota)).any():  # an env has just played its quota:
+            vector.pause(envs, finished >= quota)  # it stops
         steps[done], ret[done], pos2[done] = 0, 0, 0
     success = np.array([r["success"] for r in rows])
     n_steps = np.array([r["steps"] for r in rows])
