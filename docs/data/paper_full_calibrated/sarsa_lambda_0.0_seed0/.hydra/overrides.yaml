@@ -1,0 +1,6 @@
+- +paper_algo=sarsa_lambda_0
+- +experiment=paper
+- preset=paper
+- tuning=calibrated
+- resume=auto
+- checkpoint_every=10

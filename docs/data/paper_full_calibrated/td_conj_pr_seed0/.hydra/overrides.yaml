@@ -1,0 +1,6 @@
+- +paper_algo=td_conj_pr
+- +experiment=paper
+- preset=paper
+- tuning=calibrated
+- resume=auto
+- checkpoint_every=10
