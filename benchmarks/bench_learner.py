@@ -38,7 +38,12 @@ def make_transition(runs: int, n: int, g: torch.Generator, device: str = "cpu") 
                 "reward": -torch.ones(runs, 1),
                 "done": torch.zeros(runs, 1, dtype=torch.bool),
                 "terminated": torch.zeros(runs, 1, dtype=torch.bool),
+                # the trainer's flat [runs] views, made once per step from the env's arrays
+                "reward_1d": -torch.ones(runs),
+                "done_1d": torch.zeros(runs, dtype=torch.bool),
+                "terminated_1d": torch.zeros(runs, dtype=torch.bool),
             },
+            "u": torch.rand(runs, n, generator=g),  # u(s): the trainer keeps it from s'
         },
         batch_size=[runs],
     ).to(device)
@@ -73,28 +78,22 @@ def learner(runs: int, n: int, form: str):
 
 
 class Agent:
-    """The trainer's learner and policy for ``runs`` runs: α_ep as step_weight, SGD at lr=1."""
+    """The trainer's learner and policy for ``runs`` runs: α_ep as step_weight, θ in place."""
 
     def __init__(self, runs: int, n: int, form: str = "hs", device: str = "cpu") -> None:
         self.q = LinearQNetwork(n, 3, num_runs=runs, device=device)
         self.loss = TDConjLoss(self.q, form=form, alpha=1.0)
-        self.opt = torch.optim.SGD(self.q.parameters(), lr=1.0)
         self.policy = GibbsEpsilonGreedy(seed=0, device=device)
 
     def step(self, t: TensorDict) -> torch.Tensor:
-        """a' from Q(s') (pre-update θ), then one TD-conj update on (s, a, r, s', a')."""
+        """What ``train()`` does per step besides the env: u(s'), Q(s', ·) and a' (pre-update
+        θ), then one TD-conj step on (s, a, r, s', a') with the loss's kernel (``step_``)."""
         with torch.no_grad():
-            next_action, _ = self.policy(self.q(t["next", "features"]), t["epsilon"])
-        td = TensorDict({
-            "features": t["features"], "action": t["action"], "step_weight": t["step_weight"],
-            "next": {"features": t["next", "features"], "action": next_action,
-                     "reward": t["next", "reward"], "terminated": t["next", "terminated"],
-                     "done": t["next", "done"]},
-        }, batch_size=t.batch_size)  # fmt: skip
-        out = self.loss(td)
-        self.opt.zero_grad()
-        out["loss_td"].backward()
-        self.opt.step()
+            u_next = self.q.net_input(t["next", "features"])
+            values = self.q.values(u_next)
+            next_action, _ = self.policy(values, t["epsilon"])
+        self.loss.step_(t["u"], t["action"], t["next", "reward_1d"], t["next", "terminated_1d"],
+                        t["next", "done_1d"], values, next_action, t["step_weight"])  # fmt: skip
         return next_action
 
 

@@ -61,7 +61,9 @@ def test_centered_q_and_its_gradient():
     value, grad = q.value_and_grad(phi, torch.tensor([0]))
     torch.testing.assert_close(value, expected[:, 0].double())
     torch.testing.assert_close(
-        grad, torch.tensor([[1.0, 0.0, -1.0, 0.0, 0.0, 0.0, scale, 0.0]], dtype=torch.float64)
+        # θ's rows are [w_a, b_a]: the gradient is u = [φ − μ, bias input] in row 0
+        grad,
+        torch.tensor([[1.0, 0.0, -1.0, scale, 0.0, 0.0, 0.0, 0.0]], dtype=torch.float64),
     )
 
 
@@ -76,7 +78,7 @@ def test_centered_learner_matches_autograd_through_the_loss():
         q.zero_grad()
         out = loss(transition(2, 4, seed=t, dtype=torch.float64))
         out["loss_td"].backward()
-        grad = torch.cat([q.weight.grad.view(2, -1), q.bias.grad], dim=-1)
+        grad = q.theta.grad.view(2, -1)  # θ = one tensor, a row [w_a, b_a] per action
         torch.testing.assert_close(grad, -out["td_error"].unsqueeze(-1) * loss.trace)
 
 

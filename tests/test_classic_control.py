@@ -42,7 +42,7 @@ def test_mountaincar_trains_with_the_homing_trainer(tmp_path):
     ev = json.loads((tmp_path / "eval.json").read_text())
     assert set(ev) == {"train_start"} and ev["train_start"]["episodes"] == 2
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert ckpt["q"]["weight"].shape == (2, 3, 8 * 81)  # 8 tilings of (8 + 1)² tiles, 3 actions
+    assert ckpt["q"]["theta"].shape == (2, 3, 8 * 81)  # 8 tilings of (8 + 1)² tiles, 3 actions
 
 
 @pytest.mark.parametrize("trace", ["accumulating", "dutch"])
@@ -55,7 +55,7 @@ def test_mountaincar_resume_is_exact(tmp_path, trace):
     train(config(*over, f"resume={part}"), part)
     a = torch.load(full / "checkpoint.pt", weights_only=True)
     b = torch.load(part / "checkpoint.pt", weights_only=True)
-    assert torch.equal(a["q"]["weight"], b["q"]["weight"])
+    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
     drop = ("wall_time",)
     strip = [{k: v for k, v in r.items() if k not in drop} for r in rows(full)]
@@ -98,4 +98,4 @@ def test_rbf_features_from_the_config(tmp_path):
     over = ["env=mountaincar", "env.features.kind=rbf", "env.features.centers=[4,3]", "episodes=1"]
     train(config(*over), tmp_path)
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert ckpt["q"]["weight"].shape == (2, 3, 12)
+    assert ckpt["q"]["theta"].shape == (2, 3, 12)

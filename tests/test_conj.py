@@ -269,7 +269,7 @@ def test_surrogate_gradient_is_minus_delta_times_trace():
         net.zero_grad()
         out = loss(transition(2, 4, seed=t, dtype=torch.float64))
         out["loss_td"].backward()
-        grad = torch.cat([net.weight.grad.view(2, -1), net.bias.grad], dim=-1)
+        grad = net.theta.grad.view(2, -1)  # θ = one tensor, a row [w_a, b_a] per action
         expected = -out["td_error"].unsqueeze(-1) * loss.trace
         torch.testing.assert_close(grad, expected)
 
@@ -328,7 +328,8 @@ def test_state_dict_round_trip_keeps_traces_and_counters():
         loss(transition(2, 4, seed=t))
     fresh = TDConjLoss(LinearQNetwork(4, 3, num_runs=2), form="hs")
     fresh.load_state_dict(loss.state_dict())
-    for name in ("trace", "grad_prev", "delta_prev", "has_prev", "n_updates", "n_out_of_bounds"):
+    names = ("trace", "u_prev", "a_prev", "delta_prev", "has_prev", "n_updates", "n_out_of_bounds")
+    for name in names:
         assert torch.equal(getattr(fresh, name), getattr(loss, name)), name
 
 

@@ -90,7 +90,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
     assert second["steps_per_second"] == pytest.approx(second["total_steps"] / second["wall_time"])
     a = torch.load(full / "checkpoint.pt", weights_only=True)
     b = torch.load(part / "checkpoint.pt", weights_only=True)
-    assert torch.equal(a["q"]["weight"], b["q"]["weight"])
+    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
     assert a["total_steps"] == b["total_steps"]
     strip = [{k: v for k, v in r.items() if k not in ("wall_time",)} for r in read_rows(full)]
@@ -119,7 +119,7 @@ def test_divergence_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path):
         train(config("episodes=4", "alpha0=1e30", f"resume={tmp_path}"), tmp_path)
     assert (tmp_path / "checkpoint.pt").read_bytes() == before
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert torch.isfinite(ckpt["q"]["weight"]).all()
+    assert torch.isfinite(ckpt["q"]["theta"]).all()
 
 
 def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):

@@ -111,45 +111,73 @@ def raw_lambda(
     grad_prev: Tensor,
     trace_prev: Tensor,
 ) -> tuple[Tensor, Tensor]:
-    """λ_t before bounding, and a mask of degenerate steps.
-
-    A step is degenerate when the form's denominator is zero, subnormal or non-finite, or the
-    quotient is not finite (δ_{t-1} = 0, Dᵀe_{t-1} = 0, ...). Its λ is 0, so the trace restarts
-    from g_t instead of turning θ into NaN.
+    """λ_t before bounding, and a mask of degenerate steps (see :func:`lambda_from_dots`).
 
     Returns:
         ``(lam_raw, degenerate)``, both ``[runs]``; ``lam_raw`` is 0 where degenerate.
     """
     if spec.form == "fixed":
-        lam = torch.full_like(delta, spec.lam)
-        return lam, torch.zeros_like(delta, dtype=torch.bool)
+        return lambda_from_dots(spec, delta, delta_prev)
+    gg, pp = _dot(grad, grad), _dot(grad_prev, grad_prev)
+    if spec.form == "fr":
+        return lambda_from_dots(spec, delta, delta_prev, gg=gg, pp=pp)
+    gp = _dot(grad, grad_prev)
+    if spec.form == "pr":
+        return lambda_from_dots(spec, delta, delta_prev, gg=gg, pp=pp, gp=gp)
+    ge, pe = _dot(grad, trace_prev), _dot(grad_prev, trace_prev)
+    return lambda_from_dots(spec, delta, delta_prev, gg=gg, gp=gp, ge=ge, pe=pe)
+
+
+def lambda_from_dots(
+    spec: LambdaSpec,
+    delta: Tensor,
+    delta_prev: Tensor,
+    *,
+    gg: Tensor | None = None,
+    pp: Tensor | None = None,
+    gp: Tensor | None = None,
+    ge: Tensor | None = None,
+    pe: Tensor | None = None,
+) -> tuple[Tensor, Tensor]:
+    """λ_t of eq. 54 from the dot products it needs, and a mask of degenerate steps.
+
+    With g = g_t, p = g_{t-1}, e = e_{t-1}: ``gg`` = gᵀg, ``pp`` = pᵀp, ``gp`` = gᵀp,
+    ``ge`` = gᵀe, ``pe`` = pᵀe (each ``[runs]``; a form reads only the ones it needs). Since
+    D = δ_t g − δ_{t-1} p, Dᵀg = δ_t gg − δ_{t-1} gp and Dᵀe = δ_t ge − δ_{t-1} pe, so every
+    form is a ratio of these scalars, whatever the shape of θ.
+
+    A step is degenerate when the denominator is zero, subnormal or non-finite, or the quotient
+    is not finite (δ_{t-1} = 0, Dᵀe_{t-1} = 0, ...). Its λ is 0, so the trace restarts from
+    g_t instead of turning θ into NaN.
+    """
+    if spec.form == "fixed":
+        return torch.full_like(delta, spec.lam), torch.zeros_like(delta, dtype=torch.bool)
     gamma = spec.gamma
     if spec.form == "fr":
-        num = delta * _dot(grad, grad)
-        den = gamma * delta_prev * _dot(grad_prev, grad_prev)
+        num, den = delta * gg, gamma * delta_prev * pp
     else:
-        diff = delta.unsqueeze(-1) * grad - delta_prev.unsqueeze(-1) * grad_prev
-        num = _dot(diff, grad)
+        num = delta * gg - delta_prev * gp  # Dᵀg_t
         if spec.form == "pr":
-            den = gamma * delta_prev * _dot(grad_prev, grad_prev)
+            den = gamma * delta_prev * pp
         else:  # hs and hs_true_gradient
-            den = gamma * _dot(diff, trace_prev)
+            den = gamma * (delta * ge - delta_prev * pe)  # γ Dᵀe_{t-1}
             if spec.form == "hs_true_gradient":
                 num = -num
-    tiny = torch.finfo(den.dtype).tiny
-    ok = torch.isfinite(den) & (den.abs() >= tiny)
-    lam = num / torch.where(ok, den, torch.ones_like(den))
-    ok = ok & torch.isfinite(lam)
-    return torch.where(ok, lam, torch.zeros_like(lam)), ~ok
+    info = torch.finfo(den.dtype)
+    size = den.abs()  # NaN fails both comparisons
+    ok = (size >= info.tiny) & (size <= info.max)
+    lam = num / torch.where(ok, den, 1.0)
+    ok &= torch.isfinite(lam)
+    return torch.where(ok, lam, 0.0), ~ok
 
 
 def bound_lambda(spec: LambdaSpec, lam_raw: Tensor) -> Tensor:
     """Force λ into [0, 1] (eq. 38/61), or into [0, 1−ξ] for λ>1 (eq. 62), or not at all."""
     if spec.bounds == "none":
         return lam_raw
-    upper = 1.0 if spec.bounds == "clip" else 1.0 - spec.xi
-    lam = torch.where(lam_raw > 1.0, torch.full_like(lam_raw, upper), lam_raw)
-    return lam.clamp_min(0.0)
+    if spec.bounds == "clip":
+        return lam_raw.clamp(0.0, 1.0)
+    return torch.where(lam_raw > 1.0, 1.0 - spec.xi, lam_raw).clamp_min(0.0)
 
 
 def trace_update(
@@ -242,6 +270,8 @@ class ConjStep:
     lam_raw: Tensor  # λ_t before bounding  [runs]
     out_of_bounds: Tensor  # raw λ outside [0, 1] (bool)  [runs]
     degenerate: Tensor  # zero/tiny/non-finite denominator (bool)  [runs]
+    td_error: Tensor | None = None  # δ_t, where the step computed it  [runs]
+    update: Tensor | None = None  # the θ-shaped parameter step, where asked for
 
 
 def conj_trace_step(
@@ -273,11 +303,88 @@ def conj_trace_step(
     views = (grad, grad_prev, trace_prev)
     if project is not None:
         views = tuple(project(v) for v in views)
-    lam_raw, degenerate = raw_lambda(spec, delta, delta_prev, *views)
-    zero = torch.zeros_like(lam_raw)
-    lam_raw = torch.where(first, zero, lam_raw)
-    degenerate = degenerate & ~first
-    lam = torch.where(first, zero, bound_lambda(spec, lam_raw))
-    out = ((lam_raw < 0.0) | (lam_raw > 1.0)) & ~first
-    trace = trace_update(trace_prev, grad, spec.gamma * lam, first, kind, alpha)
-    return ConjStep(trace, lam, lam_raw, out, degenerate)
+    step = _bounded(spec, *raw_lambda(spec, delta, delta_prev, *views), first)
+    step.trace = trace_update(trace_prev, grad, spec.gamma * step.lam, first, kind, alpha)
+    return step
+
+
+def _bounded(spec: LambdaSpec, lam_raw: Tensor, degenerate: Tensor, first: Tensor) -> ConjStep:
+    """The ConjStep of a raw λ (no trace yet): λ_t bounded, and nothing counted on first steps."""
+    later = ~first
+    lam_raw = torch.where(first, 0.0, lam_raw)
+    lam = bound_lambda(spec, lam_raw)  # bound(0) = 0 on first steps
+    out = (lam_raw != lam_raw.clamp(0.0, 1.0)) & later
+    return ConjStep(lam, lam, lam_raw, out, degenerate & later)  # trace: set by the caller
+
+
+def linear_conj_step_(
+    spec: LambdaSpec,
+    delta: Tensor,
+    u: Tensor,
+    action: Tensor,
+    delta_prev: Tensor,
+    u_prev: Tensor,
+    action_prev: Tensor,
+    trace: Tensor,
+    first: Tensor,
+    kind: str = "accumulating",
+    alpha: Tensor | float | None = None,
+    lambda_from: str = "gradient",
+    rows: Tensor | None = None,
+) -> ConjStep:
+    """:func:`conj_trace_step` for a per-action linear Q, updating ``trace`` in place.
+
+    θ is ``[runs, A, m]`` (a row per action) and g_t is u_t in row a_t, zero elsewhere
+    (eq. 55), so g is never built: its dot products are those of rows, and the trace decays as
+    a whole and grows in one row. The numbers are those of :func:`conj_trace_step` on the
+    flattened vectors (to rounding). ``lambda_from="state"`` computes λ from u_t, u_{t-1} and
+    the state trace Σ_a e_{t-1}(a) (SPEC §1, the ``paper`` reading).
+
+    Args:
+        u, u_prev: u_t, u_{t-1} ``[runs, m]``; action, action_prev: a_t, a_{t-1} ``[runs]``.
+        trace: e_{t-1} ``[runs, A, m]``, replaced by e_t.
+        delta, delta_prev, first, kind, alpha: as :func:`conj_trace_step`.
+        rows: ``arange(runs)`` on the trace's device (made here if not given).
+    """
+    if rows is None:
+        rows = torch.arange(trace.shape[0], device=trace.device)
+    trace_row = trace[rows, action]  # e_{t-1}(a_t)
+    dots: dict[str, Tensor] = {}
+    if spec.form != "fixed":
+        dots["gg"] = torch.linalg.vecdot(u, u)
+        if spec.form in ("fr", "pr"):
+            dots["pp"] = torch.linalg.vecdot(u_prev, u_prev)
+        if spec.form != "fr":
+            gp = torch.linalg.vecdot(u, u_prev)
+            same_row = lambda_from == "state"  # else g_t, g_{t-1} share a row only if a_t = a_{t-1}
+            dots["gp"] = gp if same_row else torch.where(action == action_prev, gp, 0.0)
+        if spec.form in ("hs", "hs_true_gradient"):
+            if lambda_from == "state":
+                state_trace = trace.sum(1)
+                dots["ge"] = torch.linalg.vecdot(u, state_trace)
+                dots["pe"] = torch.linalg.vecdot(u_prev, state_trace)
+            else:
+                dots["ge"] = torch.linalg.vecdot(u, trace_row)
+                dots["pe"] = torch.linalg.vecdot(u_prev, trace[rows, action_prev])
+    step = _bounded(spec, *lambda_from_dots(spec, delta, delta_prev, **dots), first)
+    gl = spec.gamma * step.lam
+    decay = gl.view(-1, 1, 1)
+    if kind == "accumulating":
+        trace.mul_(decay).masked_fill_(first.view(-1, 1, 1), 0.0)
+        trace.index_put_((rows, action), u, accumulate=True)
+    elif kind == "replacing":
+        decayed_row = gl.unsqueeze(-1) * trace_row
+        trace.mul_(decay).masked_fill_(first.view(-1, 1, 1), 0.0)
+        new_row = torch.where(u.abs() >= decayed_row.abs(), u, decayed_row)
+        trace[rows, action] = torch.where(first.unsqueeze(-1), u, new_row)
+    elif kind == "dutch":
+        if alpha is None:
+            raise ValueError("the dutch trace needs the step size alpha of the update")
+        a = torch.as_tensor(alpha, dtype=u.dtype, device=u.device)
+        coef = torch.where(first, 1.0, 1.0 - a * gl * torch.linalg.vecdot(trace_row, u))
+        trace.mul_(decay).masked_fill_(first.view(-1, 1, 1), 0.0)
+        trace.index_put_((rows, action), coef.unsqueeze(-1) * u, accumulate=True)
+    else:
+        check_trace_kind(kind)
+    step.trace = trace
+    return step

@@ -11,13 +11,14 @@ from torch import Tensor
 from torchrl.objectives import LossModule
 
 from torch_homing.conj import (
+    ConjStep,
     LambdaSpec,
     check_trace_kind,
     conj_trace_step,
+    linear_conj_step_,
     step_coefficients,
-    td_update_,
 )
-from torch_homing.qnet import RunBatchedValue
+from torch_homing.qnet import LinearQNetwork, RunBatchedValue
 
 
 class DivergenceError(FloatingPointError):
@@ -160,10 +161,15 @@ class TDConjLoss(LossModule):
                 net.action_rows(torch.zeros(runs, dtype=torch.long, device=flat.device))
         except NotImplementedError as err:
             raise ValueError(str(err)) from None
-        # θ(a_t) of the last step: used within a step only, so not saved (old checkpoints load)
-        self.register_buffer("row_mask", torch.ones_like(flat), persistent=False)
+        self.linear = isinstance(net, LinearQNetwork)
         self.register_buffer("trace", zeros.clone())
-        self.register_buffer("grad_prev", zeros.clone())
+        if self.linear:  # g_{t-1} is u_{t-1} in row a_{t-1}: kept as that pair
+            self.register_buffer("u_prev", torch.zeros(runs, net.row_size, dtype=flat.dtype,
+                                                       device=flat.device))  # fmt: skip
+            self.register_buffer("a_prev", torch.zeros(runs, dtype=torch.long, device=flat.device))
+            self._register_load_state_dict_pre_hook(_load_dense_state, with_module=True)
+        else:
+            self.register_buffer("grad_prev", zeros.clone())
         self.register_buffer("delta_prev", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
         self.register_buffer("has_prev", torch.zeros(runs, dtype=torch.bool, device=flat.device))
         # dutch traces: Q_old (this step's Q under the previous θ) and the last step's Q_t − Q_old
@@ -171,6 +177,7 @@ class TDConjLoss(LossModule):
         self.register_buffer("q_diff", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
         for name in ("n_updates", "n_out_of_bounds", "n_degenerate"):
             self.register_buffer(name, torch.zeros(runs, dtype=torch.long, device=flat.device))
+        self.register_buffer("_rows", torch.arange(runs, device=flat.device), persistent=False)
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass  # the TD target is computed here, not by a value estimator
@@ -224,56 +231,143 @@ class TDConjLoss(LossModule):
                 f"{k.features!r} has {tuple(tensordict.get(k.features).shape)}"
             )
 
-        q, grad = net.value_and_grad(tensordict.get(k.features), action)
-        with torch.no_grad():
-            next_action = net._check_action(next_action)
-            q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
-            target = reward + self.spec.gamma * torch.where(terminated, 0.0, q_next)
-            delta = target - q
-        if not torch.isfinite(delta).all():
-            bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
-            raise DivergenceError(
-                f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
-            )
-
         weight = tensordict.get(k.step_weight, None)
-        weight = torch.ones_like(delta) if weight is None else weight.reshape(-1).to(delta)
-        first = ~self.has_prev
-        alpha = None if self.alpha is None else self.alpha * weight
-        project = net.state_part if self.lambda_from == "state" else None
-        step = conj_trace_step(
-            self.spec, delta, grad, self.delta_prev, self.grad_prev, self.trace, first,
-            self.trace_kind, alpha, project,
-        )  # fmt: skip
-        q_old = torch.where(first, q, self.q_old)
-        c_e, c_g = step_coefficients(self.trace_kind, delta, q, q_old)
-        theta = net.flat_params()
-        trace = step.trace
-        if self.update_rows == "taken":  # g lies in row a_t already; only e needs the mask
-            self.row_mask.copy_(net.action_rows(action))
-            trace = trace * self.row_mask
-        direction = c_e.unsqueeze(-1) * trace + c_g.unsqueeze(-1) * grad
-        loss_td = -(weight * (direction * theta).sum(-1)).sum()
-
-        self.q_diff.copy_(q - q_old)
-        self.q_old.copy_(q_next)
-        self.trace.copy_(step.trace)
-        self.grad_prev.copy_(grad)
-        self.delta_prev.copy_(delta)
-        self.has_prev.copy_(~done)
-        self.n_updates.add_(1)  # in place: `+=` would re-register each buffer (slow)
-        self.n_out_of_bounds.add_(step.out_of_bounds.long())
-        self.n_degenerate.add_(step.degenerate.long())
+        weight = torch.ones_like(reward) if weight is None else weight.reshape(-1).to(reward)
+        if self.linear:
+            features = tensordict.get(k.features)
+            net._check_features(features)
+            action, next_action = net._check_action(action), net._check_action(next_action)
+            with torch.no_grad():
+                u = net.net_input(features)
+                next_values = net(next_features)
+                step = self.step_(u, action, reward, terminated, done, next_values,
+                                  next_action, weight, dense=True)  # fmt: skip
+            loss_td = -(step.update * net.theta).sum()
+        else:
+            step, loss_td = self._dense_step(tensordict, action, next_action, reward, terminated,
+                                             done, next_features, weight)  # fmt: skip
         return TensorDict(
             {
                 "loss_td": loss_td,
-                "td_error": delta,
+                "td_error": step.td_error,
                 "lambda": step.lam,
                 "lambda_raw": step.lam_raw,
                 "lambda_clipped": step.out_of_bounds | step.degenerate,
             },
             batch_size=[],
         )
+
+    def step_(
+        self,
+        u: Tensor,
+        action: Tensor,
+        reward: Tensor,
+        terminated: Tensor,
+        done: Tensor,
+        next_values: Tensor,
+        next_action: Tensor,
+        weight: Tensor,
+        dense: bool = False,
+    ) -> ConjStep:
+        """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork`, on raw
+        tensors: the kernel that :meth:`forward` calls, and the trainer calls directly.
+
+        Nothing is checked here (the caller validated its inputs once): ``u`` is
+        ``net_input(features)`` ``[runs, m]``, ``next_values`` Q(s', ·) ``[runs, A]`` under the
+        same θ, ``action``/``next_action`` long ``[runs]``, ``reward`` and ``weight`` ``[runs]``
+        in θ's dtype, ``terminated``/``done`` bool ``[runs]``, none of them requiring grad.
+        With ``dense=False`` θ moves in place by ``weight`` × the step (SGD at lr = 1 on
+        :meth:`forward`'s ``loss_td`` gives the same bits); with ``dense=True`` θ is left alone
+        and the step is returned as ``ConjStep.update``, θ-shaped.
+        """
+        # buffers and θ straight from their dicts: nn.Module's attribute lookup costs µs each
+        b, spec, kind = self._buffers, self.spec, self.trace_kind
+        theta = self._modules["value_network"]._parameters["theta"].detach()
+        rows = b["_rows"]
+        q = torch.linalg.vecdot(theta[rows, action], u)
+        q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
+        delta = reward + spec.gamma * torch.where(terminated, 0.0, q_next) - q
+        if not torch.isfinite(delta).all():
+            bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
+            raise DivergenceError(
+                f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
+            )
+        first = ~b["has_prev"]
+        alpha = None if self.alpha is None else self.alpha * weight
+        trace = b["trace"].view(theta.shape)
+        step = linear_conj_step_(
+            spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
+            kind, alpha, self.lambda_from, rows,
+        )  # fmt: skip
+        scale = weight * delta
+        if kind == "dutch":
+            q_old = torch.where(first, q, b["q_old"])
+            c_e, c_g = step_coefficients(kind, delta, q, q_old)
+            scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
+            b["q_diff"].copy_(q - q_old)
+        if self.update_rows == "all":
+            update = trace * scale.view(-1, 1, 1)
+            if kind == "dutch":
+                update.index_put_((rows, action), g_scale * u, accumulate=True)
+            if dense:
+                step.update = update
+            else:
+                theta.add_(update)
+        else:  # only θ(a_t) moves (eq. 53/56)
+            row = trace[rows, action] * scale.unsqueeze(-1)
+            if kind == "dutch":
+                row = row + g_scale * u
+            if dense:
+                step.update = torch.zeros_like(theta).index_put_((rows, action), row)
+            else:
+                theta.index_put_((rows, action), row, accumulate=True)
+        b["q_old"].copy_(q_next)
+        b["u_prev"].copy_(u)
+        b["a_prev"].copy_(action)
+        b["delta_prev"].copy_(delta)
+        torch.logical_not(done, out=b["has_prev"])
+        b["n_updates"].add_(1)
+        b["n_out_of_bounds"].add_(step.out_of_bounds)
+        b["n_degenerate"].add_(step.degenerate)
+        step.td_error = delta
+        return step
+
+    def _dense_step(
+        self, td, action, next_action, reward, terminated, done, next_features, weight
+    ) -> tuple[ConjStep, Tensor]:
+        """Any :class:`~torch_homing.qnet.RunBatchedValue`: g_t by autograd, flattened vectors."""
+        k, net = self.tensor_keys, self.value_network
+        q, grad = net.value_and_grad(td.get(k.features), action)
+        with torch.no_grad():
+            next_action = net._check_action(next_action)
+            q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
+            delta = reward + self.spec.gamma * torch.where(terminated, 0.0, q_next) - q
+        if not torch.isfinite(delta).all():
+            bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
+            raise DivergenceError(
+                f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
+            )
+        first = ~self.has_prev
+        alpha = None if self.alpha is None else self.alpha * weight
+        step = conj_trace_step(
+            self.spec, delta, grad, self.delta_prev, self.grad_prev, self.trace, first,
+            self.trace_kind, alpha,
+        )  # fmt: skip
+        q_old = torch.where(first, q, self.q_old)
+        c_e, c_g = step_coefficients(self.trace_kind, delta, q, q_old)
+        direction = c_e.unsqueeze(-1) * step.trace + c_g.unsqueeze(-1) * grad
+        loss_td = -(weight * (direction * net.flat_params()).sum(-1)).sum()
+        self.q_diff.copy_(q - q_old)
+        self.q_old.copy_(q_next)
+        self.trace.copy_(step.trace)
+        self.grad_prev.copy_(grad)
+        self.delta_prev.copy_(delta)
+        self.has_prev.copy_(~done)
+        self.n_updates.add_(1)
+        self.n_out_of_bounds.add_(step.out_of_bounds)
+        self.n_degenerate.add_(step.degenerate)
+        step.td_error = delta
+        return step, loss_td
 
     @torch.no_grad()
     def apply_update_(self, td_error: Tensor, alpha: Tensor | float) -> None:
@@ -283,24 +377,64 @@ class TDConjLoss(LossModule):
         """
         net = self.value_network
         flat = net.flat_params().detach().clone()
-        trace = self.applied_trace()
+        alpha = torch.as_tensor(alpha, dtype=flat.dtype, device=flat.device)
+        a = alpha.reshape(-1, 1) if alpha.ndim else alpha
+        c_e = td_error + self.q_diff if self.trace_kind == "dutch" else td_error
+        step = c_e.unsqueeze(-1) * self.applied_trace()
         if self.trace_kind == "dutch":
-            c_e, c_g = td_error + self.q_diff, -self.q_diff
-            alpha = torch.as_tensor(alpha, dtype=flat.dtype, device=flat.device)
-            a = alpha.reshape(-1, 1) if alpha.ndim else alpha
-            flat.add_(a * (c_e.unsqueeze(-1) * trace + c_g.unsqueeze(-1) * self.grad_prev))
-        else:
-            td_update_(flat, alpha, td_error, trace)
+            step = step - self.q_diff.unsqueeze(-1) * self.last_gradient()
+        flat.add_(a * step)
         offset = 0
         for p in net.parameters():
             size = p[0].numel()
             p.copy_(flat[:, offset : offset + size].reshape(p.shape))
             offset += size
 
+    def last_gradient(self) -> Tensor:
+        """g_t of the last step, flattened ``[runs, P]``."""
+        if not self.linear:
+            return self.grad_prev
+        grad = torch.zeros_like(self.value_network.theta)
+        grad[self._rows, self.a_prev] = self.u_prev
+        return grad.view(self.trace.shape)
+
     def applied_trace(self) -> Tensor:
         """The trace the last step moved θ along: e_t, or e_t(a_t) with ``update_rows="taken"``."""
-        return self.trace if self.update_rows == "all" else self.trace * self.row_mask
+        if self.update_rows == "all":
+            return self.trace
+        rows = self.value_network.action_rows(self.a_prev)
+        return self.trace * rows
+
+    def applied_trace_l1(self) -> Tensor:
+        """‖:meth:`applied_trace`‖₁ per run ``[runs]``, without building it."""
+        if self.update_rows == "all":
+            return self.trace.abs().sum(-1)
+        trace = self.trace.view(self.value_network.theta.shape)
+        return trace[self._rows, self.a_prev].abs().sum(-1)
 
     def out_of_bounds_share(self) -> Tensor:
         """Per run, the share of updates whose raw λ fell outside [0, 1] (the paper: 0.0058 %)."""
         return self.n_out_of_bounds.double() / self.n_updates.clamp_min(1).double()
+
+
+def _load_dense_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
+    """Load a state dict saved before the linear kernel: ``grad_prev`` ``[runs, P]`` becomes
+    (u_{t-1}, a_{t-1}), and a bias network's ``[W | b]`` layout becomes θ's rows."""
+    grad = state_dict.pop(prefix + "grad_prev", None)
+    if grad is None:
+        return
+    net = module.value_network
+    runs, actions, m, n = net.num_runs, net.num_actions, net.row_size, net.in_features
+
+    def rows(flat: Tensor) -> Tensor:
+        if not net.has_bias:
+            return flat.view(runs, actions, m)
+        return torch.cat([flat[:, : actions * n].view(runs, actions, n),
+                          flat[:, actions * n :].unsqueeze(-1)], -1)  # fmt: skip
+
+    grad_rows = rows(grad)
+    state_dict[prefix + "a_prev"] = grad_rows.abs().sum(-1).argmax(-1)
+    state_dict[prefix + "u_prev"] = grad_rows[torch.arange(runs), state_dict[prefix + "a_prev"]]
+    trace = state_dict.get(prefix + "trace")
+    if trace is not None:
+        state_dict[prefix + "trace"] = rows(trace).reshape(runs, -1)

@@ -53,6 +53,8 @@ class GibbsEpsilonGreedy(nn.Module):
         if not 0.0 <= gibbs_weight <= 1.0:
             raise ValueError(f"gibbs_weight must lie in [0, 1], got {gibbs_weight}")
         self.tau, self.gibbs_weight = tau, gibbs_weight
+        self._levels_key: tuple | None = None
+        self._levels: tuple[Tensor, Tensor] = ()  # type: ignore[assignment]
         self.generator = torch.Generator(device=device).manual_seed(seed)
 
     def probabilities(self, action_value: Tensor, epsilon: Tensor) -> Tensor:
@@ -60,17 +62,32 @@ class GibbsEpsilonGreedy(nn.Module):
 
     def _probabilities(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
         """π(·|s) ``[runs, A]`` and the greedy action ``[runs]``."""
-        n_actions = action_value.shape[-1]
-        epsilon = torch.as_tensor(epsilon, dtype=action_value.dtype, device=action_value.device)
-        epsilon = epsilon.reshape(-1, 1).expand(action_value.shape[0], 1)
+        low, high = self._epsilon_greedy_levels(epsilon, action_value)
         best = action_value.argmax(-1)
-        # the one-hot of the greedy action (one_hot() checks its input on every call: slower)
-        greedy = torch.zeros_like(action_value).scatter_(-1, best.unsqueeze(-1), 1.0)
-        eps_greedy = epsilon / n_actions + (1.0 - epsilon) * greedy
+        # ε/A everywhere, ε/A + (1 − ε) on the greedy action: ε-greedy as a distribution
+        eps_greedy = low.expand_as(action_value).scatter(-1, best.unsqueeze(-1), high)
         if self.gibbs_weight == 0.0:
             return eps_greedy, best
         gibbs = torch.softmax(action_value / self.tau, dim=-1)
         return self.gibbs_weight * gibbs + (1.0 - self.gibbs_weight) * eps_greedy, best
+
+    def _epsilon_greedy_levels(
+        self, epsilon: Tensor, action_value: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """ε/A and ε/A + (1 − ε), ``[runs, 1]``: kept while ``epsilon`` is the very same,
+        unmodified tensor (the trainer changes ε only between episodes)."""
+        key = (epsilon, getattr(epsilon, "_version", None), action_value.shape,
+               action_value.dtype, action_value.device)  # fmt: skip
+        cached = self._levels_key
+        if cached is None or cached[0] is not epsilon or cached[1:] != key[1:]:
+            n_actions = action_value.shape[-1]
+            eps = torch.as_tensor(epsilon, dtype=action_value.dtype, device=action_value.device)
+            eps = eps.reshape(-1, 1).expand(action_value.shape[0], 1)
+            low = eps / n_actions
+            self._levels = (low, low + (1.0 - eps))
+            # holding the tensor keeps its id from being reused by another one
+            self._levels_key = key if isinstance(epsilon, Tensor) else None
+        return self._levels
 
     def forward(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
         probs, best = self._probabilities(action_value, epsilon)

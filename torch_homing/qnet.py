@@ -89,6 +89,9 @@ class LinearQNetwork(RunBatchedValue):
     """Q(s, a) = θ_aᵀ φ(s) (+ b_a): a weight row per action, per run (the paper's linear nets).
 
     The gradient is closed form: φ placed in the taken action's row (eq. 55's per-action trace).
+    The parameters are one tensor ``theta`` ``[runs, A, m]``: each action's row holds its
+    weights and, with a bias, the bias as the last entry (``m = n + 1``), whose input is
+    :attr:`bias_input`. So a step touches one tensor; ``weight`` and ``bias`` are views of it.
 
     Args:
         in_features: n, the feature dimension (774 for the paper's homing features).
@@ -103,7 +106,7 @@ class LinearQNetwork(RunBatchedValue):
             centred features, sqrt(E‖φ‖² − ‖μ‖²), so the bias takes steps of the same size as
             the informative directions and α can be chosen for them. ``"mean_norm"``: ‖μ‖, so
             the level learns as fast as it did through φ (and α stays capped by the common
-            mode, as without centering; calibration runs 10-12 used this).
+            mode, as without centering).
         dtype, device: of the parameters.
 
     Example:
@@ -135,9 +138,9 @@ class LinearQNetwork(RunBatchedValue):
             )
         self.in_features, self.num_actions, self.num_runs = in_features, num_actions, num_runs
         kw = {"dtype": dtype, "device": device}
-        self.weight = nn.Parameter(torch.zeros(num_runs, num_actions, in_features, **kw))
-        bias = bias or center  # centering removes the common level: a bias must carry it
-        self.bias = nn.Parameter(torch.zeros(num_runs, num_actions, **kw)) if bias else None
+        self.has_bias = bias or center  # centering removes the common level: a bias carries it
+        self.row_size = in_features + self.has_bias
+        self.theta = nn.Parameter(torch.zeros(num_runs, num_actions, self.row_size, **kw))
         self.center, self.center_bias = center, center_bias
         if center:
             self.register_buffer("feature_mean", torch.zeros(num_runs, in_features, **kw))
@@ -147,10 +150,27 @@ class LinearQNetwork(RunBatchedValue):
             self.register_buffer("feature_sq_total", torch.zeros(num_runs, **f64))  # Σ‖φ‖²
         # the bias's input: 1, or (centering) the RMS of ‖φ − μ‖ or ‖μ‖
         self.register_buffer("bias_input", torch.ones(num_runs, **kw))
+        self._register_load_state_dict_pre_hook(_merge_weight_and_bias, with_module=True)
 
-    def _input(self, features: Tensor) -> Tensor:
-        features = features.to(self.weight.dtype)
-        return features - self.feature_mean if self.center else features
+    @property
+    def weight(self) -> Tensor:
+        """The weights θ_a, ``[runs, A, n]`` (a view of :attr:`theta`)."""
+        return self.theta[..., : self.in_features]
+
+    @property
+    def bias(self) -> Tensor | None:
+        """The per-action bias, ``[runs, A]`` (a view of :attr:`theta`), or None."""
+        return self.theta[..., self.in_features] if self.has_bias else None
+
+    def net_input(self, features: Tensor) -> Tensor:
+        """u(s) ``[runs, m]``: φ (centred, if so) and the bias input, so Q(s, a) = θ_aᵀu(s)."""
+        features = features.to(self.theta.dtype)
+        x = features - self.feature_mean if self.center else features
+        return torch.cat([x, self.bias_input.unsqueeze(-1)], -1) if self.has_bias else x
+
+    def values(self, u: Tensor) -> Tensor:
+        """Q(s, ·) ``[runs, A]`` from :meth:`net_input`'s u: one matrix-vector product per run."""
+        return torch.bmm(self.theta, u.unsqueeze(-1)).squeeze(-1)
 
     @torch.no_grad()
     def observe_features(self, features: Tensor, runs: Tensor | None = None) -> None:
@@ -198,49 +218,44 @@ class LinearQNetwork(RunBatchedValue):
 
     def forward(self, features: Tensor) -> Tensor:
         self._check_features(features)
-        # one matrix-vector product per run: einsum("ran,rn->ra") bit for bit, without the
-        # cost of parsing the equation on every call
-        q = torch.bmm(self.weight, self._input(features).unsqueeze(-1)).squeeze(-1)
-        return q + self.bias * self.bias_input.unsqueeze(-1) if self.bias is not None else q
+        return self.values(self.net_input(features))
 
     def flat_params(self) -> Tensor:
-        if self.bias is None:
-            return self.weight.view(self.num_runs, -1)
-        return super().flat_params()
+        return self.theta.view(self.num_runs, -1)
 
     def state_part(self, vector: Tensor) -> Tensor:
         """Sum over the action rows: φ(s) for a gradient g, the state trace for an accumulating e.
 
-        ``[runs, P] -> [runs, n (+1 with a bias)]``; used by ``lambda_from="state"``, the reading
-        of eq. 54 with the state features φ_t, φ_{t-1}.
+        ``[runs, P] -> [runs, m]`` (m = n, + 1 with a bias); used by ``lambda_from="state"``, the
+        reading of eq. 54 with the state features φ_t, φ_{t-1}.
         """
-        r, a, n = self.weight.shape
-        state = vector[:, : a * n].reshape(r, a, n).sum(1)
-        if self.bias is None:
-            return state
-        return torch.cat([state, vector[:, a * n :].sum(-1, keepdim=True)], dim=-1)
+        return vector.view(self.num_runs, self.num_actions, self.row_size).sum(1)
 
     def action_rows(self, action: Tensor) -> Tensor:
         """Mask of θ(a_t): row ``action`` of the weights (and its bias), ``[runs, P]``."""
         action = self._check_action(action)
-        onehot = torch.nn.functional.one_hot(action, self.num_actions).to(self.weight.dtype)
-        mask = onehot.unsqueeze(-1).expand_as(self.weight).reshape(self.num_runs, -1)
-        return mask if self.bias is None else torch.cat([mask, onehot], dim=-1)
+        onehot = torch.nn.functional.one_hot(action, self.num_actions).to(self.theta.dtype)
+        return onehot.unsqueeze(-1).expand_as(self.theta).reshape(self.num_runs, -1)
 
     def value_and_grad(self, features: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         self._check_features(features)
         action = self._check_action(action)
-        features = self._input(features)
-        rows = torch.arange(self.num_runs, device=features.device)
-        grad_w = torch.zeros_like(self.weight)
-        grad_w[rows, action] = features
-        q = (self.weight.detach()[rows, action] * features).sum(-1)
-        if self.bias is None:
-            return q, grad_w.view(self.num_runs, -1)
-        q = q + self.bias.detach()[rows, action] * self.bias_input
-        grad_b = torch.zeros_like(self.bias)
-        grad_b[rows, action] = self.bias_input
-        return q, torch.cat([grad_w.view(self.num_runs, -1), grad_b], dim=-1)
+        u = self.net_input(features)
+        rows = torch.arange(self.num_runs, device=u.device)
+        grad = torch.zeros_like(self.theta)
+        grad[rows, action] = u
+        q = torch.linalg.vecdot(self.theta.detach()[rows, action], u)
+        return q, grad.view(self.num_runs, -1)
+
+
+def _merge_weight_and_bias(module, state_dict, prefix, *_args) -> None:
+    """Load a state dict saved before ``theta`` (separate ``weight`` and ``bias`` entries)."""
+    weight = state_dict.pop(prefix + "weight", None)
+    if weight is None:
+        return
+    bias = state_dict.pop(prefix + "bias", None)
+    merged = weight if bias is None else torch.cat([weight, bias[..., None]], -1)
+    state_dict[prefix + "theta"] = merged
 
 
 class EnsembleValue(RunBatchedValue):

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 EPISODE_COLUMNS = [
     "run",
@@ -35,44 +36,81 @@ SAMPLE_COLUMNS = [
 
 
 class EpisodeAccumulator:
-    """Running sums of one episode per run; vectorised over runs with numpy."""
+    """Running sums of one episode per run.
+
+    The learner's measures (Σ|Δθ|, exploration, λ, out-of-bounds λ) stay a tensor on the
+    learner's device, added to with one op per step (:meth:`add_learner`) and read only when an
+    episode ends; the env's (return, steps, reactive share, route errors) are numpy, like the
+    env's outputs.
+    """
 
     FIELDS = ("ret", "steps", "dtheta", "explored", "reactive", "lam", "oob", "pos2", "vec2")
+    LEARNER = ("dtheta", "explored", "lam", "oob")  # columns of :attr:`learner`
+    ENV = ("ret", "steps", "reactive", "pos2", "vec2")
 
-    def __init__(self, runs: int) -> None:
+    def __init__(self, runs: int, device: torch.device | str = "cpu") -> None:
         self.runs = runs
-        for name in self.FIELDS:
+        for name in self.ENV:
             setattr(self, name, np.zeros(runs))
+        self.learner = torch.zeros(len(self.LEARNER), runs, dtype=torch.float64, device=device)
         self.start_time = np.zeros(runs)
 
+    def add_learner(self, measures: torch.Tensor, active: torch.Tensor) -> None:
+        """One step's ``[4, runs]`` learner measures (in :attr:`LEARNER` order), where active."""
+        self.learner.addcmul_(measures, active)
+
+    def add_env(self, reward: np.ndarray, active: np.ndarray, info: dict[str, np.ndarray]) -> None:
+        """One step's env measures (``info``: the homing env's step_info, or empty)."""
+        self.ret += reward * active
+        self.steps += active
+        if info:
+            self.reactive += info["reactive"] * active
+            self.pos2 += info["positional_error"] ** 2 * active
+            self.vec2 += info["vectorial_error"] ** 2 * active
+
+    def _learner_fields(self) -> dict[str, np.ndarray]:
+        values = self.learner.cpu().numpy()
+        return dict(zip(self.LEARNER, values, strict=True))
+
     def reset(self, mask: np.ndarray, now: float) -> None:
-        for name in self.FIELDS:
+        for name in self.ENV:
             getattr(self, name)[mask] = 0.0
+        self.learner[:, torch.as_tensor(mask, device=self.learner.device)] = 0.0
         self.start_time[mask] = now
 
     def state(self) -> dict[str, list[float]]:
-        return {name: getattr(self, name).tolist() for name in (*self.FIELDS, "start_time")}
+        fields = {name: getattr(self, name) for name in self.ENV} | self._learner_fields()
+        return {name: fields[name].tolist() for name in self.FIELDS} | {
+            "start_time": self.start_time.tolist()
+        }
 
     def load_state(self, state: dict[str, list[float]], now: float, elapsed: list[float]) -> None:
-        for name in self.FIELDS:
+        for name in self.ENV:
             setattr(self, name, np.asarray(state[name], dtype=float))
+        learned = torch.tensor([state[name] for name in self.LEARNER], dtype=torch.float64)
+        self.learner.copy_(learned)
         # wall time resumes where it stopped, not where the old process's clock stood
         self.start_time = now - np.asarray(elapsed, dtype=float)
 
-    def row(self, r: int, now: float) -> dict[str, float]:
-        steps = max(self.steps[r], 1.0)
-        return {
-            "return": self.ret[r],
-            "steps": int(self.steps[r]),
-            "sum_abs_dtheta": self.dtheta[r],
-            "wall_time": now - self.start_time[r],
-            "positional_rms": math.sqrt(self.pos2[r] / steps),
-            "vectorial_rms": math.sqrt(self.vec2[r] / steps),
-            "exploration_share": self.explored[r] / steps,
-            "reactive_share": self.reactive[r] / steps,
-            "lambda_mean": self.lam[r] / steps,
-            "lambda_out_of_bounds_share": self.oob[r] / steps,
-        }
+    def rows(self, runs: np.ndarray, now: float) -> dict[int, dict[str, float]]:
+        """The measures of the episodes that just ended in ``runs``, by run."""
+        learned = self._learner_fields()
+        out = {}
+        for r in runs:
+            steps = max(self.steps[r], 1.0)
+            out[int(r)] = {
+                "return": self.ret[r],
+                "steps": int(self.steps[r]),
+                "sum_abs_dtheta": learned["dtheta"][r],
+                "wall_time": now - self.start_time[r],
+                "positional_rms": math.sqrt(self.pos2[r] / steps),
+                "vectorial_rms": math.sqrt(self.vec2[r] / steps),
+                "exploration_share": learned["explored"][r] / steps,
+                "reactive_share": self.reactive[r] / steps,
+                "lambda_mean": learned["lam"][r] / steps,
+                "lambda_out_of_bounds_share": learned["oob"][r] / steps,
+            }
+        return out
 
 
 class RunLogger:

@@ -23,7 +23,6 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDict
 
 from torch_homing.config import register_configs
 from torch_homing.loss import DivergenceError, TDConjLoss
@@ -124,12 +123,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     q = LinearQNetwork(n_features, n_actions, runs, bias=cfg.bias, dtype=dtype, device=device,
                        center=cfg.feature_centering,
                        center_bias=cfg.centering_bias)  # fmt: skip
-    # alpha=1.0 is the SGD lr below; each run's α_ep enters as its step_weight
+    # θ moves by step_weight × the step: each run's α_ep is its step_weight (alpha=1.0)
     loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
                       bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
                       alpha=1.0, lambda_from=cfg.algo.lambda_from,
                       update_rows=cfg.algo.update_rows)  # fmt: skip
-    optimizer = torch.optim.SGD(q.parameters(), lr=1.0)  # α_ep enters per run as step_weight
     policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
 
     # α_ep and ε_ep of every episode number (from 1), looked up per run
@@ -147,14 +145,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         x = torch.as_tensor(array, device=device)
         return (phi.features(x) if phi is not None else x).to(dtype).reshape(runs, n_features)
 
-    def act(feats: torch.Tensor, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    def act(u: torch.Tensor, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         with torch.no_grad():
-            return policy(q(feats), torch.as_tensor(eps, device=device, dtype=dtype))
+            return policy(q.values(u), torch.as_tensor(eps, device=device, dtype=dtype))
 
     # -- state of the loop: fresh, or from a checkpoint --------------------------------------
     fp = fingerprint(cfg, n_features, n_actions)
     completed = np.zeros(runs, dtype=np.int64)  # episodes finished, per run
-    acc = EpisodeAccumulator(runs)
+    acc = EpisodeAccumulator(runs, device)
     total_steps, wall_before = 0, 0.0
     samples: dict[str, list[dict[str, float]]] = {}
     rows: list[dict[str, Any]] = []
@@ -164,7 +162,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         ckpt = load_checkpoint(resume, fp)
         q.load_state_dict(ckpt["q"])
         loss.load_state_dict(ckpt["loss"])
-        optimizer.load_state_dict(ckpt["optimizer"])
         policy.set_rng_state(ckpt["policy_rng"])
         torch.set_rng_state(ckpt["torch_rng"])
         vector.set_states(envs, ckpt["env_states"])
@@ -179,7 +176,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             vector.pause(envs, completed >= episodes)
     else:
         acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
-        action, explored = act(feats, epsilon_of(completed + 1))
+        action, explored = act(q.net_input(feats), epsilon_of(completed + 1))
     logger = RunLogger(run_dir, runs, cfg.logger.tensorboard, cfg.logger.csv, rows, homing)
     sample_eps = {e if e > 0 else (episodes if e == -1 else max(1, episodes // 2))
                   for e in cfg.logger.sample_episodes}  # fmt: skip
@@ -190,7 +187,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         now = time.perf_counter()
         return save_checkpoint(run_dir / CHECKPOINT_NAME, {
             "fingerprint": fp, "config": OmegaConf.to_container(cfg, resolve=True),
-            "q": q.state_dict(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(),
+            "q": q.state_dict(), "loss": loss.state_dict(),
             "policy_rng": policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
             "env_states": vector.get_states(envs), "features": feats.cpu(),
             "action": action.cpu(), "explored": explored.cpu(), "completed": completed.tolist(),
@@ -210,10 +207,16 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     status = "finished"
     checkpoint_every, stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
     in_flight = False  # the envs are already stepping with `action` (sent before learning)
+    u = q.net_input(feats)  # Q's input for s: φ (centred) and the bias input
+    weight = eps_t = active = None  # per run, changed only where an episode ends
     try:
         while (completed < episodes).any():
-            active = completed < episodes
-            alpha, eps = alpha_of(completed + 1), epsilon_of(completed + 1)
+            if weight is None:
+                active = completed < episodes
+                alpha, eps = alpha_of(completed + 1), epsilon_of(completed + 1)
+                weight = torch.as_tensor(alpha * active, device=device, dtype=dtype)
+                eps_t = torch.as_tensor(eps, device=device, dtype=dtype)
+                active_t = torch.as_tensor(active, device=device, dtype=torch.float64)
 
             # -- act in the world; s' is the final observation where an episode ended ---------
             if in_flight:
@@ -221,98 +224,79 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             else:
                 obs, reward, terminated, truncated, info = envs.step(action.cpu().numpy())
             done = terminated | truncated
-            next_feats_np = vector.final_observation(obs, info, done, fkey)
-            next_feats = features(next_feats_np)
-            next_action, next_explored = act(next_feats, eps)
+            next_feats = features(vector.final_observation(obs, info, done, fkey))
+            u_next = q.net_input(next_feats)
+            with torch.no_grad():
+                next_values = q.values(u_next)
+                if not torch.isfinite(next_values).all():
+                    bad = (~torch.isfinite(next_values)).any(-1).nonzero().flatten().tolist()
+                    raise DivergenceError(f"θ became non-finite for runs {bad}")
+                next_action, next_explored = policy(next_values, eps_t)
             # a' is the next action unless an episode ended (its run starts afresh below, from
             # the updated θ): then send it now, and learn while the envs step
             in_flight = pipelined and not done.any() and stop["signal"] is None
             if in_flight:
                 envs.step_async(next_action.cpu().numpy())
 
-            # -- learn: one TD-conj step per run (a frozen run gets weight 0) ---------------
-            td = TensorDict({
-                "features": feats, "action": action, "step_weight":
-                    torch.as_tensor(alpha * active, device=device, dtype=dtype),
-                "next": {"features": next_feats, "action": next_action,
-                         "reward": torch.as_tensor(reward, device=device, dtype=dtype),
-                         "terminated": torch.as_tensor(terminated, device=device),
-                         "done": torch.as_tensor(done, device=device)},
-            }, batch_size=[runs])  # fmt: skip
-            out = loss(td)
-            optimizer.zero_grad()
-            out["loss_td"].backward()
-            optimizer.step()
-            if not _all_finite(q.weight):
-                bad = (~torch.isfinite(q.weight)).flatten(1).any(1).nonzero().flatten().tolist()
-                raise DivergenceError(f"θ became non-finite for runs {bad}")
+            # -- learn: one TD-conj step per run, θ in place (a frozen run has weight 0) ------
+            step = loss.step_(
+                u, action, torch.as_tensor(reward, device=device, dtype=dtype),
+                torch.as_tensor(terminated, device=device), torch.as_tensor(done, device=device),
+                next_values, next_action, weight,
+            )  # fmt: skip
             total_steps += 1
-            q.observe_features(feats, torch.as_tensor(active, device=device))
+            q.observe_features(feats, active_t)
 
-            # -- measure ----------------------------------------------------------------------
-            delta = out["td_error"].detach().cpu().numpy()
-            lam = out["lambda"].cpu().numpy()
-            trace_l1 = loss.applied_trace().abs().sum(-1).cpu().numpy()
-            acc.ret += reward * active
-            acc.steps += active
-            acc.dtheta += alpha * active * np.abs(delta) * trace_l1
-            acc.explored += explored.cpu().numpy() * active
-            acc.lam += lam * active
-            acc.oob += out["lambda_clipped"].cpu().numpy() * active
-            if homing:
-                step_info = vector.step_info(info, done)
-                step_info["nrb"] = vector.final_observation(obs, info, done, "nrb").reshape(-1)
-                acc.reactive += step_info["reactive"] * active
-                acc.pos2 += step_info["positional_error"] ** 2 * active
-                acc.vec2 += step_info["vectorial_error"] ** 2 * active
-            for r in sample_runs:
-                if active[r] and completed[r] + 1 in sample_eps:
-                    pose = step_info["pose"][r] if homing else (math.nan,) * 3
-                    samples.setdefault(f"{r}:{completed[r] + 1}", []).append({
-                        "t": int(acc.steps[r]), "alpha": float(alpha[r]), "epsilon": float(eps[r]),
-                        "td_error": float(delta[r]), "lambda": float(lam[r]),
-                        "lambda_raw": float(out["lambda_raw"][r]), "action": int(action[r]),
-                        "explored": int(explored[r]), "reward": float(reward[r]),
-                        "reactive": int(step_info["reactive"][r]) if homing else 0,
-                        "nrb": float(step_info["nrb"][r]) if homing else math.nan,
-                        "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]),
-                    })  # fmt: skip
+            # -- measure: sums per run, read where an episode ends ----------------------------
+            step_info = vector.step_info(info, done) if homing else {}
+            acc.add_env(reward, active, step_info)
+            acc.add_learner(torch.stack([
+                weight * step.td_error.abs() * loss.applied_trace_l1(), explored,
+                step.lam, step.out_of_bounds | step.degenerate]), active_t)  # fmt: skip
+            if sampling := [r for r in sample_runs if active[r] and completed[r] + 1 in sample_eps]:
+                if homing:
+                    step_info["nrb"] = vector.final_observation(obs, info, done, "nrb").reshape(-1)
+                _sample(samples, sampling, completed, acc.steps, alpha, eps, step, action,
+                        explored, reward, step_info)  # fmt: skip
 
             # -- episode ends: log the row, start the next episode with its own ε -------------
             ended = done & active
             if ended.any():
                 now = time.perf_counter()
                 sigma2 = vector.sigma2(envs) if homing else [math.nan] * runs
-                for r in np.flatnonzero(ended):
+                for r, measures in acc.rows(np.flatnonzero(ended), now).items():
                     ep = int(completed[r]) + 1
-                    row = {"run": int(r), "episode": ep, "success": int(terminated[r]),
+                    row = {"run": r, "episode": ep, "success": int(terminated[r]),
                            "alpha": float(alpha[r]), "epsilon": float(eps[r]),
                            "sigma2": float(sigma2[r]), "total_steps": total_steps,
-                           **acc.row(r, now)}  # fmt: skip
+                           **measures}  # fmt: skip
                     logger.log_episode(row)
                     if f"{r}:{ep}" in samples:
-                        logger.log_sample_episode(int(r), ep, samples.pop(f"{r}:{ep}"))
+                        logger.log_sample_episode(r, ep, samples.pop(f"{r}:{ep}"))
                     progress.update(1)
                     progress.set_postfix(
-                        run=int(r),
+                        run=r,
                         ret=f"{row['return']:.1f}",
                         steps=row["steps"],
                         sps=f"{total_steps / max(now - t0, 1e-9):.0f}",
                     )
                 completed[ended] += 1
+                weight = None  # α_ep, ε_ep and the active runs change
                 acc.reset(ended, now)
                 q.end_episode(torch.as_tensor(ended, device=device))
                 if (completed[ended] >= episodes).any():  # a run is done: its env stops
                     vector.pause(envs, completed >= episodes)  # (the evaluation's reset wakes it)
-            feats = features(vector.observation(obs, fkey))  # the reset obs where an episode ended
-            if done.any():
+            if done.any():  # the reset observation where an episode ended
+                feats = features(vector.observation(obs, fkey))
+                u = q.net_input(feats)
                 fresh_action, fresh_explored = act(
-                    feats, epsilon_of(np.minimum(completed + 1, episodes))
+                    u, epsilon_of(np.minimum(completed + 1, episodes))
                 )
                 done_t = torch.as_tensor(done, device=device)
                 action = torch.where(done_t, fresh_action, next_action)
                 explored = torch.where(done_t, fresh_explored, next_explored)
             else:
+                feats, u = next_feats, u_next
                 action, explored = next_action, next_explored
 
             # -- checkpoint, stop -------------------------------------------------------------
@@ -360,12 +344,21 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     return results
 
 
-def _all_finite(x: torch.Tensor) -> bool:
-    """``isfinite(x).all()`` in one pass: a float64 sum of float32 (or smaller) values is
-    finite exactly when all of them are (it cannot overflow); ~5x faster at 32 runs."""
-    if x.dtype in (torch.float32, torch.float16, torch.bfloat16):
-        return bool(torch.isfinite(x.sum(dtype=torch.float64)))
-    return bool(torch.isfinite(x).all())
+def _sample(samples, runs, completed, steps, alpha, eps, step, action, explored, reward, info):
+    """Append this step of each sampled run to its sample episode (SAMPLE_COLUMNS)."""
+    values = {k: getattr(step, k).tolist() for k in ("td_error", "lam", "lam_raw")}
+    action, explored = action.tolist(), explored.tolist()
+    for r in runs:
+        pose = info["pose"][r] if "pose" in info else (math.nan,) * 3
+        samples.setdefault(f"{r}:{completed[r] + 1}", []).append({
+            "t": int(steps[r]), "alpha": float(alpha[r]), "epsilon": float(eps[r]),
+            "td_error": values["td_error"][r], "lambda": values["lam"][r],
+            "lambda_raw": values["lam_raw"][r], "action": action[r],
+            "explored": int(explored[r]), "reward": float(reward[r]),
+            "reactive": int(info["reactive"][r]) if "reactive" in info else 0,
+            "nrb": float(info["nrb"][r]) if "nrb" in info else math.nan,
+            "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]),
+        })  # fmt: skip
 
 
 def _next_multiple(value: int, every: int) -> int:

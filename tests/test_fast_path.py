@@ -1,0 +1,139 @@
+"""The trainer's fast path (``TDConjLoss.step_``, θ in place) against the public TorchRL path
+(``TDConjLoss.forward`` + SGD at lr = 1): the same kernel, so the same bits, for every λ form,
+trace kind and reading; and both against the generic dense path (any Q, by autograd)."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+import torch
+from torch import nn
+
+from torch_homing import LinearQNetwork, TDConjLoss
+from torch_homing.conj import LAMBDA_FORMS, TRACE_KINDS
+from torch_homing.qnet import EnsembleValue
+
+READINGS = {"gradient": ("gradient", "all"), "paper": ("state", "taken")}
+RUNS, N, ACTIONS, STEPS = 3, 6, 3, 200
+
+
+def episode_stream(seed: int, dtype=torch.float64):
+    """Sarsa transitions of RUNS runs whose episodes end now and then (terminated or truncated):
+    s' of one step is s of the next, a' of one step is a of the next, except after an end."""
+    g = torch.Generator().manual_seed(seed)
+    feats = torch.rand(RUNS, N, generator=g, dtype=dtype)
+    action = torch.randint(ACTIONS, (RUNS,), generator=g)
+    for _ in range(STEPS):
+        next_feats = torch.rand(RUNS, N, generator=g, dtype=dtype)
+        next_action = torch.randint(ACTIONS, (RUNS,), generator=g)
+        end = torch.rand(RUNS, generator=g)
+        terminated, truncated = end < 0.04, (end >= 0.04) & (end < 0.07)
+        reward = -torch.rand(RUNS, generator=g, dtype=dtype)
+        weight = 0.02 + 0.05 * torch.rand(RUNS, generator=g, dtype=dtype)
+        yield (
+            feats,
+            action,
+            reward,
+            terminated,
+            terminated | truncated,
+            next_feats,
+            next_action,
+            weight,
+        )
+        done = terminated | truncated
+        feats = torch.where(done.unsqueeze(-1), torch.rand(RUNS, N, generator=g, dtype=dtype),
+                            next_feats)  # fmt: skip
+        action = torch.where(done, torch.randint(ACTIONS, (RUNS,), generator=g), next_action)
+
+
+def make(form: str, trace: str, reading: str, bias: bool, center: bool = False):
+    lambda_from, update_rows = READINGS[reading]
+    q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, center=center, dtype=torch.float64)
+    loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
+                      lambda_from=lambda_from, update_rows=update_rows)  # fmt: skip
+    return q, loss
+
+
+def transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight):
+    from tensordict import TensorDict
+
+    return TensorDict({
+        "features": feats, "action": action, "step_weight": weight,
+        "next": {"features": next_feats, "action": next_action, "reward": reward.unsqueeze(-1),
+                 "done": done.unsqueeze(-1), "terminated": terminated.unsqueeze(-1)},
+    }, batch_size=[RUNS])  # fmt: skip
+
+
+CASES = list(itertools.product(LAMBDA_FORMS, TRACE_KINDS, READINGS, (False, True)))
+
+
+@pytest.mark.parametrize("form,trace,reading,bias", CASES)
+def test_step_in_place_equals_forward_and_sgd_bit_for_bit(form, trace, reading, bias):
+    q_fast, fast = make(form, trace, reading, bias)
+    q_sgd, slow = make(form, trace, reading, bias)
+    opt = torch.optim.SGD(q_sgd.parameters(), lr=1.0)
+    for feats, action, reward, terminated, done, next_feats, next_action, weight in episode_stream(
+        hash((form, trace, reading)) % 1000
+    ):
+        with torch.no_grad():
+            u, u_next = q_fast.net_input(feats), q_fast.net_input(next_feats)
+            step = fast.step_(u, action, reward, terminated, done, q_fast.values(u_next),
+                              next_action, weight)  # fmt: skip
+        opt.zero_grad()
+        out = slow(transition_td(feats, action, reward, terminated, done, next_feats,
+                                 next_action, weight))  # fmt: skip
+        out["loss_td"].backward()
+        opt.step()
+        assert torch.equal(step.td_error, out["td_error"])
+        assert torch.equal(step.lam, out["lambda"])
+    assert torch.equal(q_fast.theta, q_sgd.theta)
+    assert torch.equal(fast.trace, slow.trace)
+    assert q_fast.theta.abs().sum() > 0
+    for name in ("u_prev", "a_prev", "delta_prev", "has_prev", "n_out_of_bounds", "n_degenerate"):
+        assert torch.equal(getattr(fast, name), getattr(slow, name)), name
+
+
+@pytest.mark.parametrize("form,trace", list(itertools.product(LAMBDA_FORMS, TRACE_KINDS)))
+def test_linear_kernel_matches_the_generic_dense_path(form, trace):
+    """The row kernel of a LinearQNetwork and autograd's flattened g over a vmapped nn.Linear
+    (no bias) compute the same TD(λ_t), to rounding."""
+    q_lin, lin = make(form, trace, "gradient", bias=False)
+    q_gen = EnsembleValue(lambda: nn.Linear(N, ACTIONS, bias=False, dtype=torch.float64),
+                          num_runs=RUNS, in_features=N, num_actions=ACTIONS)  # fmt: skip
+    with torch.no_grad():
+        q_gen.p0.zero_()
+    gen = TDConjLoss(q_gen, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0)
+    opts = [torch.optim.SGD(m.parameters(), lr=1.0) for m in (q_lin, q_gen)]
+    for values in episode_stream(7):
+        for loss, opt in zip((lin, gen), opts, strict=True):
+            opt.zero_grad()
+            loss(transition_td(*values))["loss_td"].backward()
+            opt.step()
+    torch.testing.assert_close(q_lin.weight.detach(), q_gen.p0.detach(), rtol=1e-9, atol=1e-9)
+    torch.testing.assert_close(lin.trace, gen.trace, rtol=1e-9, atol=1e-9)
+
+
+def test_old_checkpoints_with_weight_bias_and_dense_gradient_load():
+    """A state dict from before θ was one tensor (``weight``, ``bias``, a dense ``grad_prev``
+    in the [W | b] layout) loads into the same θ, trace and last gradient."""
+    q, loss = make("hs", "accumulating", "gradient", bias=True)
+    for values in itertools.islice(episode_stream(3), 20):
+        with torch.no_grad():
+            u, u_next = q.net_input(values[0]), q.net_input(values[5])
+            loss.step_(u, values[1], values[2], values[3], values[4], q.values(u_next),
+                       values[6], values[7])  # fmt: skip
+    state = loss.state_dict()
+    theta = state.pop("value_network.theta")
+    old = dict(state)
+    old["value_network.weight"], old["value_network.bias"] = theta[..., :N], theta[..., N]
+    rows = loss.trace.view(RUNS, ACTIONS, N + 1)
+    old["trace"] = torch.cat([rows[..., :N].reshape(RUNS, -1), rows[..., N]], -1)
+    grad = torch.zeros(RUNS, ACTIONS, N + 1, dtype=torch.float64)
+    grad[torch.arange(RUNS), loss.a_prev] = loss.u_prev
+    old["grad_prev"] = torch.cat([grad[..., :N].reshape(RUNS, -1), grad[..., N]], -1)
+    del old["u_prev"], old["a_prev"]
+    q2, loss2 = make("hs", "accumulating", "gradient", bias=True)
+    loss2.load_state_dict(old)
+    assert torch.equal(q2.theta, q.theta) and torch.equal(loss2.trace, loss.trace)
+    assert torch.equal(loss2.u_prev, loss.u_prev) and torch.equal(loss2.a_prev, loss.a_prev)
