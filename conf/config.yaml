@@ -9,7 +9,7 @@ defaults:
   - tuning: paper     # Table 1; tuning=calibrated: what learns in this world (docs/learning.md)
   # -m sweeps run their jobs in parallel processes, one per core (the joblib launcher's default
   # n_jobs=-1; set hydra.launcher.n_jobs=N to change it). Any other Hydra launcher is a config
-  # choice: hydra/launcher=submitit_local or submitit_slurm (docs/results.md, "Scaling out").
+  # choice: hydra/launcher=submitit_local or submitit_slurm (docs/cluster.md).
   - override hydra/launcher: joblib
   - _self_
 

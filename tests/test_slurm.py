@@ -1,0 +1,204 @@
+"""hydra/launcher=submitit_slurm against a real SLURM: docs/cluster.md's recipe, run as written.
+
+A one-node cluster (scripts/slurm_local.sh: munged, slurmctld, slurmd on 127.0.0.1) is brought
+up for the module and torn down after it, also when a test fails. Debian's packages are installed
+when missing (as root, where apt-get works); otherwise the module skips and names what is missing.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pickle
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from torch_homing.config import register_configs
+
+pytestmark = pytest.mark.slow
+register_configs()
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = ROOT / "scripts" / "slurm_local.sh"
+DOC = ROOT / "docs" / "cluster.md"
+MARKER = "<!-- tests/test_slurm.py runs the homing-train command of the next block -->"
+PACKAGES = ["slurmctld", "slurmd", "slurm-client", "munge"]
+TOOLS = ["munged", "slurmctld", "slurmd", "sinfo", "sbatch", "squeue", "scancel", "scontrol"]
+INSTALL = ["apt-get", "install", "-y", "-qq", "--no-install-recommends", *PACKAGES]
+APT_LOCK = ["-o", "DPkg::Lock::Timeout=60"]
+
+
+def recipe_block(after: str = MARKER) -> list[str]:
+    """The lines of docs/cluster.md's bash block after `after`, backslash continuations joined."""
+    text = DOC.read_text()
+    assert after in text, f"{DOC} lost {after!r}"
+    block = text.split(after, 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
+    return block.replace("\\\n", " ").splitlines()
+
+
+def recipe_args(after: str = MARKER) -> list[str]:
+    """The arguments of the block's `.venv/bin/homing-train` command."""
+    (line,) = [ln for ln in recipe_block(after) if ln.startswith(".venv/bin/homing-train ")]
+    return shlex.split(line, comments=True)[1:]
+
+
+def homing_train() -> list[str]:
+    script = Path(sys.executable).parent / "homing-train"
+    return (
+        [str(script)] if script.exists() else [sys.executable, "-m", "torch_homing.trainers.train"]
+    )
+
+
+def missing_tools() -> list[str]:
+    return [tool for tool in TOOLS if shutil.which(tool) is None]
+
+
+def install_slurm() -> float:
+    """Install the Debian packages if a tool is missing; the seconds it took (0: none missing)."""
+    missing = missing_tools()
+    if not missing:
+        return 0.0
+    how = "apt-get install -y --no-install-recommends " + " ".join(PACKAGES)
+    if os.geteuid() != 0 or shutil.which("apt-get") is None:
+        pytest.skip(f"SLURM is not installed ({', '.join(missing)} missing) and this is not root "
+                    f"with apt-get; to run this test: {how}")  # fmt: skip
+    start = time.monotonic()
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    # Packages must not start system services: policy-rc.d says no while we install.
+    policy = Path("/usr/sbin/policy-rc.d")
+    made_policy = not policy.exists()
+    if made_policy:
+        policy.write_text("#!/bin/sh\nexit 101\n")
+        policy.chmod(0o755)
+    try:
+        proc = subprocess.run(["apt-get", *APT_LOCK, *INSTALL[1:]], capture_output=True,
+                              text=True, env=env, timeout=300)  # fmt: skip
+        if proc.returncode != 0:  # a fresh image has no package lists yet
+            subprocess.run(["apt-get", *APT_LOCK, "update", "-qq"], capture_output=True,
+                           text=True, env=env, timeout=300)  # fmt: skip
+            proc = subprocess.run(["apt-get", *APT_LOCK, *INSTALL[1:]], capture_output=True,
+                                  text=True, env=env, timeout=300)  # fmt: skip
+    finally:
+        if made_policy:
+            policy.unlink()
+    if proc.returncode != 0 or missing_tools():
+        pytest.skip(f"SLURM could not be installed ({', '.join(missing_tools())} missing); "
+                    f"`{how}` said: {(proc.stdout + proc.stderr)[-800:]}")  # fmt: skip
+    return time.monotonic() - start
+
+
+def slurm_local(action: str, env: dict[str, str]) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(SCRIPT), action], capture_output=True, text=True, env=env,
+                          timeout=120)  # fmt: skip
+
+
+def daemon_pids(state: Path) -> list[int]:
+    files = [state / "slurmctld.pid", state / "slurmd.pid", state / "munge" / "munged.pid"]
+    return [int(f.read_text()) for f in files if f.is_file()]
+
+
+def alive(pid: int) -> bool:
+    try:
+        return "(zombie)" not in Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """SLURM_CONF of a cluster that is up and idle; `down` afterwards, whatever happened."""
+    if os.geteuid() != 0:
+        pytest.skip("a local SLURM needs root (slurmd starts the jobs as their submitter)")
+    installed_s = install_slurm()
+    state = tmp_path_factory.mktemp("slurm")
+    env = {**os.environ, "SLURM_LOCAL_DIR": str(state)}
+    env.pop("SLURM_CONF", None)
+    start = time.monotonic()
+    try:
+        up = slurm_local("up", env)
+        assert up.returncode == 0, up.stdout + up.stderr
+        print(f"\nslurm install {installed_s:.1f} s, up {time.monotonic() - start:.1f} s")
+        yield {**env, "SLURM_CONF": str(state / "slurm.conf")}
+    finally:
+        pids = daemon_pids(state)
+        down = slurm_local("down", env)
+        assert down.returncode == 0, down.stdout + down.stderr
+        assert not state.exists(), "down left its folder behind"
+        assert not [p for p in pids if alive(p)], f"down left daemons running: {pids}"
+
+
+@pytest.fixture(scope="module")
+def sweep(cluster, tmp_path_factory) -> Path:
+    """docs/cluster.md's sweep, submitted from a scratch folder; that folder's sweep dir."""
+    work = tmp_path_factory.mktemp("slurm_sweep")
+    start = time.monotonic()
+    command = [*homing_train(), *recipe_args()]
+    proc = subprocess.run(command, cwd=work, capture_output=True, text=True, env=cluster,
+                          timeout=300)  # fmt: skip
+    log = (proc.stdout + proc.stderr)[-4000:]
+    assert proc.returncode == 0, log
+    assert "Submitit 'slurm' sweep output dir" in log
+    print(f"\nslurm sweep {time.monotonic() - start:.1f} s")
+    return work / "outputs" / "slurm-demo"
+
+
+def test_the_recipe_is_the_one_the_test_runs():
+    lines = recipe_block()
+    assert lines[0].startswith("bash scripts/slurm_local.sh up")
+    assert lines[-1].startswith("bash scripts/slurm_local.sh down")
+    argv = recipe_args()
+    assert "hydra/launcher=submitit_slurm" in argv and "seed=0,1" in argv
+    assert "hydra.sweep.dir=outputs/slurm-demo" in argv
+
+
+def test_the_real_cluster_recipe_composes_with_the_same_launcher_keys():
+    local, real = recipe_args(), recipe_args(after="## On a real cluster")
+    keys = {arg.split("=", 1)[0] for arg in local if arg.startswith("hydra.launcher.")}
+    assert keys == {arg.split("=", 1)[0] for arg in real if arg.startswith("hydra.launcher.")}
+    assert local[0] == real[0] == "-m"
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        cfg = compose("config", overrides=real[1:], return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher")
+    assert (launcher.partition, launcher.cpus_per_task, launcher.mem_gb) == ("cpu", 2, 8)
+    assert (launcher.timeout_min, launcher.max_num_timeout) == (1080, 3)
+    assert list(launcher.setup) == ["export MUJOCO_GL=egl"]
+
+
+def test_slurm_ran_both_array_tasks_to_completion(sweep, cluster):
+    proc = subprocess.run(["squeue", "-t", "all", "-h", "-o", "%i %T %N"], capture_output=True,
+                          text=True, env=cluster, timeout=30)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    (array,) = {p.parent.name.split("_")[0] for p in (sweep / ".submitit").glob("*/*_result.pkl")}
+    assert sorted(proc.stdout.split("\n")[:-1]) == [f"{array}_{i} COMPLETED localhost"
+                                                    for i in (0, 1)]  # fmt: skip
+
+
+def test_submitit_collected_both_jobs_results(sweep):
+    jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
+    assert jobs == ["0_td_conj_hs_seed0", "1_td_conj_hs_seed1"]
+    returned = {}
+    for pkl in sorted((sweep / ".submitit").glob("*/*_result.pkl")):
+        with open(pkl, "rb") as f:
+            outcome, job_return = pickle.load(f)
+        assert outcome == "success", job_return
+        returned[job_return.cfg.seed] = job_return.return_value
+        out = pkl.with_name(pkl.name.replace("_result.pkl", "_log.out")).read_text()
+        assert f"JobEnvironment(job_id={pkl.parent.name}, hostname=" in out  # a SLURM task
+    assert sorted(returned) == [0, 1]
+    for job in jobs:
+        folder = sweep / job
+        with open(folder / "episodes.csv") as f:
+            assert len(list(csv.DictReader(f))) == 2  # runs=1 x episodes=2
+        results = json.loads((folder / "results.json").read_text())
+        assert results["status"] == "finished" and results["completed"] == [2]
+        seed = int(job.rsplit("seed", 1)[1])
+        assert returned[seed] == results["evaluation"]["train_start"]["mean_steps"]
