@@ -124,6 +124,7 @@ up() {
     echo "slurm_local: already up ($DIR)"
   else
     stop_daemons
+    rm -rf "$DIR/ctld" "$DIR/slurmd"  # a fresh queue: no job of a cluster that died comes back
     mkdir -p "$DIR"/{munge,ctld,slurmd,log}
     chmod 0711 "$DIR/munge"  # munged: clients of any user reach the socket; the key stays 0400
     pick_ports
@@ -144,7 +145,8 @@ up() {
   case "$state" in
     idle | mixed | allocated) ;;
     *) tail -n 20 "$DIR"/log/*.log >&2 || true
-       die "node localhost is '${state:-unknown}' after 30 s (logs above, in $DIR/log)" ;;
+       stop_daemons
+       die "node localhost is '${state:-unknown}' after 30 s; daemons stopped (logs above, in $DIR/log)" ;;
   esac
   echo "slurm_local: up, node localhost $state, partition $PARTITION, SLURM_CONF=$CONF"
 }
