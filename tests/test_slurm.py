@@ -61,8 +61,12 @@ def missing_tools() -> list[str]:
     return [tool for tool in TOOLS if shutil.which(tool) is None]
 
 
-def install_slurm() -> float:
-    """Install the Debian packages if a tool is missing; the seconds it took (0: none missing)."""
+def install_slurm(budget_s: float = 180.0) -> float:
+    """Install the Debian packages if a tool is missing; the seconds it took (0: none missing).
+
+    Skips, naming what is missing and why, where that cannot be done: not root, no apt-get, apt
+    failing (no network, a held lock) or slower than `budget_s` in all (CI time is bounded).
+    """
     missing = missing_tools()
     if not missing:
         return 0.0
@@ -72,6 +76,12 @@ def install_slurm() -> float:
                     f"with apt-get; to run this test: {how}")  # fmt: skip
     start = time.monotonic()
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+
+    def apt(*args: str) -> subprocess.CompletedProcess:
+        left = budget_s - (time.monotonic() - start)
+        return subprocess.run(["apt-get", *APT_LOCK, *args], capture_output=True, text=True,
+                              env=env, timeout=max(left, 1))  # fmt: skip
+
     # Packages must not start system services: policy-rc.d says no while we install.
     policy = Path("/usr/sbin/policy-rc.d")
     made_policy = not policy.exists()
@@ -79,19 +89,19 @@ def install_slurm() -> float:
         policy.write_text("#!/bin/sh\nexit 101\n")
         policy.chmod(0o755)
     try:
-        proc = subprocess.run(["apt-get", *APT_LOCK, *INSTALL[1:]], capture_output=True,
-                              text=True, env=env, timeout=300)  # fmt: skip
+        proc = apt(*INSTALL[1:])
         if proc.returncode != 0:  # a fresh image has no package lists yet
-            subprocess.run(["apt-get", *APT_LOCK, "update", "-qq"], capture_output=True,
-                           text=True, env=env, timeout=300)  # fmt: skip
-            proc = subprocess.run(["apt-get", *APT_LOCK, *INSTALL[1:]], capture_output=True,
-                                  text=True, env=env, timeout=300)  # fmt: skip
+            apt("update", "-qq")
+            proc = apt(*INSTALL[1:])
+        said = (proc.stdout + proc.stderr)[-800:]
+    except subprocess.TimeoutExpired:
+        said = f"nothing within {budget_s:.0f} s"
     finally:
         if made_policy:
             policy.unlink()
-    if proc.returncode != 0 or missing_tools():
+    if missing_tools():
         pytest.skip(f"SLURM could not be installed ({', '.join(missing_tools())} missing); "
-                    f"`{how}` said: {(proc.stdout + proc.stderr)[-800:]}")  # fmt: skip
+                    f"`{how}` said: {said}")  # fmt: skip
     return time.monotonic() - start
 
 
