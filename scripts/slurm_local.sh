@@ -55,7 +55,13 @@ pick_ports() {
   die "no two free ports found on 127.0.0.1"
 }
 
-pid_alive() { [ -f "$1" ] && kill -0 "$(cat "$1")" 2>/dev/null; }
+# The pid in pid file $1 if that process still runs and is the daemon $2 (a recycled pid is not).
+daemon_pid() {
+  local pid
+  pid=$(cat "$1" 2>/dev/null) || return 1
+  [ "$(cat "/proc/$pid/comm" 2>/dev/null)" = "$2" ] && echo "$pid"
+}
+pid_alive() { daemon_pid "$@" >/dev/null; }
 
 node_state() { on_cluster sinfo -h -N -n localhost -o %T 2>/dev/null | head -1; }
 
@@ -108,7 +114,7 @@ EOF
 }
 
 start_munge() {
-  pid_alive "$DIR/munge/munged.pid" && return
+  pid_alive "$DIR/munge/munged.pid" munged && return
   [ -f "$DIR/munge/munge.key" ] || {
     dd if=/dev/urandom of="$DIR/munge/munge.key" bs=1024 count=1 status=none
     chmod 0400 "$DIR/munge/munge.key"
@@ -120,12 +126,14 @@ start_munge() {
 
 up() {
   need_tools
-  if [ -f "$CONF" ] && pid_alive "$DIR/slurmctld.pid" && pid_alive "$DIR/slurmd.pid"; then
+  if [ -f "$CONF" ] && pid_alive "$DIR/munge/munged.pid" munged &&
+    pid_alive "$DIR/slurmctld.pid" slurmctld && pid_alive "$DIR/slurmd.pid" slurmd; then
     echo "slurm_local: already up ($DIR)"
   else
     stop_daemons
     rm -rf "$DIR/ctld" "$DIR/slurmd"  # a fresh queue: no job of a cluster that died comes back
     mkdir -p "$DIR"/{munge,ctld,slurmd,log}
+    touch "$DIR/.slurm_local"  # `down` removes only a folder with this mark
     chmod 0711 "$DIR/munge"  # munged: clients of any user reach the socket; the key stays 0400
     pick_ports
     write_conf
@@ -159,9 +167,9 @@ cluster_pids() {
     self+="$p "
     p=$(awk '{print $4}' "/proc/$p/stat" 2>/dev/null || echo 0)
   done
-  for f in "$DIR/slurmd.pid" "$DIR/slurmctld.pid" "$DIR/munge/munged.pid"; do
-    if [ -f "$f" ]; then cat "$f"; fi
-  done
+  daemon_pid "$DIR/slurmd.pid" slurmd || true
+  daemon_pid "$DIR/slurmctld.pid" slurmctld || true
+  daemon_pid "$DIR/munge/munged.pid" munged || true
   for f in /proc/[0-9]*/environ; do
     pid=${f#/proc/}
     pid=${pid%/environ}
@@ -178,7 +186,7 @@ cluster_pids() {
 
 stop_daemons() {
   local pids i
-  if [ -f "$CONF" ] && pid_alive "$DIR/slurmctld.pid"; then
+  if [ -f "$CONF" ] && pid_alive "$DIR/slurmctld.pid" slurmctld; then
     on_cluster scancel --full "--partition=$PARTITION" 2>/dev/null || true
   fi
   pids=$(cluster_pids | sort -u)
@@ -194,7 +202,7 @@ stop_daemons() {
 
 down() {
   [ -d "$DIR" ] || { echo "slurm_local: down (nothing at $DIR)"; return; }
-  [ -f "$CONF" ] || [ -d "$DIR/munge" ] || die "$DIR was not made by this script; not removing it"
+  [ -f "$DIR/.slurm_local" ] || die "$DIR was not made by this script (no .slurm_local): not touching it"
   stop_daemons
   rm -rf "$DIR"
   echo "slurm_local: down, $DIR removed"
