@@ -212,3 +212,50 @@ def test_submitit_collected_both_jobs_results(sweep):
         assert results["status"] == "finished" and results["completed"] == [2]
         seed = int(job.rsplit("seed", 1)[1])
         assert returned[seed] == results["evaluation"]["train_start"]["mean_steps"]
+
+
+def job_pids(conf: Path) -> list[int]:
+    """Processes that run a job of the cluster at `conf` (SLURM_CONF and SLURM_JOB_ID set)."""
+    found = []
+    for environ in Path("/proc").glob("[0-9]*/environ"):
+        try:
+            variables = environ.read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"SLURM_CONF={conf}".encode() in variables and any(
+            v.startswith(b"SLURM_JOB_ID=") for v in variables
+        ):
+            found.append(int(environ.parent.name))
+    return found
+
+
+def test_down_stops_a_running_job_and_every_daemon(tmp_path):
+    """A second cluster beside the module's: `up` twice, a job running, `down` twice."""
+    if os.geteuid() != 0:
+        pytest.skip("a local SLURM needs root (slurmd starts the jobs as their submitter)")
+    install_slurm()
+    state = tmp_path / "second"
+    env = {**os.environ, "SLURM_LOCAL_DIR": str(state)}
+    env.pop("SLURM_CONF", None)
+    conf = state / "slurm.conf"
+    try:
+        assert slurm_local("up", env).returncode == 0
+        again = slurm_local("up", env)
+        assert again.returncode == 0 and "already up" in again.stdout
+        client = {**env, "SLURM_CONF": str(conf)}
+        sbatch = ["sbatch", "--parsable", "-o", "/dev/null", "--wrap", "srun sleep 300"]
+        job = subprocess.run(sbatch, capture_output=True, text=True, env=client, timeout=30)
+        assert job.returncode == 0, job.stderr
+        for _ in range(60):
+            if len(job_pids(conf)) >= 2:  # the batch shell and the step's sleep
+                break
+            time.sleep(0.5)
+        running = job_pids(conf)
+        assert len(running) >= 2, "the job never started"
+    finally:
+        pids = daemon_pids(state)
+        down = slurm_local("down", env)
+    assert down.returncode == 0, down.stdout + down.stderr
+    assert len(pids) == 3 and not [p for p in pids + running if alive(p)]
+    assert not state.exists() and job_pids(conf) == []
+    assert "nothing at" in slurm_local("down", env).stdout
