@@ -153,8 +153,8 @@ def sweep(cluster, tmp_path_factory) -> Path:
     command = [*homing_train(), *recipe_args()]
     proc = subprocess.run(command, cwd=work, capture_output=True, text=True, env=cluster,
                           timeout=300)  # fmt: skip
-    log = (proc.stdout + proc.stderr)[-4000:]
-    assert proc.returncode == 0, log
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-4000:]
     assert "Submitit 'slurm' sweep output dir" in log
     print(f"\nslurm sweep {time.monotonic() - start:.1f} s")
     return work / "outputs" / "slurm-demo"
