@@ -42,12 +42,15 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_default  # noqa: E402
 import bench_env  # noqa: E402
 import bench_learner  # noqa: E402
 import bench_train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-TARGETS = {"loop_to_env": 0.85, "batched10_to_separate10": 0.10, "env_to_bare": 0.70}
+TARGETS = {"loop_to_env": 0.90, "batched10_to_separate10": 0.10, "env_to_bare": 0.70,
+           "learner_to_frame_runs1": 0.25, "learner_to_frame_runs32": 0.50,
+           "default_cores_used": 1.6, "default_speedup": 3.0}  # fmt: skip
 # steps per episode of the sweep's projection: a learned policy, and the 1000-step time limit
 STEPS_LEARNED, STEPS_TRUNCATED = 160, 1000
 CALIBRATION_CSVS = sorted((ROOT / "docs" / "data" / "calibration").glob("*table1_500ep*.csv"))
@@ -250,6 +253,13 @@ def ratios(r: dict, cores: int) -> dict:
         )
     cpu = env["cpu_time"]
     out["env_to_bare_1_process_cpu_time"] = _ratio(cpu["env_steps_per_s"], cpu["bare_render_fps"])
+    frame = 1.0 / cpu["bare_render_fps"]  # one bare render frame, CPU seconds
+    for runs in ("1", "32"):  # learner + policy per call against one frame
+        out[f"learner_to_frame_runs{runs}"] = _ratio(lrn["batched_s"][runs], frame)
+    if "default_run" in r:
+        d = r["default_run"]
+        out["default_cores_used"] = d["median"]["after"]["cores_used"]
+        out["default_speedup"] = d["speedup"]
     return out
 
 
@@ -305,11 +315,25 @@ def print_report(r: dict, cores: int) -> None:
         print(f"\nCUDA: skipped — {r['cuda']['reason']}")
     else:
         print(f"\nCUDA: {r['cuda']['device']} (learner above; features batched per call)")
+    if "default_run" in r:
+        d = r["default_run"]
+        print(
+            f"\nthe default homing-train ({d['runs']} runs x {d['episodes']} x {d['steps']} "
+            f"steps), {len(d['rounds']['after'])} rounds in turns with {d['baseline']}:"
+        )
+        for label in ("before", "after"):
+            m = d["median"][label]
+            print(f"  {label:>7} {m['agent_steps_per_s']:8,.0f} agent-steps/s "
+                  f"{m['cores_used']:6.2f} cores")  # fmt: skip
     print("\nratios (this run)                          value   target")
     rat = r["ratios"]
     for key, val in rat.items():
         if "in_1_process" in key:
             tgt = "(against the envs in one process: no target)"
+        elif key.startswith("learner_to_frame"):
+            tgt = f"<= {TARGETS[key]:.2f}"
+        elif key.startswith("default_"):
+            tgt = f">= {TARGETS[key]:.2f}"
         elif key.startswith("loop_to_env"):
             tgt = f">= {TARGETS['loop_to_env']:.2f}"
         elif key.startswith("batched10"):
@@ -353,6 +377,11 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="smoke mode: tiny step counts")
     p.add_argument("--json", default=None, help="default: benchmarks/results/<date>-<host>.json")
     p.add_argument("--no-cuda", action="store_true", help="skip the CUDA section")
+    p.add_argument(
+        "--baseline",
+        default=None,
+        help="an older commit: time the default homing-train against it, in turns",
+    )
     p.add_argument(
         "--episodes-csv",
         nargs="*",
@@ -403,6 +432,11 @@ def main() -> None:
         cores * r["render_env"]["bare_render_fps"]["1"]
     )
     r["projection"] = projection(rate, bare_all, mixes)
+    if args.baseline:
+        print(f"[5/5] the default run against {args.baseline}, in turns ...", flush=True)
+        r["default_run"] = bench_default.compare(
+            args.baseline, 1 if args.quick else 3, 2, 1 if args.quick else 2, 1000, []
+        )
     print("[5/5] report", flush=True)
     r["ratios"] = ratios(r, cores)
     r["time_split"] = time_split(r, cores)
