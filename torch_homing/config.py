@@ -24,9 +24,13 @@ class AlgoConfig:
     bounds: str = "clip"  # clip (eq. 61) | xi (eq. 62) | none
     xi: float = 0.01
     trace: str = "accumulating"  # accumulating (the paper's) | replacing | dutch (true online)
-    # λ from g over the whole θ (SPEC §1) | state: eq. 54 with the state features φ_t, φ_{t-1}
-    lambda_from: str = "gradient"
-    update_rows: str = "all"  # all: θ ← θ + αδe (SPEC §1) | taken: only θ(a_t), eq. 53/56
+    # SPEC §1's reading of eq. 54 (torch_homing.loss.READINGS): gradient (λ from g over the whole
+    # θ, θ ← θ + αδe) | paper (λ from the state features and the state trace, only θ(a_t) moves)
+    reading: str = "gradient"
+    # expert overrides of the reading's parts (null: as the reading says; under reading=paper a
+    # contradicting part fails): gradient | state (λ from φ_t, φ_{t-1}, eq. 54's notation)
+    lambda_from: str | None = None
+    update_rows: str | None = None  # all: θ ← θ + αδe | taken: only θ(a_t), eq. 53/56
 
 
 @dataclass

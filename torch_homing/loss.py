@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
@@ -22,6 +23,40 @@ from torch_homing.qnet import RunBatchedValue
 
 class DivergenceError(FloatingPointError):
     """The TD error became non-finite: θ has diverged (lower α, or check the rewards)."""
+
+
+#: SPEC §1's two readings of eq. 54 as ``(lambda_from, update_rows)``.
+READINGS: dict[str, tuple[str, str]] = {
+    "gradient": ("gradient", "all"),
+    "paper": ("state", "taken"),
+}
+
+
+def reading_parts(
+    reading: str = "gradient", lambda_from: str | None = None, update_rows: str | None = None
+) -> tuple[str, str]:
+    """``(lambda_from, update_rows)`` of a reading, with the parts given as expert overrides.
+
+    ``gradient`` is the base whose parts may be changed one at a time (a mixed reading);
+    ``paper`` fixes both, so a part that contradicts it is an error, not a silent mix.
+    """
+    if reading not in READINGS:
+        raise ValueError(f"reading must be 'gradient' or 'paper', got {reading!r}")
+    if lambda_from not in (None, "gradient", "state"):
+        raise ValueError(f"lambda_from must be 'gradient' or 'state', got {lambda_from!r}")
+    if update_rows not in (None, "all", "taken"):
+        raise ValueError(f"update_rows must be 'all' or 'taken', got {update_rows!r}")
+    own_lambda, own_rows = READINGS[reading]
+    if reading == "paper":
+        given = (("lambda_from", lambda_from, own_lambda), ("update_rows", update_rows, own_rows))
+        clash = [f"{key}={value!r}" for key, value, own in given if value not in (None, own)]
+        if clash:
+            raise ValueError(
+                f"reading='paper' means lambda_from='state' and update_rows='taken', but "
+                f"{' and '.join(clash)} was given: drop it, or mix the parts under "
+                "reading='gradient' (e.g. lambda_from='state' alone)"
+            )
+    return lambda_from or own_lambda, update_rows or own_rows
 
 
 class TDConjLoss(LossModule):
@@ -54,13 +89,18 @@ class TDConjLoss(LossModule):
             previous call's (s', a'), as in Sarsa.
         alpha: the optimizer's step size (SGD ``lr``); required by ``trace="dutch"``, whose
             trace depends on α. Each run's α is ``alpha * step_weight``.
-        lambda_from: ``"gradient"`` (default, SPEC §1: λ from g over the whole θ) or ``"state"``
-            (eq. 54 read with the state features φ_t, φ_{t-1} and the state part of the trace;
-            needs a :class:`~torch_homing.qnet.LinearQNetwork`). Under ``gradient`` the hs λ is
-            negative whenever the action changes, since the two gradients are orthogonal
-            (docs/learning.md).
-        update_rows: ``"all"`` (default, SPEC §1: θ ← θ + α δ_t e_t) or ``"taken"`` (eq. 53/56
-            as printed: only θ(a_t) moves, by α δ_t e_t(a_t); needs a ``LinearQNetwork``).
+        reading: SPEC §1's reading of eq. 54. ``"gradient"`` (default: λ from g_t, g_{t-1} and
+            e_{t-1} over the whole θ, θ ← θ + α δ_t e_t; Theorem 1 holds exactly, any Q) or
+            ``"paper"`` (section 4.6 as the paper ran it: λ from the state features φ_t,
+            φ_{t-1} and the state trace Σ_a e_{t-1}(a), and only θ(a_t) moves, by
+            α δ_t e_t(a_t), eq. 53/56; needs a :class:`~torch_homing.qnet.LinearQNetwork`).
+            It names the two parts below; ``None`` for a part means "as the reading says".
+        lambda_from: expert override of the reading's λ source: ``"gradient"`` or ``"state"``.
+            Under ``gradient`` the hs λ is negative whenever the action changes, since the two
+            gradients are orthogonal (docs/learning.md).
+        update_rows: expert override of the reading's update: ``"all"`` or ``"taken"``. Either
+            override mixes the parts under ``reading="gradient"``; with ``reading="paper"`` a
+            contradicting part is a ``ValueError``.
 
     Keys read (set with :meth:`set_keys`): ``features``, ``action``, ``("next", features)``,
     ``("next", reward)``, ``("next", done)``, ``("next", terminated)``, ``("next", action)`` (a'),
@@ -118,8 +158,9 @@ class TDConjLoss(LossModule):
         mode: str = "control",
         trace: str = "accumulating",
         alpha: float | None = None,
-        lambda_from: str = "gradient",
-        update_rows: str = "all",
+        reading: Literal["gradient", "paper"] = "gradient",
+        lambda_from: Literal["gradient", "state"] | None = None,
+        update_rows: Literal["all", "taken"] | None = None,
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
@@ -142,10 +183,8 @@ class TDConjLoss(LossModule):
                 "trace='dutch' needs alpha > 0, the optimizer's step size (SGD lr; each run's "
                 f"step is alpha * step_weight), got alpha={alpha!r}"
             )
-        if lambda_from not in ("gradient", "state"):
-            raise ValueError(f"lambda_from must be 'gradient' or 'state', got {lambda_from!r}")
-        if update_rows not in ("all", "taken"):
-            raise ValueError(f"update_rows must be 'all' or 'taken', got {update_rows!r}")
+        lambda_from, update_rows = reading_parts(reading, lambda_from, update_rows)
+        self.reading = reading
         self.alpha = alpha
         self.mode = mode
         self.lambda_from, self.update_rows = lambda_from, update_rows

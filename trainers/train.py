@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict
 
 from torch_homing.config import register_configs
-from torch_homing.loss import DivergenceError, TDConjLoss
+from torch_homing.loss import READINGS, DivergenceError, TDConjLoss, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import vector
@@ -55,6 +55,9 @@ def resolve_device(name: str) -> torch.device:
 
 def fingerprint(cfg: DictConfig, n_features: int, n_actions: int) -> dict[str, Any]:
     """What a resumed run must share with the checkpoint it resumes."""
+    algo = cfg.algo
+    parts = reading_parts(algo.get("reading", "gradient"), algo.get("lambda_from"),
+                          algo.get("update_rows"))  # fmt: skip
     return {
         "runs": cfg.runs, "episodes": cfg.episodes, "seed": cfg.seed, "env": cfg.env.id,
         "n_features": n_features, "n_actions": n_actions, "form": cfg.algo.form,
@@ -63,6 +66,9 @@ def fingerprint(cfg: DictConfig, n_features: int, n_actions: int) -> dict[str, A
         **({"centering_bias": cfg.centering_bias} if cfg.feature_centering else {}),
         # absent = accumulating, so checkpoints from before trace kinds existed still resume
         **({"trace": cfg.algo.trace} if cfg.algo.trace != "accumulating" else {}),
+        # absent = the gradient reading, so checkpoints from before readings existed still resume
+        **({"lambda_from": parts[0], "update_rows": parts[1]}
+           if parts != READINGS["gradient"] else {}),
     }  # fmt: skip
 
 
@@ -103,6 +109,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             f"runs and episodes must be positive, got runs={runs}, episodes={episodes}"
         )
     check_theta(cfg.eval.theta)  # now, not after hours of training
+    parts = reading_parts(cfg.algo.get("reading", "gradient"), cfg.algo.get("lambda_from"),
+                          cfg.algo.get("update_rows"))  # fmt: skip
     torch.manual_seed(cfg.seed)
     # Per-step tensors are tiny: extra intra-op threads only spin against the renderer and
     # other jobs (2 processes on 2 cores ran 6x slower with torch's default threads).
@@ -127,8 +135,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     # alpha=1.0 is the SGD lr below; each run's α_ep enters as its step_weight
     loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
                       bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
-                      alpha=1.0, lambda_from=cfg.algo.lambda_from,
-                      update_rows=cfg.algo.update_rows)  # fmt: skip
+                      alpha=1.0, reading=cfg.algo.get("reading", "gradient"),
+                      lambda_from=parts[0], update_rows=parts[1])  # fmt: skip
     optimizer = torch.optim.SGD(q.parameters(), lr=1.0)  # α_ep enters per run as step_weight
     policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
 

@@ -4,3 +4,4 @@ defaults:
 name: sarsa_lambda_${algo.lam}
 form: fixed
 lam: 0.9
+reading: gradient   # SPEC §1: gradient | paper (λ from state features, θ(a_t) only)

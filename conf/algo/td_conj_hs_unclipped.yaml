@@ -4,3 +4,4 @@ defaults:
 name: td_conj_hs_unclipped
 form: hs
 bounds: none
+reading: gradient   # SPEC §1: gradient | paper (λ from state features, θ(a_t) only)

@@ -5,3 +5,4 @@ name: td_conj_hs_xi
 form: hs
 bounds: xi
 xi: 0.01
+reading: gradient   # SPEC §1: gradient | paper (λ from state features, θ(a_t) only)

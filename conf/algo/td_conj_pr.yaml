@@ -4,3 +4,4 @@ defaults:
 name: td_conj_pr
 form: pr
 bounds: clip
+reading: gradient   # SPEC §1: gradient | paper (λ from state features, θ(a_t) only)
