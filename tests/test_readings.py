@@ -8,6 +8,7 @@ from tensordict import TensorDict
 
 from torch_homing import LinearQNetwork, TDConjLoss
 from torch_homing.conj import LambdaSpec, raw_lambda
+from torch_homing.loss import READINGS, reading_parts
 from torch_homing.qnet import EnsembleValue
 
 
@@ -218,3 +219,136 @@ def test_each_env_can_be_given_its_own_feature_state(mode):
         assert [s["sigma2"] for s in envs.call("feature_state")] == [4e-3, 4e-3]
     finally:
         envs.close()
+
+
+# -- reading=gradient|paper (SPEC §1) against a step made by hand ----------------------------
+
+
+def _dot(u: list[float], v: list[float]) -> float:
+    return sum(a * b for a, b in zip(u, v, strict=True))
+
+
+def hand_sarsa_conj_hs(reading, w, phis, actions, rewards, alpha, gamma):
+    """Sarsa-conj(0), hs form, clipped, accumulating traces, in plain Python floats (float64).
+
+    ``gradient``: λ from the whole-θ gradients g_t (φ_t in row a_t) and the whole trace e_{t-1},
+    every row moves by α δ_t e_t. ``paper``: λ from φ_t, φ_{t-1} and the state trace
+    Σ_a e_{t-1}(a); only row a_t moves, by α δ_t e_t(a_t).
+    """
+    n_actions, n = len(w), len(w[0])
+    w = [row[:] for row in w]
+    zero = [[0.0] * n for _ in range(n_actions)]
+    trace, grad_prev, delta_prev = zero, zero, 0.0
+    out = []
+    for t in range(len(rewards)):
+        phi, a, a_next = phis[t], actions[t], actions[t + 1]
+        delta = rewards[t] + gamma * _dot(w[a_next], phis[t + 1]) - _dot(w[a], phi)
+        grad = [phi[:] if b == a else [0.0] * n for b in range(n_actions)]
+        if t == 0:
+            lam_raw, lam = 0.0, 0.0
+        else:
+            if reading == "paper":
+                g, gp = phi, phis[t - 1]
+                e = [sum(trace[b][i] for b in range(n_actions)) for i in range(n)]
+            else:
+                g, gp = sum(grad, []), sum(grad_prev, [])
+                e = sum(trace, [])
+            diff = [delta * x - delta_prev * y for x, y in zip(g, gp, strict=True)]
+            lam_raw = _dot(diff, g) / (gamma * _dot(diff, e))
+            lam = min(max(lam_raw, 0.0), 1.0)
+        trace = [[gamma * lam * trace[b][i] + grad[b][i] for i in range(n)]
+                 for b in range(n_actions)]  # fmt: skip
+        rows = [a] if reading == "paper" else range(n_actions)
+        for b in rows:
+            w[b] = [w[b][i] + alpha * delta * trace[b][i] for i in range(n)]
+        out.append({"delta": delta, "lambda_raw": lam_raw, "lambda": lam,
+                    "weight": [row[:] for row in w]})  # fmt: skip
+        grad_prev, delta_prev = grad, delta
+    return out
+
+
+# a_t: 0, 0 (repeat), 2 (switch), 1, 1; features and rewards chosen so that both readings clip
+# some λ and keep others inside [0, 1]
+PHIS = [[0.9, 0.2, 0.4], [0.7, 0.5, 0.1], [0.3, 0.8, 0.6], [0.6, 0.1, 0.9], [0.2, 0.7, 0.5],
+        [0.8, 0.4, 0.3]]  # fmt: skip
+ACTIONS = [0, 0, 2, 1, 1, 0]
+REWARDS = [-1.0, -1.0, -0.5, -1.0, 0.3]
+W0 = [[0.3, -0.2, 0.1], [-0.4, 0.5, 0.2], [0.1, 0.0, -0.3]]
+# float64 to its last bits: SGD's θ − α(−δe) rounds unlike the hand's θ + αδe (~3e-15 relative)
+EXACT = {"rtol": 1e-14, "atol": 1e-15}
+
+
+@pytest.mark.parametrize("reading", ["gradient", "paper"])
+def test_a_reading_equals_its_steps_made_by_hand(reading):
+    alpha, gamma = 0.3, 0.9
+    hand = hand_sarsa_conj_hs(reading, W0, PHIS, ACTIONS, REWARDS, alpha, gamma)
+    q = LinearQNetwork(3, 3, 1, dtype=torch.float64)
+    with torch.no_grad():
+        q.weight.copy_(torch.tensor([W0], dtype=torch.float64))
+    loss = TDConjLoss(q, form="hs", gamma=gamma, reading=reading)
+    opt = torch.optim.SGD(q.parameters(), lr=alpha)  # the trainer's path: surrogate + SGD
+    phis = torch.tensor(PHIS, dtype=torch.float64).unsqueeze(1)  # [T, runs=1, n]
+    for t, expected in enumerate(hand):
+        td = step_td(phis[t], [ACTIONS[t]], phis[t + 1], [ACTIONS[t + 1]], REWARDS[t])
+        out = loss(td)
+        opt.zero_grad()
+        out["loss_td"].backward()
+        opt.step()
+        for key in ("delta", "lambda_raw", "lambda"):
+            got = out["td_error" if key == "delta" else key]
+            want = torch.tensor([expected[key]], dtype=torch.float64)
+            torch.testing.assert_close(got, want, **EXACT, msg=f"{key} at step {t}")
+        want = torch.tensor([expected["weight"]], dtype=torch.float64)
+        torch.testing.assert_close(q.weight.detach(), want, **EXACT)
+    lams = [h["lambda_raw"] for h in hand[1:]]
+    assert any(x < 0 or x > 1 for x in lams) and any(0 < x < 1 for x in lams)  # both cases met
+    assert (loss.lambda_from, loss.update_rows) == READINGS[reading]
+
+
+def test_the_readings_differ_and_gradient_is_the_default():
+    """``reading="gradient"`` is the library's old default step, bit for bit; ``paper`` is not."""
+    runs = {}
+    for name, kw in (("default", {}), ("gradient", {"reading": "gradient"}),
+                     ("parts", {"lambda_from": "gradient", "update_rows": "all"}),
+                     ("paper", {"reading": "paper"})):  # fmt: skip
+        q = LinearQNetwork(3, 3, 1, dtype=torch.float64)
+        with torch.no_grad():
+            q.weight.copy_(torch.tensor([W0], dtype=torch.float64))
+        loss = TDConjLoss(q, form="hs", gamma=0.9, **kw)
+        phis = torch.tensor(PHIS, dtype=torch.float64).unsqueeze(1)
+        for t in range(len(REWARDS)):
+            update(loss, q, step_td(phis[t], [ACTIONS[t]], phis[t + 1], [ACTIONS[t + 1]],
+                                    REWARDS[t]), alpha=0.3)  # fmt: skip
+        runs[name] = q.weight.detach().clone()
+    assert torch.equal(runs["default"], runs["gradient"])
+    assert torch.equal(runs["default"], runs["parts"])
+    assert not torch.allclose(runs["default"], runs["paper"])
+
+
+def test_paper_reading_is_its_two_parts_and_a_contradiction_fails():
+    assert reading_parts("paper") == ("state", "taken")
+    assert reading_parts("gradient") == ("gradient", "all")
+    assert reading_parts("gradient", lambda_from="state") == ("state", "all")  # a mixed reading
+    assert reading_parts("paper", "state", "taken") == ("state", "taken")  # agreeing parts
+    q = LinearQNetwork(4, 3, 1)
+    with pytest.raises(ValueError, match="reading='paper' means .* update_rows='all' was given"):
+        TDConjLoss(q, reading="paper", update_rows="all")
+    with pytest.raises(ValueError, match="lambda_from='gradient' was given"):
+        TDConjLoss(q, reading="paper", lambda_from="gradient")
+    with pytest.raises(ValueError, match="reading must be 'gradient' or 'paper'"):
+        TDConjLoss(q, reading="papers")
+
+
+def test_the_trainer_runs_the_paper_reading_and_fails_early_on_a_contradiction(tmp_path):
+    from hydra import compose, initialize_config_module
+
+    from tests.test_train import config
+    from torch_homing.trainers.train import train
+
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        preset = compose("config", overrides=["algo=td_conj_hs_paper"])
+    assert (preset.algo.reading, preset.algo.form, preset.algo.bounds) == ("paper", "hs", "clip")
+    assert train(config("algo.reading=paper", "episodes=2"), tmp_path)["status"] == "finished"
+    with pytest.raises(ValueError, match="reading='paper' means"):
+        train(config("algo.reading=paper", "algo.update_rows=all"), tmp_path / "bad")
+    assert not (tmp_path / "bad" / "episodes.csv").exists()
