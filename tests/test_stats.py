@@ -81,3 +81,35 @@ def test_fit_trend_recovers_an_exponential_and_falls_back_on_flat_data():
     with_gaps[::7] = np.nan
     curve, _ = fit_trend(x, with_gaps)
     assert np.isnan(curve[::7]).all() and np.isfinite(np.delete(curve, np.s_[::7])).all()
+
+
+@pytest.mark.parametrize(("k", "n", "confidence"), [(7, 20, 0.95), (0, 10, 0.95), (10, 10, 0.95),
+                                                   (1, 100, 0.9), (28, 50, 0.99)])  # fmt: skip
+def test_wilson_is_scipys_wilson_interval(k, n, confidence):
+    ci = stats.wilson(k, n, confidence)
+    ref = sps.binomtest(k, n).proportion_ci(confidence, method="wilson")
+    assert ci.mean == k / n and ci.n == n
+    assert (ci.low, ci.high) == pytest.approx((ref.low, ref.high), rel=1e-9, abs=1e-15)
+    assert 0.0 <= ci.low <= ci.mean <= ci.high <= 1.0
+
+
+def test_wilson_edge_cases_and_shares_stay_inside_zero_one():
+    assert math.isnan(stats.wilson(0, 0).mean)
+    with pytest.raises(ValueError, match="0 <= successes <= n"):
+        stats.wilson(3, 2)
+    # one share per run set (eval.theta=per_run): the t interval of these goes below 0
+    shares = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.0]
+    assert stats.mean_ci(shares).low < 0
+    ci = stats.proportion_ci(shares)
+    assert 0.0 <= ci.low < ci.mean < ci.high < 1 and ci.mean == pytest.approx(0.03) and ci.n == 10
+    assert ci.high == pytest.approx(stats.wilson(0.3, 10).high)
+    with pytest.raises(ValueError, match="shares in"):
+        stats.proportion_ci([0.5, 1.5])
+
+
+def test_verdict_holds_only_below_005():
+    assert stats.verdict(0.049, better=True) == "holds"
+    assert stats.verdict(0.049, better=False) == "reversed"
+    assert stats.verdict(0.05, better=True) == "not significant"
+    assert stats.verdict(0.34, better=True) == "not significant"
+    assert stats.verdict(math.nan, better=True) == "not significant"

@@ -14,7 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["MeanCI", "TestResult", "mean_ci", "proportion_ci", "welch_t_test", "mann_whitney_u"]
+__all__ = [
+    "MeanCI",
+    "TestResult",
+    "mean_ci",
+    "wilson",
+    "proportion_ci",
+    "welch_t_test",
+    "mann_whitney_u",
+    "verdict",
+]
 
 
 @dataclass(frozen=True)
@@ -73,18 +82,33 @@ def mean_ci(values, confidence: float = 0.95) -> MeanCI:
     return MeanCI(mean, mean - half, mean + half, n, confidence)
 
 
-def proportion_ci(successes, confidence: float = 0.95) -> MeanCI:
-    """Share of 1s in a 0/1 sample with its Wilson score interval (sound at 0 % and 100 %)."""
-    x = _clean(successes)
-    n = len(x)
+def wilson(successes: float, n: int, confidence: float = 0.95) -> MeanCI:
+    """The share ``successes / n`` with its Wilson score interval, which stays inside [0, 1].
+
+    ``successes`` may be fractional (a mean share times n): a share of values in [0, 1] has a
+    variance of at most p(1 − p), so the interval is then conservative. ``n = 0`` gives NaN.
+    """
+    if n < 0 or not 0 <= successes <= n:
+        raise ValueError(f"wilson needs 0 <= successes <= n, got successes={successes}, n={n}")
     if n == 0:
         return MeanCI(math.nan, math.nan, math.nan, 0, confidence)
-    k = float(x.sum())
-    p = k / n
+    p = successes / n
     z = float(stats.norm.ppf((1 + confidence) / 2))
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return MeanCI(p, max(0.0, centre - half), min(1.0, centre + half), n, confidence)
+    low, high = max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))  # 1 at k = n
+    return MeanCI(p, low, high, n, confidence)
+
+
+def proportion_ci(successes, confidence: float = 0.95) -> MeanCI:
+    """Share of 1s in a 0/1 sample (or the mean of shares in [0, 1]) with its Wilson interval.
+
+    For shares (one per run set), n is the number of shares: conservative, see :func:`wilson`.
+    """
+    x = _clean(successes)
+    if ((x < 0) | (x > 1)).any():
+        raise ValueError("proportion_ci takes 0/1 outcomes or shares in [0, 1]")
+    return wilson(min(float(x.sum()), len(x)), len(x), confidence)
 
 
 def welch_t_test(a, b) -> TestResult:
@@ -111,3 +135,14 @@ def mann_whitney_u(a, b) -> TestResult:
         return TestResult("Mann–Whitney U", math.nan, math.nan, len(x), len(y))
     res = stats.mannwhitneyu(x, y, alternative="two-sided")
     return TestResult("Mann–Whitney U", float(res.statistic), float(res.pvalue), len(x), len(y))
+
+
+def verdict(p_value: float, better: bool, alpha: float = 0.05) -> str:
+    """SPEC §6's wording of a claim "A is better than B": ``holds`` only at p < ``alpha``.
+
+    ``better``: whether A's mean lies on the better side. A significant difference the other way
+    is ``reversed``; anything else ``not significant`` (never "holds softly").
+    """
+    if not math.isfinite(p_value) or p_value >= alpha:
+        return "not significant"
+    return "holds" if better else "reversed"
