@@ -120,20 +120,30 @@ def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
     md = (out / "report.md").read_text()
     for name in FIGURES:
         assert f"]({name}.png)" in md
-    assert "| TD(0.9) |" in md and "| TD-conj hs |" in md
+    assert "| TD(0.9) |" in md and "| TD-conj hs [gradient] |" in md
     assert "Best TD(λ) by mean return during learning: **TD(0.9)**" in md
     assert "Welch" in md and "Mann–Whitney" in md and "raw λ outside [0, 1]" in md
     assert "## Each run set" in md and "| TD(0.9): steps, last episode |" in md
     with open(out / "table.csv") as f:
         table = list(csv.DictReader(f))
-    assert [r["algorithm"] for r in table] == ["TD(0.9)", "TD-conj hs"]
+    assert [r["algorithm"] for r in table] == ["TD(0.9)", "TD-conj hs [gradient]"]
     assert all(r["run_sets"] == "2" and r["return_n"] == "2" for r in table)
     assert all(r["eval_steps_n"] == "2" for r in table)
+    # the three evaluations (SPEC §6) in the table, and a verdict per measure in SPEC's words
+    assert all(r["eval_steps_random_start_n"] == "2" == r["eval_steps_kidnapped_n"] for r in table)
+    assert "| ↓ after (random): mean steps |" in md and "| ↑ after (kidnapped): success ≤ 175" in md
+    lines = md.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.endswith("| verdict |"))
+    body = lines[head + 2 : lines.index("", head)]
+    verdicts = [line.removesuffix(" |").rsplit("| ", 1)[1] for line in body]
+    assert len(verdicts) == 9 + 2 * 3  # the nine measures, and the other two evaluations' three
+    assert set(verdicts) <= {"holds", "reversed", "not significant"}
+    assert "holds softly" not in md
 
 
 def test_report_reads_a_run_folder_list_and_labels_duplicates(sweep):
     runs = load_runs([sweep / JOBS[1], sweep / JOBS[0], sweep])
-    assert [r.label for r in runs] == ["TD(0.9)", "TD-conj hs"]  # sorted, each folder once
+    assert [r.label for r in runs] == ["TD(0.9)", "TD-conj hs [gradient]"]  # sorted, once each
     assert [r.position for r in runs] == [0.9, 0.8]
 
 
@@ -156,8 +166,8 @@ def test_after_learning_unit_is_the_run_set_with_per_run_theta(sweep, tmp_path):
     assert eval_samples(per_run, "eval_steps").tolist() == [105.0, 30.0]  # per run set
     assert eval_samples(per_run, "eval_success_0").tolist() == [0.5, 0.0]  # ≤ 175 steps
     training, after = run_set_lines(per_run)  # the report's "Each run set" rows
-    assert training.startswith("| TD-conj hs: steps, last episode | ")
-    assert after == "| TD-conj hs: after, steps (≤ 185 steps) | 105 (1/2) | 30 (0/2) |"
+    assert training.startswith("| TD-conj hs [gradient]: steps, last episode | ")
+    assert after == "| TD-conj hs [gradient]: after, steps (≤ 185 steps) | 105 (1/2) | 30 (0/2) |"
     cfg.eval.theta = "mean"
     OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
     (mean_theta,) = load_runs([folder])
@@ -199,3 +209,47 @@ def test_resume_auto_continues_a_stopped_job_and_skips_a_finished_one(tmp_path):
     third = train(compose_cfg(*base, hydra=False), tmp_path)
     assert third == json.loads((tmp_path / "results.json").read_text())
     assert (tmp_path / "episodes.csv").stat().st_mtime_ns == stamp  # nothing was run again
+
+
+def test_labels_name_the_reading_and_mark_a_non_accumulating_conj_as_ours():
+    from torch_homing.trainers.report import algorithm_label
+
+    def label(**algo):
+        return algorithm_label(OmegaConf.create({"algo": {"lam": 0.9, "bounds": "clip", **algo}}))
+
+    assert label(form="hs") == "TD-conj hs [gradient]"
+    assert label(form="hs", reading="paper") == "TD-conj hs [paper]"
+    assert label(form="fr", trace="dutch") == "TD-conj fr [gradient, dutch, ours]"
+    assert (
+        label(form="hs", reading="paper", trace="replacing")
+        == "TD-conj hs [paper, replacing, ours]"
+    )
+    assert label(form="hs", bounds="xi") == "TD-conj hs (xi) [gradient]"
+    # a config from before readings existed: the parts alone
+    assert label(form="hs", lambda_from="gradient", update_rows="all") == "TD-conj hs [gradient]"
+    assert label(form="hs", lambda_from="state", update_rows="taken") == "TD-conj hs [paper]"
+    assert label(form="hs", lambda_from="state") == "TD-conj hs [λ from state, all rows]"
+    assert label(form="fixed") == "TD(0.9)"
+    assert label(form="fixed", trace="dutch") == "TD(0.9) [dutch]"  # true online TD(λ): not ours
+    assert label(form="fixed", reading="paper") == "TD(0.9) [paper]"
+
+
+def test_success_share_intervals_stay_inside_zero_one_with_per_run_theta(sweep, tmp_path):
+    from torch_homing.trainers.report import MEASURES, summarise
+
+    folder = tmp_path / "per_run"
+    shutil.copytree(sweep / JOBS[1], folder)
+    cfg = OmegaConf.load(folder / ".hydra" / "config.yaml")
+    cfg.eval.theta, cfg.runs = "per_run", 4
+    OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
+    rows = ["start,env,steps,return,success"] + [
+        f"train_start,{env},{steps},-1,{int(steps < 100)}"
+        for env, steps in ((0, 50), (0, 300), (1, 300), (1, 300), (2, 300), (2, 300),
+                           (3, 300), (3, 300))
+    ]  # fmt: skip
+    (folder / "eval_episodes.csv").write_text("\n".join(rows) + "\n")
+    (run,) = load_runs([folder])
+    share = next(m for m in MEASURES if m.key == "eval_success_0")
+    assert eval_samples(run, "eval_success_0").tolist() == [0.5, 0.0, 0.0, 0.0]
+    ci = summarise(run, share, 2, 0.95)  # a t interval would go below 0 here
+    assert ci.mean == 0.125 and ci.n == 4 and 0.0 <= ci.low < ci.mean < ci.high <= 1.0

@@ -170,7 +170,9 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
     from tests.test_train import config
     from torch_homing.trainers.train import train
 
-    results = train(config("eval.theta=per_run", "eval.random_starts=false"), tmp_path)
+    results = train(config("eval.theta=per_run", "eval.random_starts=false",
+                           "eval.kidnap_step=null"), tmp_path)  # fmt: skip
+    assert set(results["evaluation"]) == {"train_start"}
     assert results["evaluation"]["train_start"]["episodes"] == 4
     with open(tmp_path / "eval_episodes.csv") as f:
         envs = sorted(int(r["env"]) for r in csv.DictReader(f))
@@ -352,3 +354,13 @@ def test_the_trainer_runs_the_paper_reading_and_fails_early_on_a_contradiction(t
     with pytest.raises(ValueError, match="reading='paper' means"):
         train(config("algo.reading=paper", "algo.update_rows=all"), tmp_path / "bad")
     assert not (tmp_path / "bad" / "episodes.csv").exists()
+
+
+def test_a_paper_checkpoint_cannot_resume_as_gradient_and_old_ones_still_match():
+    from tests.test_train import config
+    from torch_homing.trainers.train import fingerprint
+
+    gradient, paper = (fingerprint(config(*o), 5, 3) for o in ([], ["algo.reading=paper"]))
+    assert "lambda_from" not in gradient and "update_rows" not in gradient  # as before readings
+    assert (paper["lambda_from"], paper["update_rows"]) == ("state", "taken")
+    assert fingerprint(config("algo.lambda_from=state", "algo.update_rows=taken"), 5, 3) == paper

@@ -60,7 +60,7 @@ def test_end_to_end_training_writes_every_output(tmp_path):
     # the run's flush-to-zero of subnormals does not outlive it (it is process-wide)
     assert float(torch.tensor([1e-40]) * 1.0) > 0.0
     ev = json.loads((tmp_path / "eval.json").read_text())
-    assert set(ev) == {"train_start", "random_start"}
+    assert set(ev) == {"train_start", "random_start", "kidnapped"}
 
 
 def test_evaluation_numbers_agree_with_its_episode_table(tmp_path):
@@ -173,3 +173,31 @@ def test_feature_centering_trains_evaluates_and_checkpoints_its_mean(tmp_path):
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert (ckpt["q"]["feature_count"] > 0).all() and (ckpt["q"]["bias_input"] > 1).all()
     assert ckpt["fingerprint"]["feature_centering"] is True
+
+
+@pytest.mark.parametrize("vector_mode", ["sync", "workers"])
+def test_kidnapped_evaluation_moves_the_robot_mid_episode(tmp_path, vector_mode):
+    results = train(config("eval.kidnap_step=5", "episodes=1", f"vector={vector_mode}",
+                           "eval.random_starts=false"), tmp_path)["evaluation"]  # fmt: skip
+    assert set(results) == {"train_start", "kidnapped"}
+    with open(tmp_path / "eval_episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    kidnapped = [r for r in rows if r["start"] == "kidnapped"]
+    train_start = [r for r in rows if r["start"] == "train_start"]
+    assert len(kidnapped) == 4 == results["kidnapped"]["episodes"]
+    # moved exactly when the episode outlived step 5; never in the training-start evaluation
+    assert [r["kidnapped"] for r in kidnapped] == [str(int(int(r["steps"]) > 5)) for r in kidnapped]
+    assert any(r["kidnapped"] == "1" for r in kidnapped)
+    assert all(r["kidnapped"] == "0" for r in train_start)
+    assert results["kidnapped"]["kidnapped_share"] == pytest.approx(
+        sum(r["kidnapped"] == "1" for r in kidnapped) / 4
+    )
+    # the same seeds: the first 5 steps match; the move sends the robot elsewhere
+    rms = [float(r["positional_rms"]) for r in kidnapped]
+    assert rms != [float(r["positional_rms"]) for r in train_start]
+
+
+def test_a_bad_kidnap_step_fails_before_training(tmp_path):
+    with pytest.raises(ValueError, match="eval.kidnap_step must be a step number >= 1"):
+        train(config("eval.kidnap_step=0"), tmp_path)
+    assert not (tmp_path / "episodes.csv").exists()

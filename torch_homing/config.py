@@ -82,6 +82,9 @@ class EvalConfig:
     # learn different paths, and the mean of two good Q functions need not be a good one)
     theta: str = "mean"
     success_steps: list[int] = field(default_factory=lambda: [175, 185])
+    # kidnapped robot (SPEC §6): from the training start, moved to a random free pose at this
+    # step (homing env; null: no kidnapped evaluation)
+    kidnap_step: int | None = 60
 
 
 @dataclass

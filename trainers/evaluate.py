@@ -3,7 +3,8 @@
 No learning, the Gibbs part removed (ε-greedy only, ε = the last training ε unless set),
 θ = the mean of the runs' final θ. Measures: mean steps, and the share of episodes that reach
 home within 175 and 185 steps — from the training start and, for the homing env, from random
-starts.
+starts and kidnapped (SPEC §6: from the training start, moved to a random free pose at step
+``eval.kidnap_step``; an episode that is home by then is never moved).
 """
 
 from __future__ import annotations
@@ -26,6 +27,24 @@ def check_theta(theta: str) -> None:
     """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3) or ``per_run``."""
     if theta not in ("mean", "per_run"):
         raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {theta!r}")
+
+
+def check_kidnap_step(step: int | None) -> None:
+    """A ValueError unless ``eval.kidnap_step`` is null (no kidnapped evaluation) or ≥ 1."""
+    if step is not None and (isinstance(step, bool) or int(step) != step or step < 1):
+        raise ValueError(
+            f"eval.kidnap_step must be a step number >= 1 (or null: no kidnapped evaluation), "
+            f"got {step!r}"
+        )
+
+
+def _kidnapped(info: dict, done: np.ndarray) -> np.ndarray:
+    """Per env, whether this step moved it (from ``final_info`` where an episode ended)."""
+    moved = np.asarray(info.get("kidnapped", np.zeros(len(done))), dtype=bool).copy()
+    final = info.get("final_info", {})
+    if done.any() and "kidnapped" in final:
+        moved[done] = np.asarray(final["kidnapped"], dtype=bool)[done]
+    return moved
 
 
 def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
@@ -58,6 +77,7 @@ def run_episodes(
     eps = torch.full((n,), epsilon, dtype=q.weight.dtype, device=q.weight.device)
     obs, _ = envs.reset(seed=[seed + i for i in range(n)])
     steps, ret, pos2 = np.zeros(n), np.zeros(n), np.zeros(n)
+    moved = np.zeros(n, dtype=bool)  # kidnapped in this episode
     rows: list[dict[str, Any]] = []
     while (finished < quota).any():
         with torch.no_grad():
@@ -71,6 +91,7 @@ def run_episodes(
         ret += reward * counting
         if homing:
             pos2 += vector.step_info(info, done)["positional_error"] ** 2 * counting
+            moved |= _kidnapped(info, done)
         for i in np.flatnonzero(done & counting):
             rows.append(
                 {
@@ -79,12 +100,13 @@ def run_episodes(
                     "return": float(ret[i]),
                     "success": int(terminated[i]),
                     "positional_rms": float(np.sqrt(pos2[i] / steps[i])) if homing else None,
+                    "kidnapped": int(moved[i]),
                 }
             )
             finished[i] += 1
         if (done & counting & (finished >= quota)).any():  # an env has just played its quota:
             vector.pause(envs, finished >= quota)  # it stops
-        steps[done], ret[done], pos2[done] = 0, 0, 0
+        steps[done], ret[done], pos2[done], moved[done] = 0, 0, 0, False
     success = np.array([r["success"] for r in rows])
     n_steps = np.array([r["steps"] for r in rows])
     summary = {"episodes": len(rows), "epsilon": epsilon, "mean_steps": float(n_steps.mean()),
@@ -94,6 +116,7 @@ def run_episodes(
         summary[f"success_within_{k}"] = float((success & (n_steps <= k)).mean())
     if homing:
         summary["positional_rms"] = float(np.mean([r["positional_rms"] for r in rows]))
+        summary["kidnapped_share"] = float(np.mean([r["kidnapped"] for r in rows]))
     return summary, rows
 
 
@@ -108,6 +131,8 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
         n0 = cfg.n0_epsilon * cfg.episodes
         epsilon = float(decay_schedule(cfg.epsilon0, n0, cfg.episodes))
     check_theta(ev.theta)
+    kidnap_step = ev.get("kidnap_step")
+    check_kidnap_step(kidnap_step)
     if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ
         copies = max(1, min(cfg.runs, ev.episodes))
         q_eval = mean_network(q, copies)
@@ -126,12 +151,17 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
             **frozen,
             **OmegaConf.to_container(cfg.env.eval_kwargs, resolve=True),
         }
+    if homing and kidnap_step is not None:  # from the training start, moved mid-episode
+        settings["kidnapped"] = {**frozen, "kidnap_step": int(kidnap_step)}
+    keys = vector.loop_keys(cfg.env)
+    if homing:  # the evaluation also reads whether an env was moved
+        keys["info_keys"] = (*keys["info_keys"], "kidnapped")
     transform = vector.feature_transform(cfg.env, train_envs.single_observation_space, device)
     results: dict[str, Any] = {}
     all_rows = []
     for name, overrides in settings.items():
-        envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers,
-                           **vector.loop_keys(cfg.env), **overrides)  # fmt: skip
+        envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers, **keys,
+                           **overrides)  # fmt: skip
         try:
             if feature_state is not None:
                 vector.freeze_features(envs, feature_state)

@@ -22,13 +22,14 @@ import json
 import math
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing.loss import READINGS, reading_parts
 from torch_homing.trainers import plots, stats
 from torch_homing.trainers.metrics import EPISODE_COLUMNS
 
@@ -41,16 +42,33 @@ CONJ_POSITIONS = {"hs": 0.8, "fr": 0.9, "pr": 0.95}
 CONJ_ORDER = ("hs", "fr", "pr", "hs_true_gradient")
 
 
+#: The after-learning evaluations (``start`` in ``eval_episodes.csv``), SPEC §6: from the
+#: training start, from random starts, and kidnapped (moved to a random pose mid-episode).
+STARTS = {"train_start": "from the training start", "random_start": "from random starts",
+          "kidnapped": "kidnapped mid-episode"}  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Measure:
     key: str
     title: str
     better: str  # "higher" | "lower" | "neither"
     during: bool = True  # during learning (per run set) or after learning (per eval episode)
+    start: str = "train_start"  # after learning: which evaluation (STARTS)
 
     @property
     def arrow(self) -> str:
         return {"higher": "↑", "lower": "↓"}.get(self.better, "·")
+
+    @property
+    def column(self) -> str:
+        """Its name in ``table.csv`` and the table rows (the training start keeps the old one)."""
+        own = self.during or self.start == "train_start"
+        return self.key if own else f"{self.key}_{self.start}"
+
+    @property
+    def is_share(self) -> bool:
+        return self.key.startswith("eval_success")
 
 
 #: Fig. 9's nine measures, in its layout: two rows during learning, one row after.
@@ -65,6 +83,11 @@ MEASURES = (
     Measure("eval_success_0", "after: success ≤ {0} steps", "higher", during=False),
     Measure("eval_success_1", "after: success ≤ {1} steps", "higher", during=False),
 )
+#: Fig. 9's after-learning row again for the other evaluations (its extra rows, and the table's).
+OTHER_STARTS = tuple(
+    replace(m, start=start, title=m.title.replace("after:", f"after ({start.split('_')[0]}):"))
+    for start in STARTS if start != "train_start" for m in MEASURES if not m.during
+)  # fmt: skip
 #: Reported in the table beside the nine (not in Fig. 9): how often an episode reached home, the
 #: mean λ_t, and the share of steps whose raw λ fell outside [0, 1] (the paper: 0.0058 % for hs).
 EXTRA = (
@@ -136,18 +159,42 @@ class RunSet:
         return dict(sorted(out.items()))
 
 
+def _parts(algo: DictConfig) -> tuple[str, str]:
+    return reading_parts(algo.get("reading", "gradient"), algo.get("lambda_from"),
+                         algo.get("update_rows"))  # fmt: skip
+
+
+def reading_name(algo: DictConfig) -> str:
+    """SPEC §1's reading a run used: ``gradient``, ``paper``, or its parts where it mixed them."""
+    parts = _parts(algo)
+    names = [name for name, own in READINGS.items() if own == parts]
+    return names[0] if names else f"λ from {parts[0]}, {parts[1]} rows"
+
+
 def algorithm_label(cfg: DictConfig) -> str:
-    """``TD(0.9)`` for Sarsa(λ) (the paper's TD(λ)), ``TD-conj hs`` for a conj form."""
+    """``TD(0.9)`` for Sarsa(λ) (the paper's TD(λ)), ``TD-conj hs [gradient]`` for a conj form.
+
+    A conj form always names its reading; a trace other than accumulating makes it this
+    project's extension (Theorem 1 is for accumulating traces), so its label says "ours". TD(λ)
+    names only what changes it: the paper's update of θ(a_t) alone, and its trace kind.
+    """
     algo = cfg.algo
+    trace = algo.get("trace", "accumulating")
+    tags = []
     if algo.form == "fixed":
         label = f"TD({float(algo.lam):g})"
+        if _parts(algo)[1] == "taken":  # a fixed λ has no λ source: the update is all it reads
+            tags.append("paper")
+        if trace != "accumulating":
+            tags.append(trace)
     else:
         label = f"TD-conj {algo.form}"
         if algo.bounds != "clip":
             label += f" ({algo.bounds})"
-    if algo.get("trace", "accumulating") != "accumulating":
-        label += f" [{algo.trace}]"
-    return label
+        tags.append(reading_name(algo))
+        if trace != "accumulating":
+            tags.append(f"{trace}, ours")
+    return label + (f" [{', '.join(tags)}]" if tags else "")
 
 
 # -- reading -----------------------------------------------------------------------------------
@@ -261,6 +308,8 @@ def eval_samples(run: RunSet, key: str, start: str = "train_start") -> np.ndarra
     one value per run set, the mean over its evaluation episodes.
     """
     rows = [r for r in run.eval_rows if r.get("start") == start]
+    if not rows:
+        return np.array([])
     steps = np.array([r["steps"] for r in rows], dtype=float)
     if key == "eval_steps":
         values = steps
@@ -299,14 +348,23 @@ def run_set_lines(run: RunSet) -> list[str]:
 
 
 def samples_of(run: RunSet, measure: Measure, first: int) -> np.ndarray:
-    return per_run(run, measure.key, first) if measure.during else eval_samples(run, measure.key)
+    if measure.during:
+        return per_run(run, measure.key, first)
+    return eval_samples(run, measure.key, measure.start)
 
 
 def summarise(run: RunSet, measure: Measure, first: int, confidence: float) -> stats.MeanCI:
+    """Student t for means; Wilson for the success shares, which keeps them inside [0, 1]
+    (over evaluation episodes, or over run sets' shares with ``eval.theta=per_run``)."""
     x = samples_of(run, measure, first)
-    if measure.key.startswith("eval_success") and not run.per_run_eval:
+    if measure.is_share:
         return stats.proportion_ci(x, confidence)
     return stats.mean_ci(x, confidence)
+
+
+def has_start(runs: list[RunSet], start: str) -> bool:
+    """Whether any run has evaluation episodes of this kind (older runs lack the kidnapped)."""
+    return any(r.get("start") == start for run in runs for r in run.eval_rows)
 
 
 def measure_title(measure: Measure, run: RunSet | None) -> str:
@@ -480,30 +538,44 @@ def fig8_returns(runs: list[RunSet], first: int) -> Any:
 
 
 def fig9_measures(runs: list[RunSet], first: int, confidence: float) -> Any:
-    fig = plt.figure(figsize=(12, 10.5), layout="constrained")
-    top, bottom = fig.subfigures(2, 1, height_ratios=(2, 1.05))
-    axes = [*top.subplots(2, 3).flat, *bottom.subplots(1, 3).flat]
+    """The nine measures in the paper's layout, plus a row of the after-learning three for each
+    further evaluation the runs hold (random starts, kidnapped)."""
+    starts = [s for s in STARTS if s == "train_start" or has_start(runs, s)]
+    measures = [*MEASURES, *(m for m in OTHER_STARTS if m.start in starts)]
+    rows = len(starts)
+    fig = plt.figure(figsize=(12, 7 + 3.5 * rows), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=(2, 1.05 * rows))
+    axes = [*top.subplots(2, 3).flat, *np.ravel(bottom.subplots(rows, 3))]
     lambdas = [r for r in runs if r.is_lambda]
     conj = [r for r in runs if not r.is_lambda]
+    # conj runs at the same position (two readings, two traces) side by side, not on top
+    beside = {id(r): 0.015 * (1 + [c.position for c in conj[:i]].count(r.position))
+              for i, r in enumerate(conj)}  # fmt: skip
+    # name each conj point by what tells it apart; tags all of them share go into the legend
+    tags = {r.label.removeprefix("TD-conj ").partition(" [")[2] for r in conj}
+    common = len(tags) == 1
+    conj_names = {id(r): r.label.removeprefix("TD-conj ").partition(" [")[0] if common
+                  else r.label.removeprefix("TD-conj ") for r in conj}  # fmt: skip
+    conj_legend = f"TD-conj [{tags.pop()}" if common and conj else "TD-conj"
     ticks = sorted({0.0, 0.4, 0.8, 0.9, 0.95} | {r.position for r in runs})
-    for i, (ax, measure) in enumerate(zip(axes, MEASURES, strict=True)):
+    for i, (ax, measure) in enumerate(zip(axes, measures, strict=True)):
         for group, colour, marker in ((lambdas, "tab:blue", "o"), (conj, "tab:red", "s")):
             if not group:
                 continue
             cis = [summarise(r, measure, first, confidence) for r in group]
             xs = np.array([r.position for r in group])
             if group is conj:  # beside, not on top of, the TD(λ) point it is compared with
-                xs = xs + 0.015
+                xs = xs + np.array([beside[id(r)] for r in group])
             means = np.array([c.mean for c in cis])
             lo = np.array([c.mean - c.low if math.isfinite(c.low) else np.nan for c in cis])
             hi = np.array([c.high - c.mean if math.isfinite(c.high) else np.nan for c in cis])
             ax.errorbar(xs, means, yerr=np.vstack([lo, hi]), fmt=marker,
                         ls="-" if group is lambdas else "none", color=colour, capsize=3,
-                        ms=5, lw=1, label="TD(λ)" if group is lambdas else "TD-conj")  # fmt: skip
+                        ms=5, lw=1, label="TD(λ)" if group is lambdas else conj_legend)  # fmt: skip
             if group is conj:
                 for x, m, r in zip(xs, means, group, strict=True):
-                    ax.annotate(r.form, (x, m), textcoords="offset points", xytext=(4, 4),
-                                fontsize=7, color=colour)  # fmt: skip
+                    ax.annotate(conj_names[id(r)], (x, m), fontsize=6, textcoords="offset points",
+                                xytext=(4, 4), color=colour)  # fmt: skip
         ax.set_title(f"{measure.arrow} {measure_title(measure, runs[0])}", fontsize=9)
         values = np.array([summarise(r, measure, first, confidence).mean for r in runs])
         values = values[np.isfinite(values)]
@@ -511,15 +583,16 @@ def fig9_measures(runs: list[RunSet], first: int, confidence: float) -> Any:
             ax.set_yscale("log")  # a diverged run's Σ|Δθ| would flatten every other point
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks], rotation=60)
         ax.tick_params(labelsize=7)
-        if i >= 3:  # the bottom row of each block
+        if 3 <= i < 6 or i >= len(measures) - 3:  # the bottom row of each block
             ax.set_xlabel("λ of TD(λ); the conj forms sit beside 0.8, 0.9, 0.95", fontsize=7)
     axes[0].legend(fontsize=7)
     top.suptitle(f"during learning: each run set's mean over episodes {first}..EP, "
                  f"± {100 * confidence:g} % CI over run sets", fontsize=10)  # fmt: skip
     per_run = all(r.per_run_eval for r in runs)
-    bottom.suptitle("after learning, ε-greedy from the training start, "
+    bottom.suptitle("after learning, ε-greedy; rows: " + ", ".join(STARTS[s] for s in starts)
+                    + "; "
                     + ("each run set's own θ; " if per_run else "θ = the run sets' mean; ")
-                    + f"± {100 * confidence:g} % CI over "
+                    + f"± {100 * confidence:g} % CI (Student t; Wilson for the shares) over "
                     + ("run sets" if per_run else "evaluation episodes"), fontsize=10)  # fmt: skip
     fig.suptitle("Fig. 9 — the nine measures (arrows: the better direction)", fontsize=11)
     return fig
@@ -548,23 +621,34 @@ def find_focus(runs: list[RunSet], name: str | None) -> RunSet:
                       f"{[r.label for r in runs]} or a folder name")  # fmt: skip
 
 
+def table_measures(runs: list[RunSet] | None = None) -> tuple[Measure, ...]:
+    """The table's rows: the nine, the after-learning ones of the other evaluations (all of them
+    for ``table.csv``; with ``runs``, those some run has), then the extra ones."""
+    others = [m for m in OTHER_STARTS if runs is None or has_start(runs, m.start)]
+    return (*MEASURES, *others, *EXTRA)
+
+
 def comparison_table(runs: list[RunSet], first: int, confidence: float) -> list[dict[str, Any]]:
     table = []
     for run in runs:
         row = {"algorithm": run.label, "folder": run.path.name, "run_sets": run.runs}
-        for m in (*MEASURES, *EXTRA):
-            ci = summarise(run, m, first, confidence)
-            row[m.key] = ci
+        for m in table_measures():
+            row[m.column] = summarise(run, m, first, confidence)
         table.append(row)
     return table
 
 
 def significance(a: RunSet, b: RunSet, first: int) -> list[dict[str, Any]]:
+    """Welch and Mann–Whitney of a against b per measure, and SPEC §6's verdict on "a is better"
+    (from Welch's p)."""
     out = []
-    for m in MEASURES:
+    for m in (*MEASURES, *(m for m in OTHER_STARTS if has_start([a, b], m.start))):
         x, y = samples_of(a, m, first), samples_of(b, m, first)
-        out.append({"measure": m, "welch": stats.welch_t_test(x, y),
-                    "mwu": stats.mann_whitney_u(x, y)})  # fmt: skip
+        welch = stats.welch_t_test(x, y)
+        mean_a, mean_b = (float(np.mean(v)) if len(v) else math.nan for v in (x, y))
+        better = mean_a > mean_b if m.better == "higher" else mean_a < mean_b
+        out.append({"measure": m, "welch": welch, "mwu": stats.mann_whitney_u(x, y),
+                    "verdict": stats.verdict(welch.p_value, better)})  # fmt: skip
     return out
 
 
@@ -581,7 +665,7 @@ def _p(p: float) -> str:
 
 
 def write_table_csv(table: list[dict[str, Any]], path: Path) -> Path:
-    keys = [m.key for m in (*MEASURES, *EXTRA)]
+    keys = [m.column for m in table_measures()]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["algorithm", "folder", "run_sets",
@@ -729,16 +813,18 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
     lines += ["## Table", "",
               f"Mean ± half-width of the {c} confidence interval. During learning: over run sets "
               "(Student t, n − 1 degrees of freedom), each run set's value being its mean over "
-              f"episodes {first}..EP. After learning (one evaluation of the run sets' mean θ from "
-              "the training start): over evaluation episodes — t for the steps, Wilson score "
-              "intervals for the success shares; a run evaluated with eval.theta=per_run (each "
-              "run set's own θ) is summarised over run sets instead.", ""]  # fmt: skip
-    keys = (*MEASURES, *EXTRA)
+              f"episodes {first}..EP. After learning (the run sets' mean θ, ε-greedy, "
+              "from the training start, from random starts and kidnapped: moved to a random "
+              "pose at step eval.kidnap_step): over evaluation episodes — t for the steps, "
+              "Wilson score intervals for the success shares; a run evaluated with "
+              "eval.theta=per_run (each run set's own θ) is summarised over run sets instead "
+              "(the shares' Wilson interval then over run sets, conservative).", ""]  # fmt: skip
+    keys = table_measures(runs)
     lines.append("| measure | " + " | ".join(row["algorithm"] for row in table) + " |")
     lines.append("|---" * (len(table) + 1) + "|")
     for m in keys:  # one row per measure: eight algorithms fit across, twelve measures do not
         lines.append(f"| {_md(f'{m.arrow} {measure_title(m, runs[0])}')} | "
-                     + " | ".join(row[m.key].format() for row in table) + " |")  # fmt: skip
+                     + " | ".join(row[m.column].format() for row in table) + " |")  # fmt: skip
     lines += ["", "## TD-conj hs against the best TD(λ)", ""]
     if not tests:
         lines += ["Not tested: the report needs a TD-conj run and at least one TD(λ) run.", ""]
@@ -746,13 +832,16 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
         lines += [f"Best TD(λ) by mean return during learning: **{best.label}**. Two-sided tests "
                   f"of {lead.label} against it: Welch's t-test (unequal variances) and the "
                   "Mann–Whitney U test, over run sets during learning and over evaluation "
-                  "episodes after learning. With few run sets these tests have little power; "
-                  "a p-value above 0.05 is no evidence of equality."
+                  "episodes after learning (run sets with eval.theta=per_run). Verdict on the "
+                  f"claim \"{lead.label} is better\" (SPEC §6, from Welch's p): **holds** only at "
+                  "p < 0.05, **reversed** where it is significantly worse, **not significant** "
+                  "otherwise. With few run sets these tests have little power; a p-value above "
+                  "0.05 is no evidence of equality."
                   + ("" if all(r.results.get("status") == "finished" for r in (lead, best)) else
                      " **One of the two is not finished: they cover different episodes.**"),
                   "",
                   f"| measure | {lead.label} | {best.label} | Welch t | p | "
-                  "Mann–Whitney U | p |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+                  "Mann–Whitney U | p | verdict |", "|---" * 8 + "|"]  # fmt: skip
         for t in tests:
             m = t["measure"]
             a = summarise(lead, m, first, confidence).format()
@@ -760,7 +849,8 @@ def _markdown(runs, lead, best, table, tests, figures, out, first, confidence, h
             w, u = t["welch"], t["mwu"]
             lines.append(f"| {_md(f'{m.arrow} {measure_title(m, lead)}')} | {a} | {b} "
                          f"| {_g(w.statistic)} "
-                         f"| {_p(w.p_value)} | {_g(u.statistic)} | {_p(u.p_value)} |")  # fmt: skip
+                         f"| {_p(w.p_value)} | {_g(u.statistic)} | {_p(u.p_value)} "
+                         f"| {t['verdict']} |")  # fmt: skip
     width = max(r.runs for r in runs)
     lines += ["", "## Each run set", "",
               "Mean steps over each run set's last tenth of episodes; after learning (where each "

@@ -36,7 +36,7 @@ from torch_homing.trainers.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from torch_homing.trainers.evaluate import check_theta, evaluate
+from torch_homing.trainers.evaluate import check_kidnap_step, check_theta, evaluate
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
 
 log = logging.getLogger("torch_homing.train")
@@ -109,6 +109,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             f"runs and episodes must be positive, got runs={runs}, episodes={episodes}"
         )
     check_theta(cfg.eval.theta)  # now, not after hours of training
+    check_kidnap_step(cfg.eval.get("kidnap_step"))
     parts = reading_parts(cfg.algo.get("reading", "gradient"), cfg.algo.get("lambda_from"),
                           cfg.algo.get("update_rows"))  # fmt: skip
     torch.manual_seed(cfg.seed)
