@@ -11,7 +11,9 @@ Figures (SPEC §5): ``fig5_learning.png`` (return, steps, Σ|Δθ| of one algori
 curves), ``fig6_internals.png`` (α, ε, exploration share; δ_t and λ_t of a sample episode),
 ``fig7_trajectories.png`` and ``fig7_timing.png`` (GPS paths of early, middle and late episodes;
 run timings), ``fig8_returns.png`` (the fitted return curves of every algorithm) and
-``fig9_measures.png`` (the nine measures in the paper's layout). Statistics: :mod:`.stats`.
+``fig9_measures.png`` (the nine measures in the paper's layout, plus the after-learning row for
+the random-start and kidnapped evaluations). Statistics: :mod:`.stats`; verdicts in SPEC §6's
+words ("holds" only at p < 0.05).
 """
 
 from __future__ import annotations
@@ -767,6 +769,8 @@ def _settings(run: RunSet) -> str:
     if c.get("feature_centering", False):
         parts.append("centred features")
     parts.append(f"eval θ={c.eval.get('theta', 'mean')}")
+    if c.env.get("homing", True) and c.eval.get("kidnap_step") is not None:
+        parts.append(f"kidnapped at step {c.eval.kidnap_step}")
     return ", ".join(parts)
 
 
