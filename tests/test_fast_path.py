@@ -14,7 +14,7 @@ from torch_homing import LinearQNetwork, TDConjLoss
 from torch_homing.conj import LAMBDA_FORMS, TRACE_KINDS
 from torch_homing.qnet import EnsembleValue
 
-READINGS = {"gradient": ("gradient", "all"), "paper": ("state", "taken")}
+READINGS = ("gradient", "paper")  # SPEC §1: λ from g over θ, all rows | from φ, θ(a_t) only
 RUNS, N, ACTIONS, STEPS = 3, 6, 3, 200
 
 
@@ -48,10 +48,9 @@ def episode_stream(seed: int, dtype=torch.float64):
 
 
 def make(form: str, trace: str, reading: str, bias: bool, center: bool = False):
-    lambda_from, update_rows = READINGS[reading]
     q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, center=center, dtype=torch.float64)
     loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
-                      lambda_from=lambda_from, update_rows=update_rows)  # fmt: skip
+                      reading=reading)  # fmt: skip
     return q, loss
 
 
