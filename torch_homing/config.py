@@ -106,7 +106,8 @@ class TrainConfig:
     # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
     centering_bias: str = "rms"
     # workers: a few processes (vector_workers; 0: one per core plus one, at most one per
-    # run) that step slices of the envs | sync: all in this process | async: one per run
+    # run) that step slices of the envs | sync: all in this process | async: one per run |
+    # native: the id's batched twin, one env for all runs (classic control's default)
     vector: str = "workers"
     vector_workers: int = 0
     pipeline: bool = True  # process envs step while the learner updates (the same results)

@@ -4,10 +4,12 @@
 the last one in ``info["final_obs"]``; Sarsa needs both (s' to bootstrap a truncation, the
 reset view to choose the next episode's first action).
 
-Three kinds (``vector=``): ``sync`` steps every env in this process; ``async`` is Gymnasium's
+Four kinds (``vector=``): ``sync`` steps every env in this process; ``async`` is Gymnasium's
 one process per env; ``workers`` (:class:`WorkerVectorEnv`) gives each of a few processes (one
 per core by default) a contiguous slice of the envs. Both process kinds can ``step_async``, so
-the trainer learns while they step.
+the trainer learns while they step. ``native`` is the id's own batched vector env (its
+``vector_entry_point``: ``torch_homing/MountainCar-v0``, ``torch_homing/Acrobot-v1``), one set of
+tensor ops for all runs.
 """
 
 from __future__ import annotations
@@ -108,10 +110,10 @@ def pause(envs: VectorEnv, paused: np.ndarray) -> None:
     envs.set_attr("paused", [bool(p) for p in paused])
 
 
-def _check_kwargs(env_id: str, kwargs: dict[str, Any]) -> None:
+def _check_kwargs(env_id: str, kwargs: dict[str, Any], vector_entry: bool = False) -> None:
     """Unknown constructor arguments fail here with the accepted list, not deep in gym.make."""
     spec = gym.spec(env_id)
-    entry = spec.entry_point
+    entry = spec.vector_entry_point if vector_entry else spec.entry_point
     if isinstance(entry, str):
         module, _, name = entry.partition(":")
         entry = getattr(__import__(module, fromlist=[name]), name)
@@ -120,7 +122,7 @@ def _check_kwargs(env_id: str, kwargs: dict[str, Any]) -> None:
         return
     unknown = sorted(set(kwargs) - set(params))
     if unknown:
-        accepted = ", ".join(p for p in params if p != "self")
+        accepted = ", ".join(p for p in params if p not in ("self", "num_envs"))
         raise ValueError(
             f"env {env_id} takes no argument(s) {', '.join(unknown)}: fix env.kwargs; "
             f"accepted are {accepted}"
@@ -149,6 +151,8 @@ def make(
         gym.spec(env_cfg.id)
     except gym.error.Error as err:  # unknown id or namespace
         raise ValueError(f"unknown env id {env_cfg.id!r}: {err}") from err
+    if mode == "native":  # one batched env for all runs: its own time limit, pause, sim_state
+        return _make_native(env_cfg.id, runs, kwargs)
     limit = kwargs.pop("max_episode_steps", None)
     _check_kwargs(env_cfg.id, kwargs)
 
@@ -175,7 +179,21 @@ def make(
     return cls([factory] * runs, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
-VECTOR_KINDS = ("sync", "async", "workers")
+VECTOR_KINDS = ("sync", "async", "workers", "native")
+
+
+def _make_native(env_id: str, runs: int, kwargs: dict[str, Any]) -> VectorEnv:
+    """``gym.make_vec(env_id, runs, vectorization_mode="vector_entry_point", **kwargs)``."""
+    if gym.spec(env_id).vector_entry_point is None:
+        natives = sorted(k for k, s in gym.registry.items() if s.vector_entry_point is not None)
+        raise ValueError(
+            f"vector=native needs an env with a batched twin, and {env_id} has none: use one "
+            f"of {', '.join(natives)}, or vector=sync"
+        )
+    if kwargs.get("max_episode_steps", 0) is None:
+        kwargs.pop("max_episode_steps")  # the spec's limit, as gym.make(max_episode_steps=None)
+    _check_kwargs(env_id, {k: v for k, v in kwargs.items() if k != "max_episode_steps"}, True)
+    return gym.make_vec(env_id, num_envs=runs, vectorization_mode="vector_entry_point", **kwargs)
 
 
 def loop_keys(env_cfg: DictConfig) -> dict[str, tuple[str, ...]]:
