@@ -183,17 +183,26 @@ VECTOR_KINDS = ("sync", "async", "workers", "native")
 
 
 def _make_native(env_id: str, runs: int, kwargs: dict[str, Any]) -> VectorEnv:
-    """``gym.make_vec(env_id, runs, vectorization_mode="vector_entry_point", **kwargs)``."""
+    """``gym.make_vec(env_id, runs, vectorization_mode="vector_entry_point", **kwargs)``: a
+    batched env with same-step autoreset, ``sim_state`` and ``paused`` (``torch_homing.envs``)."""
+    natives = ", ".join(sorted(k for k, s in gym.registry.items()
+                               if str(s.vector_entry_point).startswith("torch_homing.")))  # fmt: skip
     if gym.spec(env_id).vector_entry_point is None:
-        natives = sorted(k for k, s in gym.registry.items() if s.vector_entry_point is not None)
         raise ValueError(
             f"vector=native needs an env with a batched twin, and {env_id} has none: use one "
-            f"of {', '.join(natives)}, or vector=sync"
+            f"of {natives}, or vector=sync"
         )
     if kwargs.get("max_episode_steps", 0) is None:
         kwargs.pop("max_episode_steps")  # the spec's limit, as gym.make(max_episode_steps=None)
-    _check_kwargs(env_id, {k: v for k, v in kwargs.items() if k != "max_episode_steps"}, True)
-    return gym.make_vec(env_id, num_envs=runs, vectorization_mode="vector_entry_point", **kwargs)
+    _check_kwargs(env_id, kwargs, vector_entry=True)
+    envs = gym.make_vec(env_id, num_envs=runs, vectorization_mode="vector_entry_point", **kwargs)
+    if envs.metadata.get("autoreset_mode") is not AutoresetMode.SAME_STEP:
+        envs.close()
+        raise ValueError(
+            f"{env_id}'s batched env resets in {envs.metadata.get('autoreset_mode')} mode, the "
+            f"trainer needs same-step autoreset: use one of {natives}, or vector=sync"
+        )
+    return envs
 
 
 def loop_keys(env_cfg: DictConfig) -> dict[str, tuple[str, ...]]:
