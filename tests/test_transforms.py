@@ -72,6 +72,35 @@ def test_bad_tile_coding_inputs_are_clear_errors():
 # -- Gaussian RBF --------------------------------------------------------------------------------
 
 
+def _dense_by_torch(tc: TileCoding, obs: torch.Tensor) -> torch.Tensor:
+    """The torch path (what CUDA runs, and what the CPU ran before the numpy path)."""
+    idx = tc._active_torch(obs)
+    return torch.zeros(*idx.shape[:-1], tc.n_features).scatter_(-1, idx, 1.0)
+
+
+@pytest.mark.parametrize(("low", "high", "n", "tiles"), [
+    ([-1.2, -0.07], [0.6, 0.07], 8, 8),  # MountainCar
+    ([-1.0] * 4 + [-4 * np.pi, -9 * np.pi], [1.0] * 4 + [4 * np.pi, 9 * np.pi], 16,
+     [2, 2, 2, 2, 3, 3]),  # Acrobot
+    ([0.0, -1.0, 2.0], [1.0, 2.0, 3.0], 4, [3, 1, 5]),
+])  # fmt: skip
+def test_tile_coding_numpy_path_is_the_torch_path_bit_for_bit(low, high, n, tiles):
+    """Batches of runs (and leading dims), values beyond the bounds and exactly on tile edges."""
+    tc = TileCoding(low, high, n_tilings=n, tiles=tiles)
+    lo, hi = torch.tensor(low), torch.tensor(high)
+    gen = torch.Generator().manual_seed(0)
+    spread = torch.rand(4096, len(low), generator=gen) * 1.4 - 0.2
+    per_dim = torch.tensor(tiles if isinstance(tiles, list) else [tiles] * len(low))
+    edges = torch.randint(0, 2 * n * int(per_dim.max()), (1024, len(low)), generator=gen)
+    for obs in (lo + (hi - lo) * spread, (lo + (hi - lo) * edges / (per_dim * n)).float(),
+                (lo + (hi - lo) * spread).double(), (lo + (hi - lo) * spread).reshape(64, 64, -1),
+                lo + (hi - lo) * spread[0]):  # fmt: skip
+        assert torch.equal(tc.active_tiles(obs), tc._active_torch(obs))
+        assert torch.equal(tc.features(obs), _dense_by_torch(tc, obs))
+    with pytest.raises(ValueError, match="non-finite observation"):
+        tc.features(torch.full((2, len(low)), float("nan")))
+
+
 def test_gaussian_rbf_values():
     rbf = GaussianRBF(low=[0.0, -1.0], high=[2.0, 1.0], centers=[2, 3], sigma=0.5)
     assert rbf.n_features == 6

@@ -164,11 +164,41 @@ class TileCoding(FeatureTransform):
         self.register_buffer("strides", torch.tensor(strides, dtype=torch.long))  # [d]
         self.register_buffer("tiling_base", torch.arange(n, dtype=torch.long) * per_tiling)
         self.register_buffer("max_q", torch.tensor(tiles_l, dtype=torch.long) * n - 1)
+        # the CPU path (numpy: ~1 µs per operation against torch's ~5, for the small batches
+        # of a training loop) reads the index each dim's q (in 1/n of a tile) adds in each
+        # tiling from a table: table[i * q_max + q, t] = ((q + offsets[t, i]) // n) * strides[i],
+        # plus tiling t's base for i = 0
+        q_max = max(tiles_l) * n
+        q = np.arange(q_max).reshape(1, q_max, 1)
+        table = (q + np.asarray(offsets).T[:, None, :]) // n * np.asarray(strides).reshape(-1, 1, 1)
+        table[0] += np.arange(n) * per_tiling
+        self._np = {"low": low_t.numpy(), "scale": self.scale.numpy(),
+                    "max_q": (self.max_q.numpy()).astype(np.float64),
+                    "table": table.reshape(dims * q_max, n), "rows": np.arange(dims) * q_max}  # fmt: skip
+
+    def _check(self, obs: Tensor) -> None:
+        if obs.shape[-1] != self.dims:
+            raise ValueError(f"expected observations with {self.dims} dims, got {tuple(obs.shape)}")
+
+    def _active_numpy(self, obs: Tensor) -> np.ndarray:
+        """:meth:`active_tiles` of a CPU tensor, in numpy: the same float64 operations, so the
+        same indices."""
+        c = self._np
+        x = (obs.detach().numpy().astype(np.float64) - c["low"]) * c["scale"]
+        if not np.isfinite(x).all():
+            raise ValueError("tile coding got a non-finite observation (NaN or inf)")
+        q = np.minimum(np.maximum(np.floor(x * self.n_tilings), 0), c["max_q"]).astype(np.int64)
+        return c["table"][q + c["rows"]].sum(-2)
 
     def active_tiles(self, obs: Tensor) -> Tensor:
         """``[..., d]`` → ``[..., n_tilings]`` indices of the active features."""
-        if obs.shape[-1] != self.dims:
-            raise ValueError(f"expected observations with {self.dims} dims, got {tuple(obs.shape)}")
+        self._check(obs)
+        if obs.device.type == "cpu" and self.low.device.type == "cpu":
+            return torch.from_numpy(self._active_numpy(obs))
+        return self._active_torch(obs)
+
+    def _active_torch(self, obs: Tensor) -> Tensor:
+        """:meth:`active_tiles` in torch (any device)."""
         x = (obs.to(self.scale) - self.low) * self.scale  # in tile widths, [0, tiles]
         q = torch.floor(x * self.n_tilings).long()  # in 1/n of a tile
         q = torch.minimum(q.clamp_min(0), self.max_q)  # clip to the bounds
@@ -176,10 +206,25 @@ class TileCoding(FeatureTransform):
         return (coords * self.strides).sum(-1) + self.tiling_base
 
     def features(self, obs: Tensor) -> Tensor:
-        """``[..., d]`` → dense 0/1 ``[..., n_features]``."""
+        """``[..., d]`` → dense 0/1 ``[..., n_features]``.
+
+        On the CPU the ones go into a fresh numpy array (``calloc``'d: the pages nobody writes
+        stay the shared zero page, so 256 runs × 20,736 features cost ~3 ms, not the ~15-50 ms
+        of writing 21 MB of zeros), handed over as a tensor without a copy.
+        """
+        self._check(obs)
+        dtype = _NUMPY_DTYPES.get(self.out_dtype)
+        if obs.device.type == "cpu" and self.low.device.type == "cpu" and dtype is not None:
+            idx = self._active_numpy(obs)
+            out = np.zeros((*idx.shape[:-1], self.n_features), dtype=dtype)
+            np.put_along_axis(out, idx, 1.0, axis=-1)
+            return torch.from_numpy(out)
         idx = self.active_tiles(obs)
         out = torch.zeros(*idx.shape[:-1], self.n_features, dtype=self.out_dtype, device=idx.device)
         return out.scatter_(-1, idx, 1.0)
+
+
+_NUMPY_DTYPES = {torch.float32: np.float32, torch.float64: np.float64, torch.float16: np.float16}
 
 
 class GaussianRBF(FeatureTransform):
