@@ -10,11 +10,18 @@ agent-step (env + features + learner, and learner alone).
 
     python benchmarks/bench_mountaincar.py              # the table in docs/classic_control.md
     python benchmarks/bench_mountaincar.py --episodes 5 --forms fixed --traces dutch
+    python benchmarks/bench_mountaincar.py --scaling    # the trainer's loop at runs = 1 .. 256
+
+``--scaling`` (:func:`scaling`, for ``run_all.py``) times ``homing-train env=mountaincar``'s own
+loop (``train()``, the default Sarsa-conj(0) hs, vector=native and vector=sync) per agent-step at
+each runs (CPU time, the difference of two lengths, so fixed costs cancel), and the ratio
+runs=32 / runs=1 that issue 15 sets a target for (≤ 0.10).
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 
 import gymnasium as gym
@@ -108,6 +115,52 @@ def run(form: str, trace: str, runs: int, episodes: int, cap: int, seed: int) ->
     }
 
 
+def trainer_loop(runs: int, steps: int, vector: str = "native", *overrides: str) -> float:
+    """CPU seconds of ``train()`` on MountainCar for ``runs`` runs of ``steps`` steps each
+    (episodes of 200, no evaluation, checkpoints or plots), and its batched steps."""
+    from hydra import compose, initialize_config_module
+
+    from torch_homing.config import register_configs
+    from torch_homing.trainers.train import train
+
+    register_configs()
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        cfg = compose("config", overrides=[
+            "env=mountaincar", f"vector={vector}", f"runs={runs}",
+            f"episodes={max(1, steps // 200)}", "env.kwargs.max_episode_steps=200",
+            "eval.episodes=0", "progress=false", "checkpoint_every=0", "logger=csv",
+            "logger.plots=false", "logger.sample_runs=[]", *overrides,
+        ])  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.process_time()
+        out = train(cfg, tmp)
+        cpu = time.process_time() - start
+    return cpu, out["total_steps"]
+
+
+def per_agent_step(runs: int, steps: int, vector: str = "native") -> float:
+    """CPU µs per agent-step of the trainer's loop: the difference of a run of ``2 * steps``
+    and one of ``steps`` steps per run, so that the fixed costs (config, envs, the final
+    checkpoint) cancel. CPU time of this process, not wall time: everything runs in it (one
+    torch thread), and on a shared machine the wall time measures the other jobs."""
+    short, n_short = trainer_loop(runs, steps, vector)
+    long, n_long = trainer_loop(runs, 2 * steps, vector)
+    return 1e6 * (long - short) / ((n_long - n_short) * runs)
+
+
+def scaling(runs: tuple[int, ...] = (1, 32, 128, 256), steps: int = 400,
+            vectors: tuple[str, ...] = ("native", "sync")) -> dict:  # fmt: skip
+    """The trainer's loop per agent-step at each ``runs`` and vector kind, and per kind the
+    ratio runs=32 / runs=1 (issue 15's target: ≤ 0.10). ``steps`` must be a multiple of 200."""
+    out: dict = {"steps_per_run": steps, "us_per_agent_step": {}, "ratio_32_to_1": {}}
+    for vector in vectors:
+        times = {r: per_agent_step(r, steps, vector) for r in runs}
+        out["us_per_agent_step"][vector] = {str(r): t for r, t in times.items()}
+        if 1 in times and 32 in times:
+            out["ratio_32_to_1"][vector] = times[32] / times[1]
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=10)
@@ -116,7 +169,32 @@ def main() -> None:
     parser.add_argument("--forms", nargs="+", default=["fixed", "hs", "fr", "pr"])
     parser.add_argument("--traces", nargs="+", default=["replacing", "dutch", "accumulating"])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--scaling",
+        action="store_true",
+        help="time the trainer's loop at runs = 1, 32, 128, 256 instead",
+    )
+    parser.add_argument("--scaling-runs", type=int, nargs="+", default=[1, 32, 128, 256])
+    parser.add_argument(
+        "--scaling-steps",
+        type=int,
+        default=400,
+        help="steps per run of the shorter run (a multiple of 200)",
+    )
+    parser.add_argument("--scaling-vectors", nargs="+", default=["native", "sync"])
     args = parser.parse_args()
+    if args.scaling:
+        r = scaling(tuple(args.scaling_runs), args.scaling_steps, tuple(args.scaling_vectors))
+        print(f"homing-train env=mountaincar (hs, 8x8x8 tiles), {r['steps_per_run']} steps per "
+              "run: CPU µs per agent-step", end="\n\n")  # fmt: skip
+        print("| vector | " + " | ".join(f"runs={n}" for n in args.scaling_runs)
+              + " | runs=32 / runs=1 |")  # fmt: skip
+        print("|---" * (len(args.scaling_runs) + 2) + "|")
+        for vector, times in r["us_per_agent_step"].items():
+            ratio = r["ratio_32_to_1"].get(vector, float("nan"))
+            print(f"| {vector} | " + " | ".join(f"{times[str(n)]:.0f}" for n in args.scaling_runs)
+                  + f" | {ratio:.3f} |")  # fmt: skip
+        return
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)
     print(f"MountainCar-v0, 8 tilings of 8x8, α = 0.5/8, ε = 0, γ = 1; steps per episode "

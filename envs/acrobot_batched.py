@@ -20,8 +20,9 @@ class AcrobotVectorEnv(BatchedClassicEnv):
     of dt = 0.2 s, the angles wrapped into [−π, π], the angular velocities bounded, all in
     float64 and in the same order of operations; the vector-env behaviour is
     :class:`~torch_homing.envs.classic_batched.BatchedClassicEnv`'s. Made by
-    ``gym.make_vec("torch_homing/Acrobot-v1", num_envs=N, vectorization_mode="vector_entry_point")``;
-    ``gym.make`` of the same id gives Gymnasium's own single env.
+    ``gym.make_vec("torch_homing/Acrobot-v1", num_envs=N,
+    vectorization_mode="vector_entry_point")``; ``gym.make`` of the same id gives Gymnasium's
+    own single env.
 
     ## Observation space (per env)
 
@@ -164,9 +165,9 @@ class AcrobotVectorEnv(BatchedClassicEnv):
             + (m1 * lc1 + m2 * l1) * g * cos(theta1 - pi / 2)
             + phi2
         )
-        ddtheta2 = (
-            a + d2 / d1 * phi1 - m2 * l1 * lc2 * square(dtheta1) * sin(theta2) - phi2
-        ) / (m2 * lc2**2 + I2 - square(d2) / d1)
+        ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * square(dtheta1) * sin(theta2) - phi2) / (
+            m2 * lc2**2 + I2 - square(d2) / d1
+        )
         ddtheta1 = -(d2 * ddtheta2 + phi1) / d1
         return xp.stack([dtheta1, dtheta2, ddtheta1, ddtheta2, xp.zeros_like(a)], axis=1)
 

@@ -223,9 +223,7 @@ class BatchedClassicEnv(VectorEnv):
     def _reset_envs(self, which: np.ndarray, options: dict[str, Any]) -> np.ndarray:
         """Draw fresh states for the envs ``which`` from their own generators; all observations."""
         if len(which):
-            low, high = classic_utils.maybe_parse_reset_bounds(
-                options or None, *self.reset_bounds
-            )
+            low, high = classic_utils.maybe_parse_reset_bounds(options or None, *self.reset_bounds)
             states = np.stack([self._draw_initial_state(self._rngs[i], low, high) for i in which])
             rows = which if self.xp is np else torch.as_tensor(which, device=self.device)
             self.state[rows] = self._array(states)

@@ -96,7 +96,8 @@ def test_torch_backend_matches_to_float_tolerance(env_id, gym_id, limit):
 
 def test_registration_and_kwargs():
     envs = batched("torch_homing/MountainCar-v0", 3)
-    assert envs.max_episode_steps == 200 and envs.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    assert envs.max_episode_steps == 200
+    assert envs.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
     assert batched("torch_homing/Acrobot-v1", 2).max_episode_steps == 500
     assert isinstance(gym.make("torch_homing/MountainCar-v0").unwrapped,
                       gym.envs.classic_control.MountainCarEnv)  # fmt: skip
@@ -168,6 +169,7 @@ def test_native_training_equals_sync_training(tmp_path, env):
     b = torch.load(tmp_path / "sync" / "checkpoint.pt", weights_only=True)
     assert torch.equal(a["q"]["weight"], b["q"]["weight"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
+
     def table(rows):  # repr: NaN (σ̂², not measured here) equals itself
         return repr([{k: v for k, v in r.items() if k != "wall_time"} for r in rows])
 
@@ -186,3 +188,13 @@ def test_native_resume_is_exact(tmp_path):
     b = torch.load(part / "checkpoint.pt", weights_only=True)
     assert torch.equal(a["q"]["weight"], b["q"]["weight"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    from torch_homing.envs import acrobot_batched, mountain_car_batched
+
+    for module in (mountain_car_batched, acrobot_batched):
+        result = doctest.testmod(module)
+        assert result.attempted > 0 and result.failed == 0

@@ -172,9 +172,11 @@ class TileCoding(FeatureTransform):
         q = np.arange(q_max).reshape(1, q_max, 1)
         table = (q + np.asarray(offsets).T[:, None, :]) // n * np.asarray(strides).reshape(-1, 1, 1)
         table[0] += np.arange(n) * per_tiling
-        self._np = {"low": low_t.numpy(), "scale": self.scale.numpy(),
-                    "max_q": (self.max_q.numpy()).astype(np.float64),
-                    "table": table.reshape(dims * q_max, n), "rows": np.arange(dims) * q_max}  # fmt: skip
+        self._np = {
+            "low": low_t.numpy(), "scale": self.scale.numpy(),
+            "max_q": self.max_q.numpy().astype(np.float64),
+            "table": table.reshape(dims * q_max, n), "rows": np.arange(dims) * q_max,
+        }  # fmt: skip
 
     def _check(self, obs: Tensor) -> None:
         if obs.shape[-1] != self.dims:
