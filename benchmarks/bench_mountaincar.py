@@ -138,20 +138,28 @@ def trainer_loop(runs: int, steps: int, vector: str = "native", *overrides: str)
     return cpu, out["total_steps"]
 
 
-def per_agent_step(runs: int, steps: int, vector: str = "native") -> float:
+def per_agent_step(runs: int, steps: int, vector: str = "native", repeats: int = 2) -> float:
     """CPU µs per agent-step of the trainer's loop: the difference of a run of ``2 * steps``
     and one of ``steps`` steps per run, so that the fixed costs (config, envs, the final
-    checkpoint) cancel. CPU time of this process, not wall time: everything runs in it (one
-    torch thread), and on a shared machine the wall time measures the other jobs."""
-    short, n_short = trainer_loop(runs, steps, vector)
-    long, n_long = trainer_loop(runs, 2 * steps, vector)
-    return 1e6 * (long - short) / ((n_long - n_short) * runs)
+    checkpoint) cancel; the least of ``repeats`` such differences. CPU time of this process,
+    not wall time: everything runs in it (one torch thread), and on a shared machine the wall
+    time measures the other jobs."""
+    best = float("inf")
+    for _ in range(repeats):
+        short, n_short = trainer_loop(runs, steps, vector)
+        long, n_long = trainer_loop(runs, 2 * steps, vector)
+        best = min(best, 1e6 * (long - short) / ((n_long - n_short) * runs))
+    return best
 
 
-def scaling(runs: tuple[int, ...] = (1, 32, 128, 256), steps: int = 400,
-            vectors: tuple[str, ...] = ("native", "sync")) -> dict:  # fmt: skip
+def scaling(
+    runs: tuple[int, ...] = (1, 32, 128, 256),
+    steps: int = 400,
+    vectors: tuple[str, ...] = ("native", "sync"),
+) -> dict:
     """The trainer's loop per agent-step at each ``runs`` and vector kind, and per kind the
     ratio runs=32 / runs=1 (issue 15's target: ≤ 0.10). ``steps`` must be a multiple of 200."""
+    trainer_loop(1, 200, vectors[0])  # imports and first calls, outside every measurement
     out: dict = {"steps_per_run": steps, "us_per_agent_step": {}, "ratio_32_to_1": {}}
     for vector in vectors:
         times = {r: per_agent_step(r, steps, vector) for r in runs}
