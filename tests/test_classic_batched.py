@@ -167,7 +167,7 @@ def test_native_training_equals_sync_training(tmp_path, env):
     sync = train(config(*over, "vector=sync"), tmp_path / "sync")
     a = torch.load(tmp_path / "native" / "checkpoint.pt", weights_only=True)
     b = torch.load(tmp_path / "sync" / "checkpoint.pt", weights_only=True)
-    assert torch.equal(a["q"]["weight"], b["q"]["weight"])
+    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
 
     def table(rows):  # repr: NaN (σ̂², not measured here) equals itself
@@ -186,7 +186,7 @@ def test_native_resume_is_exact(tmp_path):
     train(config(*over, f"resume={part}"), part)
     a = torch.load(full / "checkpoint.pt", weights_only=True)
     b = torch.load(part / "checkpoint.pt", weights_only=True)
-    assert torch.equal(a["q"]["weight"], b["q"]["weight"])
+    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
 
 
