@@ -45,12 +45,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_default  # noqa: E402
 import bench_env  # noqa: E402
 import bench_learner  # noqa: E402
+import bench_mountaincar  # noqa: E402
 import bench_train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS = {"loop_to_env": 0.90, "batched10_to_separate10": 0.10, "env_to_bare": 0.70,
            "learner_to_frame_runs1": 0.25, "learner_to_frame_runs32": 0.50,
-           "default_cores_used": 1.6, "default_speedup": 3.0}  # fmt: skip
+           "default_cores_used": 1.6, "default_speedup": 3.0,
+           "mountaincar_runs32_to_runs1": 0.10}  # fmt: skip
 # steps per episode of the sweep's projection: a learned policy, and the 1000-step time limit
 STEPS_LEARNED, STEPS_TRUNCATED = 160, 1000
 CALIBRATION_CSVS = sorted((ROOT / "docs" / "data" / "calibration").glob("*table1_500ep*.csv"))
@@ -256,6 +258,8 @@ def ratios(r: dict, cores: int) -> dict:
     frame = 1.0 / cpu["bare_render_fps"]  # one bare render frame, CPU seconds
     for runs in ("1", "32"):  # learner + policy per call against one frame
         out[f"learner_to_frame_runs{runs}"] = _ratio(lrn["batched_s"][runs], frame)
+    if "mountaincar" in r:
+        out["mountaincar_runs32_to_runs1"] = r["mountaincar"]["ratio_32_to_1"]["native"]
     if "default_run" in r:
         d = r["default_run"]
         out["default_cores_used"] = d["median"]["after"]["cores_used"]
@@ -330,7 +334,7 @@ def print_report(r: dict, cores: int) -> None:
     for key, val in rat.items():
         if "in_1_process" in key:
             tgt = "(against the envs in one process: no target)"
-        elif key.startswith("learner_to_frame"):
+        elif key.startswith("learner_to_frame") or key.startswith("mountaincar"):
             tgt = f"<= {TARGETS[key]:.2f}"
         elif key.startswith("default_"):
             tgt = f">= {TARGETS[key]:.2f}"
@@ -432,6 +436,12 @@ def main() -> None:
         cores * r["render_env"]["bare_render_fps"]["1"]
     )
     r["projection"] = projection(rate, bare_all, mixes)
+    print("[5/5] MountainCar per agent-step at runs = 1 and 32 (and more) ...", flush=True)
+    r["mountaincar"] = bench_mountaincar.scaling(
+        runs=(1, 32) if args.quick else (1, 32, 128, 256),
+        steps=200 if args.quick else 400,
+        vectors=("native",) if args.quick else ("native", "sync"),
+    )
     if args.baseline:
         print(f"[5/5] the default run against {args.baseline}, in turns ...", flush=True)
         r["default_run"] = bench_default.compare(
