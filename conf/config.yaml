@@ -15,7 +15,13 @@ defaults:
 
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}
+    # resume=<folder or checkpoint> continues in that folder (torch_homing.trainers.launch)
+    dir: ${resume_run_dir:${resume},'outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}'}
+  # none when a job continues its own folder: .hydra/ keeps the record of how the run started
+  output_subdir: ${resume_hydra_subdir:${resume},${hydra.runtime.output_dir}}
+  callbacks:
+    preflight:  # ranges, choices and a resume's settings, checked before anything is written
+      _target_: torch_homing.trainers.launch.Preflight
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}_${algo.name}_seed${seed}

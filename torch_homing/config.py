@@ -3,15 +3,69 @@
 Registered in Hydra's ConfigStore as schemas, so a misspelt key or a wrong type in a YAML file or
 a command-line override fails at once with Hydra's message naming the key. Defaults are the
 paper's Table 1 (SPEC §3).
+
+A choice field is ``Annotated[str, <Literal type>]`` and a numeric field with a range is
+``Annotated[float, Range(...)]``: OmegaConf sees the plain type (it cannot check a ``Literal``),
+and :func:`validate` checks every annotated field in one pass before any env starts.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+import math
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Annotated, Any, Literal
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from torch_homing.conj import (
+    BoundRule,
+    LambdaForm,
+    LambdaFrom,
+    TraceKind,
+    UpdateRows,
+    check_choice,
+)
+
+FeatureKind = Literal["none", "tile_coding", "rbf"]
+EvalTheta = Literal["mean", "per_run"]
+DType = Literal["float32", "float64"]
+CenteringBias = Literal["rms", "mean_norm"]
+VectorKind = Literal["workers", "sync", "async"]
+
+
+class ConfigError(ValueError):
+    """A config value outside its range or choices; the message names every bad key."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """The interval a numeric field must lie in (``None``: unbounded on that side)."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False  # low itself excluded
+    high_open: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        if not isinstance(value, (int, float)) or math.isnan(value):
+            return False
+        if self.low is not None and (value <= self.low if self.low_open else value < self.low):
+            return False
+        return self.high is None or (value < self.high if self.high_open else value <= self.high)
+
+    def __str__(self) -> str:
+        if self.high is None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
+        return f"in {left}{self.low:g}, {self.high:g}{right}"
+
+
+POSITIVE = Range(0, low_open=True)
+NON_NEGATIVE = Range(0)
+AT_LEAST_ONE = Range(1)
+UNIT = Range(0, 1)
 
 
 @dataclass
@@ -19,25 +73,27 @@ class AlgoConfig:
     """How λ_t is chosen (``torch_homing.conj.LambdaSpec``)."""
 
     name: str = MISSING
-    form: str = "hs"  # hs | fr | pr | hs_true_gradient | fixed
-    lam: float = 0.0  # the fixed λ of Sarsa(λ)
-    bounds: str = "clip"  # clip (eq. 61) | xi (eq. 62) | none
-    xi: float = 0.01
-    trace: str = "accumulating"  # accumulating (the paper's) | replacing | dutch (true online)
+    form: Annotated[str, LambdaForm] = "hs"
+    lam: Annotated[float, UNIT] = 0.0  # the fixed λ of Sarsa(λ)
+    bounds: Annotated[str, BoundRule] = "clip"  # clip (eq. 61) | xi (eq. 62) | none
+    xi: Annotated[float, Range(0, 1, high_open=True)] = 0.01
+    # accumulating (the paper's) | replacing | dutch (true online)
+    trace: Annotated[str, TraceKind] = "accumulating"
     # λ from g over the whole θ (SPEC §1) | state: eq. 54 with the state features φ_t, φ_{t-1}
-    lambda_from: str = "gradient"
-    update_rows: str = "all"  # all: θ ← θ + αδe (SPEC §1) | taken: only θ(a_t), eq. 53/56
+    lambda_from: Annotated[str, LambdaFrom] = "gradient"
+    update_rows: Annotated[str, UpdateRows] = "all"  # all: θ ← θ + αδe (SPEC §1) | taken: only θ(a_t), eq. 53/56
 
 
 @dataclass
 class FeaturesConfig:
     """φ(s) made by the trainer from a raw Box observation (``torch_homing.transforms``)."""
 
-    kind: str = "none"  # none: the env gives φ under features_key | tile_coding | rbf
-    n_tilings: int = 8  # tile_coding
+    # none: the env gives φ under features_key | tile_coding | rbf
+    kind: Annotated[str, FeatureKind] = "none"
+    n_tilings: Annotated[int, AT_LEAST_ONE] = 8  # tile_coding
     tiles: list[int] = field(default_factory=lambda: [8])  # per dimension, or one for all
     centers: list[int] = field(default_factory=lambda: [5])  # rbf: per dimension, or one
-    sigma: float | None = None  # rbf width in unit-box coordinates (None: the centre spacing)
+    sigma: Annotated[float | None, POSITIVE] = None  # rbf width in unit-box coordinates (None: the centre spacing)
     low: list[float] | None = None  # None: the observation space's bounds (must be finite)
     high: list[float] | None = None
 
@@ -71,12 +127,12 @@ class LoggerConfig:
 class EvalConfig:
     """After-learning evaluation (SPEC §3): no learning, ε-greedy only, θ = the runs' mean."""
 
-    episodes: int = 100
-    epsilon: float | None = None  # None: the last training ε
+    episodes: Annotated[int, NON_NEGATIVE] = 100
+    epsilon: Annotated[float | None, UNIT] = None  # None: the last training ε
     random_starts: bool = True  # also evaluate from random start poses
     # mean: θ = the runs' mean θ (SPEC §3) | per_run: each run's own θ (independent learners can
     # learn different paths, and the mean of two good Q functions need not be a good one)
-    theta: str = "mean"
+    theta: Annotated[str, EvalTheta] = "mean"
     success_steps: list[int] = field(default_factory=lambda: [175, 185])
 
 
@@ -87,42 +143,93 @@ class TrainConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
 
-    episodes: int = 500  # EP
-    runs: int = 10  # independent agents trained side by side
-    seed: int = 0
-    device: str = "cpu"  # cpu | cuda | cuda:N
-    dtype: str = "float32"
-    alpha0: float = 2e-6  # α_0 ≈ 1/(EP·n)
-    n0: float = 0.75  # n_0 as a fraction of EP (α schedule)
-    epsilon0: float = 0.5
-    n0_epsilon: float = 0.5  # n_0ε as a fraction of EP (ε schedule)
-    tau: float = 1.0  # Gibbs temperature
-    gamma: float = 1.0
-    gibbs_weight: float = 0.5  # π = w·Gibbs + (1−w)·ε-greedy (SPEC §3: ½ and ½)
+    episodes: Annotated[int, AT_LEAST_ONE] = 500  # EP
+    runs: Annotated[int, AT_LEAST_ONE] = 10  # independent agents trained side by side
+    seed: Annotated[int, NON_NEGATIVE] = 0
+    device: str = "cpu"  # cpu | cuda | cuda:N (checked by validate)
+    dtype: Annotated[str, DType] = "float32"
+    alpha0: Annotated[float, POSITIVE] = 2e-6  # α_0 ≈ 1/(EP·n)
+    # n_0 as a fraction of EP (α schedule; 0: α_0/episode)
+    n0: Annotated[float, NON_NEGATIVE] = 0.75
+    epsilon0: Annotated[float, UNIT] = 0.5
+    n0_epsilon: Annotated[float, NON_NEGATIVE] = 0.5  # n_0ε as a fraction of EP (ε schedule)
+    tau: Annotated[float, POSITIVE] = 1.0  # Gibbs temperature
+    gamma: Annotated[float, UNIT] = 1.0
+    gibbs_weight: Annotated[float, UNIT] = 0.5  # π = w·Gibbs + (1−w)·ε-greedy (SPEC §3: ½ and ½)
     bias: bool = False
     # learn on φ − (running mean of φ) with a bias: a preconditioner, not the paper's (see
     # torch_homing.qnet.LinearQNetwork and docs/learning.md)
     feature_centering: bool = False
     # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
-    centering_bias: str = "rms"
+    centering_bias: Annotated[str, CenteringBias] = "rms"
     # workers: a few processes (vector_workers; 0: one per core plus one, at most one per
     # run) that step slices of the envs | sync: all in this process | async: one per run
-    vector: str = "workers"
-    vector_workers: int = 0
+    vector: Annotated[str, VectorKind] = "workers"
+    vector_workers: Annotated[int, NON_NEGATIVE] = 0
     pipeline: bool = True  # process envs step while the learner updates (the same results)
-    torch_threads: int = 1  # intra-op threads of the learner (its tensors are small)
-    checkpoint_every: int = 25  # episodes (of the slowest run) between checkpoints; 0 = only at end
+    torch_threads: Annotated[int, AT_LEAST_ONE] = 1  # intra-op threads of the learner (its tensors are small)
+    checkpoint_every: Annotated[int, NON_NEGATIVE] = 25  # episodes (of the slowest run) between checkpoints; 0 = only at end
     # path to a checkpoint (.pt) or a run folder; "auto": this run's own folder if it holds a
     # checkpoint (a fresh start if not, nothing to do if it finished): restarts a whole sweep
     resume: str | None = None
-    stop_after_episodes: int | None = None  # testing aid: stop (and checkpoint) after N episodes
+    stop_after_episodes: Annotated[int | None, AT_LEAST_ONE] = None  # testing aid: stop (and checkpoint) after N episodes
     progress: bool = True
 
 
+def validate(cfg: DictConfig | TrainConfig) -> None:
+    """Check every choice and range of the schema (and ``device``) in one pass.
+
+    Raises:
+        ConfigError: naming each bad key, its value and what it must be.
+    """
+    problems = _check_fields(TrainConfig, cfg, "")
+    device = str(OmegaConf.select(cfg, "device") if isinstance(cfg, DictConfig) else cfg.device)
+    if not _is_device(device):
+        problems.append(f"device={device!r}: must be cpu, cuda or cuda:N")
+    if problems:
+        raise ConfigError("bad config: " + "; ".join(problems))
+
+
+def _check_fields(schema: type, cfg: Any, prefix: str) -> list[str]:
+    problems = []
+    hints = typing.get_type_hints(schema, include_extras=True)
+    for f in fields(schema):
+        key, hint = prefix + f.name, hints[f.name]
+        value = cfg.get(f.name) if isinstance(cfg, DictConfig) else getattr(cfg, f.name)
+        base = typing.get_args(hint)[0] if typing.get_origin(hint) is Annotated else hint
+        if is_dataclass(base):
+            problems += _check_fields(base, value, key + ".")
+            continue
+        for rule in getattr(hint, "__metadata__", ()):
+            if isinstance(rule, Range):
+                if value is not None and value not in rule:
+                    problems.append(f"{key}={value!r}: must be {rule}")
+            else:
+                try:
+                    check_choice(key, value, rule)
+                except ValueError as err:
+                    problems.append(str(err))
+    return problems
+
+
+def _is_device(name: str) -> bool:
+    import torch
+
+    try:
+        return torch.device(name).type in ("cpu", "cuda", "mps")
+    except (RuntimeError, ValueError):
+        return False
+
+
 def register_configs() -> None:
-    """Put the schemas into Hydra's ConfigStore (YAML files under conf/ extend them)."""
+    """Put the schemas into Hydra's ConfigStore (YAML files under conf/ extend them).
+
+    The schemas sit at the root, outside the ``algo``/``env``/``logger`` groups, so ``--help``
+    and tab completion offer only real choices; a group's YAML extends its schema with
+    ``- /algo_schema@_here_`` in its defaults list.
+    """
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
-    cs.store(group="algo", name="algo_schema", node=AlgoConfig)
-    cs.store(group="env", name="env_schema", node=EnvConfig)
-    cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+    cs.store(name="algo_schema", node=AlgoConfig)
+    cs.store(name="env_schema", node=EnvConfig)
+    cs.store(name="logger_schema", node=LoggerConfig)

@@ -43,24 +43,38 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal, get_args
 
 import torch
 from torch import Tensor
 
 LambdaForm = Literal["hs", "fr", "pr", "hs_true_gradient", "fixed"]
-LAMBDA_FORMS: tuple[str, ...] = ("hs", "fr", "pr", "hs_true_gradient", "fixed")
+LAMBDA_FORMS: tuple[str, ...] = get_args(LambdaForm)
 BoundRule = Literal["clip", "xi", "none"]
-BOUND_RULES: tuple[str, ...] = ("clip", "xi", "none")
+BOUND_RULES: tuple[str, ...] = get_args(BoundRule)
 TraceKind = Literal["accumulating", "replacing", "dutch"]
-TRACE_KINDS: tuple[str, ...] = ("accumulating", "replacing", "dutch")
+TRACE_KINDS: tuple[str, ...] = get_args(TraceKind)
+# λ from g over the whole θ (SPEC §1), or eq. 54 read with the state features (see above)
+LambdaFrom = Literal["gradient", "state"]
+# θ ← θ + αδe over every row (SPEC §1), or only the taken action's row θ(a_t) (eq. 53/56)
+UpdateRows = Literal["all", "taken"]
+
+
+def check_choice(name: str, value: Any, choices: Any, what: str | None = None) -> Any:
+    """``value`` if it is one of the ``Literal`` type ``choices``, else a ValueError naming
+    ``name`` (and ``what`` it is), the value and the choices. Every choice argument of the
+    library and every choice field of the trainer's config is checked here."""
+    allowed = get_args(choices)
+    if value not in allowed:
+        listed = ", ".join(str(c) for c in allowed)
+        head = f"unknown {what} {value!r}: {name}" if what else f"{name}={value!r}:"
+        raise ValueError(f"{head} must be one of {listed}")
+    return value
 
 
 def check_trace_kind(kind: str) -> str:
     """``kind`` if it names a trace kind, else a ValueError listing the choices."""
-    if kind not in TRACE_KINDS:
-        raise ValueError(f"unknown trace kind {kind!r}: expected one of {', '.join(TRACE_KINDS)}")
-    return kind
+    return check_choice("trace", kind, TraceKind, "trace kind")
 
 
 @dataclass(frozen=True)
@@ -76,21 +90,15 @@ class LambdaSpec:
         xi: the ξ of eq. 62.
     """
 
-    form: str = "hs"
+    form: LambdaForm = "hs"
     lam: float = 0.0
     gamma: float = 1.0
-    bounds: str = "clip"
+    bounds: BoundRule = "clip"
     xi: float = 0.01
 
     def __post_init__(self) -> None:
-        if self.form not in LAMBDA_FORMS:
-            raise ValueError(
-                f"unknown λ form {self.form!r}: expected one of {', '.join(LAMBDA_FORMS)}"
-            )
-        if self.bounds not in BOUND_RULES:
-            raise ValueError(
-                f"unknown λ bound rule {self.bounds!r}: expected one of {', '.join(BOUND_RULES)}"
-            )
+        check_choice("form", self.form, LambdaForm, "λ form")
+        check_choice("bounds", self.bounds, BoundRule, "λ bound rule")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
         if self.form == "fixed" and not 0.0 <= self.lam <= 1.0:

@@ -1,9 +1,15 @@
-"""Checkpoints that lose nothing: written atomically, read safely, checked before use."""
+"""Checkpoints that lose nothing: written atomically, read safely, checked before use.
+
+A resumed run must compute what the saved one would have: its fingerprint is the whole resolved
+config, less :data:`RESUMABLE` — the keys that say where and how a run executes or reports,
+never what it computes.
+"""
 
 from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +17,13 @@ import torch
 
 FORMAT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pt"
+# May differ on resume (a key here covers its sub-keys). device is here because resuming a GPU
+# run on a CPU node (or back) is a real need; the numbers then differ by rounding only.
+RESUMABLE = (
+    "resume", "checkpoint_every", "stop_after_episodes", "progress", "logger", "vector",
+    "vector_workers", "pipeline", "torch_threads", "device",
+)  # fmt: skip
+_ABSENT = "<absent>"
 
 
 class CheckpointError(RuntimeError):
@@ -51,13 +64,105 @@ def resolve_checkpoint(path: str | Path) -> Path:
     return path
 
 
-def load_checkpoint(path: str | Path, fingerprint: dict[str, Any]) -> dict[str, Any]:
+def resume_folder(resume: str | Path | None) -> Path | None:
+    """The run folder ``resume=<path>`` continues in: the folder, or a checkpoint file's folder.
+
+    None for no resume, ``auto`` (the run's own folder), or a path that does not exist.
+    """
+    if resume is None or str(resume) == "auto":
+        return None
+    path = Path(resume).expanduser()
+    if path.is_file():
+        return path.parent
+    return path if path.is_dir() else None
+
+
+def config_fingerprint(config: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Every resolved config value as ``{"dotted.key": value}``, less the :data:`RESUMABLE` keys."""
+    flat: dict[str, Any] = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}"
+        if name in RESUMABLE:
+            continue
+        if isinstance(value, Mapping) and value:
+            flat.update(config_fingerprint(value, f"{name}."))
+        else:
+            flat[name] = list(value) if isinstance(value, (list, tuple)) else value
+    return flat
+
+
+def fingerprint_diffs(
+    saved: Mapping[str, Any], current: Mapping[str, Any], defaults: Mapping[str, Any]
+) -> list[str]:
+    """``"key: old → new"`` for each setting that differs. A key the saved run did not have
+    (added since) matches when this run keeps its default."""
+    diffs = []
+    for key, value in current.items():
+        old = saved.get(key, _ABSENT)
+        if old == value or (old is _ABSENT and defaults.get(key, _ABSENT) == value):
+            continue
+        diffs.append(f"{key}: {old!r} → {value!r}" if old is not _ABSENT
+                     else f"{key}: (not in the checkpoint) → {value!r}")  # fmt: skip
+    return diffs
+
+
+def saved_fingerprint(payload: Mapping[str, Any]) -> dict[str, Any]:
+    """The fingerprint of a loaded checkpoint, also for those written before it covered the
+    whole config (they saved the resolved config too, and the shapes in ``fingerprint``)."""
+    saved = config_fingerprint(payload.get("config", {}))
+    shapes = payload.get("fingerprint", {})
+    saved.update({k: shapes[k] for k in ("n_features", "n_actions") if k in shapes})
+    return saved
+
+
+def saved_overrides(path: str | Path) -> list[str] | None:
+    """The command-line overrides a checkpoint's run was started with (its Hydra record)."""
+    record = resolve_checkpoint(path).parent / ".hydra" / "overrides.yaml"
+    if not record.is_file():
+        return None
+    from omegaconf import OmegaConf
+
+    return [str(o) for o in OmegaConf.load(record)]
+
+
+def check_fingerprint(
+    path: str | Path,
+    payload: Mapping[str, Any],
+    fingerprint: Mapping[str, Any],
+    defaults: Mapping[str, Any] | None = None,
+) -> None:
+    """A :class:`CheckpointError` listing every changed setting (old → new) and the overrides
+    the checkpoint's run was saved with, unless this run's ``fingerprint`` matches."""
+    diffs = fingerprint_diffs(saved_fingerprint(payload), fingerprint, defaults or {})
+    if not diffs:
+        return
+    overrides = saved_overrides(path)
+    saved_with = (
+        "it was started with the overrides: " + (" ".join(overrides) or "(none)")
+        if overrides is not None
+        else "its run folder has no .hydra/overrides.yaml; the saved values are listed above"
+    )
+    raise CheckpointError(
+        f"checkpoint {resolve_checkpoint(path)} does not match this configuration:\n  "
+        + "\n  ".join(diffs)
+        + f"\n{saved_with}\nresume with the same settings (only "
+        + ", ".join(RESUMABLE[1:])
+        + " may change), or start a new run without resume="
+    )
+
+
+def load_checkpoint(
+    path: str | Path,
+    fingerprint: Mapping[str, Any] | None = None,
+    defaults: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
     """Load with ``weights_only=True`` (no code runs from the file) and check it fits this run.
 
     Args:
         path: the checkpoint file or its run folder.
-        fingerprint: the settings a resumed run must share with the saved one (runs, features,
-            actions, λ form, ...); any difference is a :class:`CheckpointError` naming it.
+        fingerprint: this run's :func:`config_fingerprint` (plus ``n_features``, ``n_actions``);
+            any difference is a :class:`CheckpointError` naming it. None: no check.
+        defaults: the schema defaults, for keys the saved run did not have yet.
     """
     path = resolve_checkpoint(path)
     try:
@@ -73,16 +178,6 @@ def load_checkpoint(path: str | Path, fingerprint: dict[str, Any]) -> dict[str, 
             f"checkpoint {path} has format version {version!r}, expected {FORMAT_VERSION}: "
             "it was not written by this version of torch-homing"
         )
-    saved = payload.get("fingerprint", {})
-    diffs = [
-        f"{key}: checkpoint has {saved.get(key)!r}, this run has {value!r}"
-        for key, value in fingerprint.items()
-        if saved.get(key) != value
-    ]
-    if diffs:
-        raise CheckpointError(
-            f"checkpoint {path} does not match this configuration ("
-            + "; ".join(diffs)
-            + "): resume with the overrides it was saved with"
-        )
+    if fingerprint is not None:
+        check_fingerprint(path, payload, fingerprint, defaults)
     return payload

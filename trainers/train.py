@@ -25,7 +25,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict
 
-from torch_homing.config import register_configs
+from torch_homing.config import ConfigError, register_configs, validate
 from torch_homing.loss import DivergenceError, TDConjLoss
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
@@ -33,10 +33,18 @@ from torch_homing.trainers import vector
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
+    config_fingerprint,
     load_checkpoint,
+    resume_folder,
     save_checkpoint,
 )
-from torch_homing.trainers.evaluate import check_theta, evaluate
+from torch_homing.trainers.evaluate import evaluate
+from torch_homing.trainers.launch import (
+    ExitCode,
+    finished_status,
+    register_resolvers,
+    schema_defaults,
+)
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
 
 log = logging.getLogger("torch_homing.train")
@@ -54,16 +62,10 @@ def resolve_device(name: str) -> torch.device:
 
 
 def fingerprint(cfg: DictConfig, n_features: int, n_actions: int) -> dict[str, Any]:
-    """What a resumed run must share with the checkpoint it resumes."""
-    return {
-        "runs": cfg.runs, "episodes": cfg.episodes, "seed": cfg.seed, "env": cfg.env.id,
-        "n_features": n_features, "n_actions": n_actions, "form": cfg.algo.form,
-        "lam": cfg.algo.lam, "bounds": cfg.algo.bounds, "dtype": cfg.dtype, "bias": cfg.bias,
-        "feature_centering": cfg.feature_centering,
-        **({"centering_bias": cfg.centering_bias} if cfg.feature_centering else {}),
-        # absent = accumulating, so checkpoints from before trace kinds existed still resume
-        **({"trace": cfg.algo.trace} if cfg.algo.trace != "accumulating" else {}),
-    }  # fmt: skip
+    """What a resumed run must share with the checkpoint it resumes: every setting but the
+    ``checkpoint.RESUMABLE`` ones, and the shapes the env gave."""
+    config = config_fingerprint(OmegaConf.to_container(cfg, resolve=True))
+    return {**config, "n_features": n_features, "n_actions": n_actions}
 
 
 def _flush_denormal(fn):
@@ -88,21 +90,20 @@ def _flush_denormal(fn):
 def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Train ``cfg.runs`` agents for ``cfg.episodes`` episodes each, evaluate, return results."""
     run_dir = Path(run_dir)
+    validate(cfg)  # every range and choice, now, not after hours of training
     resume = cfg.resume
     if resume == "auto":  # a sweep restarted in its own folder: each job goes on where it was
-        done = _read_json(run_dir / "results.json")
-        if done.get("status") in ("finished", "diverged"):
-            log.info("resume=auto: %s already %s; nothing to do", run_dir, done["status"])
-            return done
+        if status := finished_status(run_dir):
+            log.info("resume=auto: %s already %s; nothing to do", run_dir, status)
+            return _read_json(run_dir / "results.json")
         resume = run_dir if (run_dir / CHECKPOINT_NAME).is_file() else None
+    elif resume is not None and _other_folder(resume, run_dir):
+        log.warning("resume=%s continues in another folder, %s: the history logged before the "
+                    "checkpoint (TensorBoard events, samples) stays in %s", resume, run_dir,
+                    resume_folder(resume))  # fmt: skip
     device = resolve_device(cfg.device)
     dtype = getattr(torch, cfg.dtype)
     runs, episodes = cfg.runs, cfg.episodes
-    if runs < 1 or episodes < 1:
-        raise ValueError(
-            f"runs and episodes must be positive, got runs={runs}, episodes={episodes}"
-        )
-    check_theta(cfg.eval.theta)  # now, not after hours of training
     torch.manual_seed(cfg.seed)
     # Per-step tensors are tiny: extra intra-op threads only spin against the renderer and
     # other jobs (2 processes on 2 cores ran 6x slower with torch's default threads).
@@ -161,7 +162,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     obs, _ = envs.reset(seed=[cfg.seed * 10_007 + r for r in range(runs)])
     feats = features(vector.observation(obs, fkey))
     if resume:
-        ckpt = load_checkpoint(resume, fp)
+        ckpt = load_checkpoint(resume, fp, schema_defaults())
         q.load_state_dict(ckpt["q"])
         loss.load_state_dict(ckpt["loss"])
         optimizer.load_state_dict(ckpt["optimizer"])
@@ -329,8 +330,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path, run_dir)
     except DivergenceError as err:
         status = "diverged"
-        log.error("%s. The last good checkpoint is kept in %s; lower alpha0 and rerun "
-                  "(or resume from it with a smaller step size).", err, run_dir)  # fmt: skip
+        log.error("%s. %s", err, _divergence_advice(cfg, run_dir, completed))
         raise
     finally:
         for s, handler in previous.items():
@@ -358,6 +358,26 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     envs.close()
     _write_json(run_dir / "results.json", results)
     return results
+
+
+def _other_folder(resume: str, run_dir: Path) -> bool:
+    folder = resume_folder(resume)
+    return folder is not None and folder.resolve() != run_dir.resolve()
+
+
+def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray) -> str:
+    """What a diverged run left behind, and what to do next."""
+    path = run_dir / CHECKPOINT_NAME
+    kept = (
+        f"The last good checkpoint, {path}, is kept (from before episode "
+        f"{int(completed.min()) + 1}); a resume would diverge the same way, and resume=auto "
+        "skips this run"
+        if path.is_file()
+        else f"No checkpoint was written before (checkpoint_every={cfg.checkpoint_every})"
+    )
+    return (f"{kept}. Start a new run (without resume=) with a smaller alpha0 than "
+            f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or rewards of a smaller scale; "
+            f"gamma={cfg.gamma:g} below 1 also shortens the returns")  # fmt: skip
 
 
 def _all_finite(x: torch.Tensor) -> bool:
@@ -392,25 +412,33 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 
 register_configs()
+register_resolvers()
 
 
 @hydra.main(config_path="pkg://torch_homing.conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
-    """Hydra entry point: train in Hydra's run folder; a clear one-line error on bad input."""
+    """Hydra entry point: train in Hydra's run folder, exit with a :class:`ExitCode`.
+
+    In a ``-m`` sweep a diverged or interrupted job returns None instead, so the other jobs go
+    on; each job's ``results.json`` records its status.
+    """
     hydra_cfg = HydraConfig.get()
     run_dir = Path(hydra_cfg.runtime.output_dir)
+    sweep = hydra_cfg.mode == RunMode.MULTIRUN
     try:
         results = train(cfg, run_dir)
     except DivergenceError as err:
         # recorded, so a report shows it and resume=auto does not rerun a deterministic failure
         _write_json(run_dir / "results.json", {"status": "diverged", "error": str(err)})
-        log.error("DivergenceError: %s", err)
-        if hydra_cfg.mode == RunMode.MULTIRUN:
-            return None  # one diverging job of a sweep must not stop the others
-        raise SystemExit(2) from err
-    except (CheckpointError, ValueError, RuntimeError) as err:
+        results = {"status": "diverged"}
+    except (ConfigError, CheckpointError, ValueError, RuntimeError) as err:
         log.error("%s: %s", type(err).__name__, err)
-        raise SystemExit(2) from err
+        raise SystemExit(ExitCode.BAD_INPUT) from err
+    status = results.get("status")
+    if status != "finished":
+        if sweep:
+            return None  # one diverging or stopped job of a sweep must not stop the others
+        raise SystemExit(ExitCode.DIVERGED if status == "diverged" else ExitCode.INTERRUPTED)
     ev = results.get("evaluation") or {}
     log.info("done: %s", {k: v for k, v in results.items() if k != "evaluation"})
     log.info("evaluation: %s", ev)

@@ -1,6 +1,6 @@
 # The baseline: Sarsa(λ) with a fixed λ (set algo.lam; the paper tries 0, 0.4, 0.8, 0.9, 0.95).
 defaults:
-  - algo_schema
+  - /algo_schema@_here_
 name: sarsa_lambda_${algo.lam}
 form: fixed
 lam: 0.9

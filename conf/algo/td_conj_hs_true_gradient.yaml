@@ -1,6 +1,6 @@
 # Hestenes–Stiefel written with the true gradient −2δg instead of the paper's g = 2δg: λ flips sign.
 defaults:
-  - algo_schema
+  - /algo_schema@_here_
 name: td_conj_hs_true_gradient
 form: hs_true_gradient
 bounds: clip

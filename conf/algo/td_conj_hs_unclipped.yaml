@@ -1,6 +1,6 @@
 # hs form with no bounds: the raw λ of Theorem 1 (may diverge; for study only).
 defaults:
-  - algo_schema
+  - /algo_schema@_here_
 name: td_conj_hs_unclipped
 form: hs
 bounds: none

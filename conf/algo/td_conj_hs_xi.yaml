@@ -1,6 +1,6 @@
 # hs form with eq. 62's bound: λ > 1 becomes 1 − ξ (the paper notes this may help).
 defaults:
-  - algo_schema
+  - /algo_schema@_here_
 name: td_conj_hs_xi
 form: hs
 bounds: xi

@@ -1,6 +1,6 @@
 # Sarsa-conj(0) with the pr λ form of eq. 54, clipped to [0, 1] (eq. 61).
 defaults:
-  - algo_schema
+  - /algo_schema@_here_
 name: td_conj_pr
 form: pr
 bounds: clip

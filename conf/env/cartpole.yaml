@@ -3,7 +3,7 @@
 # space, so the bounds are explicit (values beyond them fall in the edge tiles). success =
 # terminated, which for CartPole is a failure (the pole fell): read the steps instead.
 defaults:
-  - /env/env_schema@env
+  - /env_schema@env
 env:
   name: cartpole
   id: CartPole-v1

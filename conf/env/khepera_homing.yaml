@@ -1,7 +1,7 @@
 # The MuJoCo visual homing world (envs/khepera_homing_v0.py; docs/env.md). These are the env's
 # own defaults, listed so that any of them can be overridden, e.g. env.kwargs.psi_upper=0.96.
 defaults:
-  - env_schema
+  - /env_schema@_here_
 name: khepera_homing
 id: torch_homing/KheperaHoming-v0
 homing: true

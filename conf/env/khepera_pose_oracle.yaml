@@ -4,7 +4,7 @@
 # termination, horizon, reactive layer) is learnable by Sarsa(λ) when the features are good, which
 # separates "the task is too hard" from "the visual features are too poor" (docs/learning.md).
 defaults:
-  - /env/env_schema@env
+  - /env_schema@env
 env:
   name: khepera_pose_oracle
   id: torch_homing/KheperaHoming-v0

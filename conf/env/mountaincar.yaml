@@ -4,7 +4,7 @@
 # the flag); the 200-step TimeLimit truncates and bootstraps: env.kwargs.max_episode_steps=10000
 # gives S&B's (practically) unlimited episodes.
 defaults:
-  - /env/env_schema@env
+  - /env_schema@env
 env:
   name: mountaincar
   id: MountainCar-v0
