@@ -42,7 +42,7 @@ def test_rms_bias_input_is_the_rms_norm_of_the_centred_features():
 def test_unknown_center_bias_is_a_clear_error():
     import pytest
 
-    with pytest.raises(ValueError, match="center_bias must be 'rms' or 'mean_norm'"):
+    with pytest.raises(ValueError, match="center_bias='norm': must be one of rms, mean_norm"):
         LinearQNetwork(3, 2, center=True, center_bias="norm")
 
 

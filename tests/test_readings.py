@@ -133,9 +133,9 @@ def test_the_row_mask_is_not_saved_so_older_checkpoints_still_load():
 
 def test_bad_readings_are_clear_errors():
     q = LinearQNetwork(4, 3, 1)
-    with pytest.raises(ValueError, match="lambda_from must be 'gradient' or 'state'"):
+    with pytest.raises(ValueError, match="lambda_from=.*must be one of gradient, state"):
         TDConjLoss(q, lambda_from="states")
-    with pytest.raises(ValueError, match="update_rows must be 'all' or 'taken'"):
+    with pytest.raises(ValueError, match="update_rows=.*must be one of all, taken"):
         TDConjLoss(q, update_rows="row")
     ens = EnsembleValue(lambda: torch.nn.Linear(4, 3), num_runs=1, in_features=4, num_actions=3)
     with pytest.raises(ValueError, match="needs a LinearQNetwork"):
@@ -158,7 +158,7 @@ def test_a_misspelt_reading_fails_before_training(tmp_path):
     from tests.test_train import config
     from torch_homing.trainers.train import train
 
-    with pytest.raises(ValueError, match="lambda_from must be"):
+    with pytest.raises(ValueError, match="lambda_from"):
         train(config("algo.lambda_from=states"), tmp_path)
     assert not (tmp_path / "episodes.csv").exists()
 
@@ -174,7 +174,7 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
     with open(tmp_path / "eval_episodes.csv") as f:
         envs = sorted(int(r["env"]) for r in csv.DictReader(f))
     assert envs == [0, 0, 1, 1]  # two episodes with each of the two runs' θ
-    with pytest.raises(ValueError, match="eval.theta must be 'mean' or 'per_run'"):
+    with pytest.raises(ValueError, match="eval.theta='median': must be one of mean, per_run"):
         train(config("eval.theta=median"), tmp_path / "bad")
 
 

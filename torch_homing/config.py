@@ -27,11 +27,11 @@ from torch_homing.conj import (
     UpdateRows,
     check_choice,
 )
+from torch_homing.qnet import CenterBias
 
 FeatureKind = Literal["none", "tile_coding", "rbf"]
 EvalTheta = Literal["mean", "per_run"]
 DType = Literal["float32", "float64"]
-CenteringBias = Literal["rms", "mean_norm"]
 VectorKind = Literal["workers", "sync", "async"]
 
 
@@ -161,7 +161,7 @@ class TrainConfig:
     # torch_homing.qnet.LinearQNetwork and docs/learning.md)
     feature_centering: bool = False
     # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
-    centering_bias: Annotated[str, CenteringBias] = "rms"
+    centering_bias: Annotated[str, CenterBias] = "rms"
     # workers: a few processes (vector_workers; 0: one per core plus one, at most one per
     # run) that step slices of the envs | sync: all in this process | async: one per run
     vector: Annotated[str, VectorKind] = "workers"

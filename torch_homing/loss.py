@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, NamedTuple
 
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
@@ -11,13 +12,42 @@ from torch import Tensor
 from torchrl.objectives import LossModule
 
 from torch_homing.conj import (
+    BoundRule,
+    LambdaForm,
+    LambdaFrom,
     LambdaSpec,
+    TraceKind,
+    UpdateRows,
+    check_choice,
     check_trace_kind,
     conj_trace_step,
     step_coefficients,
     td_update_,
 )
 from torch_homing.qnet import RunBatchedValue
+
+
+LossMode = Literal["control", "prediction"]  # Sarsa: Q(s, a) | TD: V(s)
+
+
+class MissingKeyError(KeyError):
+    """A key the loss reads is absent; the message names it and the ``set_keys`` call."""
+
+    def __str__(self) -> str:  # KeyError would print the message quoted, on one line
+        return str(self.args[0])
+
+
+class _Transition(NamedTuple):
+    """One step of every run, as :meth:`TDConjLoss._read_transition` hands it to the update."""
+
+    features: Tensor  # [runs, n]
+    action: Tensor  # [runs] indices
+    reward: Tensor  # [runs]
+    next_features: Tensor
+    next_action: Tensor
+    done: Tensor  # [runs] bool
+    terminated: Tensor
+    step_weight: Tensor | None
 
 
 class DivergenceError(FloatingPointError):
@@ -65,7 +95,11 @@ class TDConjLoss(LossModule):
     Keys read (set with :meth:`set_keys`): ``features``, ``action``, ``("next", features)``,
     ``("next", reward)``, ``("next", done)``, ``("next", terminated)``, ``("next", action)`` (a'),
     and the optional per-run ``step_weight`` multiplying each run's step (e.g. α_ep/lr, or 0 to
-    freeze a run). Entries written: ``loss_td`` (scalar) and, per run, ``td_error`` (δ_t),
+    freeze a run). Every per-run entry holds one value per run (``[runs]`` or ``[runs, 1]``),
+    features are ``[runs, n]``; with ``num_runs=1`` an unbatched step (features ``[n]``, scalars
+    ``[]``) is read as one run. Actions are indices, or one-hot rows ``[runs, A]`` (TorchRL's
+    default encoding), read by their argmax. A missing key is a :class:`MissingKeyError` naming
+    the key and the ``set_keys`` call that maps it. Entries written: ``loss_td`` (scalar) and, per run, ``td_error`` (δ_t),
     ``lambda`` (λ_t used), ``lambda_raw`` and ``lambda_clipped`` (raw λ left [0, 1], or a
     degenerate denominator forced it to 0).
 
@@ -110,16 +144,16 @@ class TDConjLoss(LossModule):
         self,
         value_network: RunBatchedValue | TensorDictModuleBase,
         *,
-        form: str = "hs",
+        form: LambdaForm = "hs",
         lam: float = 0.0,
         gamma: float = 1.0,
-        bounds: str = "clip",
+        bounds: BoundRule = "clip",
         xi: float = 0.01,
-        mode: str = "control",
-        trace: str = "accumulating",
+        mode: LossMode = "control",
+        trace: TraceKind = "accumulating",
         alpha: float | None = None,
-        lambda_from: str = "gradient",
-        update_rows: str = "all",
+        lambda_from: LambdaFrom = "gradient",
+        update_rows: UpdateRows = "all",
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
@@ -128,8 +162,7 @@ class TDConjLoss(LossModule):
                 "value_network must be a torch_homing.qnet.RunBatchedValue (LinearQNetwork, "
                 f"EnsembleValue) or a TensorDictModule wrapping one, got {type(net).__name__}"
             )
-        if mode not in ("control", "prediction"):
-            raise ValueError(f"mode must be 'control' or 'prediction', got {mode!r}")
+        check_choice("mode", mode, LossMode)
         if mode == "prediction" and net.num_actions != 1:
             raise ValueError(
                 "prediction mode learns V(s): the network needs num_actions=1, "
@@ -142,10 +175,8 @@ class TDConjLoss(LossModule):
                 "trace='dutch' needs alpha > 0, the optimizer's step size (SGD lr; each run's "
                 f"step is alpha * step_weight), got alpha={alpha!r}"
             )
-        if lambda_from not in ("gradient", "state"):
-            raise ValueError(f"lambda_from must be 'gradient' or 'state', got {lambda_from!r}")
-        if update_rows not in ("all", "taken"):
-            raise ValueError(f"update_rows must be 'all' or 'taken', got {update_rows!r}")
+        check_choice("lambda_from", lambda_from, LambdaFrom)
+        check_choice("update_rows", update_rows, UpdateRows)
         self.alpha = alpha
         self.mode = mode
         self.lambda_from, self.update_rows = lambda_from, update_rows
@@ -191,40 +222,86 @@ class TDConjLoss(LossModule):
         else:
             self.has_prev &= ~runs.to(self.has_prev.device)
 
-    def _per_run(self, td: TensorDictBase, key: NestedKey, what: str) -> Tensor:
-        value = td.get(key)
+    def _get(self, td: TensorDictBase, key: NestedKey, field_name: str) -> Tensor:
+        value = td.get(key, None)
+        if value is not None:
+            return value
+        where = "under 'next', " if isinstance(key, tuple) and key[0] == "next" else ""
+        hint = (
+            " Sarsa's a' is the next transition's action: a TorchRL collector does not write "
+            "it, so pair each transition with the next one's action first."
+            if field_name == "action" and where
+            else ""
+        )
+        raise MissingKeyError(
+            f"TDConjLoss reads {key!r}, which this tensordict lacks (its keys: "
+            f"{sorted(map(str, td.keys(True, True)))}). If your data names it otherwise, map "
+            f"it with loss.set_keys({field_name}=<your key>) (read {where}as given).{hint}"
+        )
+
+    def _per_run(self, td: TensorDictBase, key: NestedKey, field_name: str) -> Tensor:
+        value = self._get(td, key, field_name)
         runs = self.value_network.num_runs
         if value.numel() != runs:
             raise ValueError(
-                f"{what} {key!r} must hold one value per run ({runs}), "
-                f"got shape {tuple(value.shape)}"
+                f"{key!r} must hold one value per run ({runs}), got shape {tuple(value.shape)}"
             )
         return value.reshape(runs)
 
-    def _actions(self, td: TensorDictBase) -> tuple[Tensor, Tensor]:
-        k, net = self.tensor_keys, self.value_network
-        if self.mode == "prediction":
-            zero = torch.zeros(net.num_runs, dtype=torch.long, device=self.trace.device)
-            return zero, zero
-        return self._per_run(td, k.action, "action"), self._per_run(td, ("next", k.action), "a'")
+    def _action(self, td: TensorDictBase, key: NestedKey) -> Tensor:
+        """Indices ``[runs]``; a one-hot ``[runs, A]`` action (TorchRL's default) is read by its
+        argmax, anything else is an error naming the two shapes accepted."""
+        value = self._get(td, key, "action")
+        runs, actions = self.value_network.num_runs, self.value_network.num_actions
+        if value.numel() == runs:
+            return value.reshape(runs)
+        if actions > 1 and value.shape[-1] == actions and value.numel() == runs * actions:
+            rows = value.reshape(runs, actions)
+            if bool(((rows == 0) | (rows == 1)).all() and (rows.sum(-1) == 1).all()):
+                return rows.argmax(-1)
+        raise ValueError(
+            f"{key!r} must hold one action index per run, shape [{runs}], or one one-hot row per "
+            f"run, shape [{runs}, {actions}]; got shape {tuple(value.shape)}. With TorchRL's "
+            "GymEnv, GymEnv(..., categorical_action_encoding=True) gives index actions"
+        )
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+    def _read_transition(self, td: TensorDictBase) -> _Transition:
+        """The keys of one step as plain tensors, each checked: one value (or row) per run.
+
+        An unbatched transition (features ``[n]``, scalars ``[]`` or ``[1]``) is one run.
+        """
         k, net = self.tensor_keys, self.value_network
-        reward = self._per_run(tensordict, ("next", k.reward), "reward").to(self.trace.dtype)
+        runs = net.num_runs
+        features = self._get(td, k.features, "features")
+        next_features = self._get(td, ("next", k.features), "features")
+        if features.ndim == 1 and runs == 1:  # one unbatched run, e.g. straight from env.reset()
+            features, next_features = features.unsqueeze(0), next_features.reshape(1, -1)
+        if next_features.shape != features.shape:
+            raise ValueError(
+                f"('next', {k.features!r}) has shape {tuple(next_features.shape)}, but "
+                f"{k.features!r} has {tuple(features.shape)}"
+            )
+        reward = self._per_run(td, ("next", k.reward), "reward").to(self.trace.dtype)
         if not torch.isfinite(reward).all():
             bad = torch.nonzero(~torch.isfinite(reward)).flatten().tolist()
             raise ValueError(f"non-finite reward for runs {bad}: rewards must be finite numbers")
-        done = self._per_run(tensordict, ("next", k.done), "done").bool()
-        terminated = self._per_run(tensordict, ("next", k.terminated), "terminated").bool()
-        action, next_action = self._actions(tensordict)
-        next_features = tensordict.get(("next", k.features))
-        if next_features.shape != tensordict.get(k.features).shape:
-            raise ValueError(
-                f"('next', {k.features!r}) has shape {tuple(next_features.shape)}, but "
-                f"{k.features!r} has {tuple(tensordict.get(k.features).shape)}"
-            )
+        done = self._per_run(td, ("next", k.done), "done").bool()
+        terminated = self._per_run(td, ("next", k.terminated), "terminated").bool()
+        if self.mode == "prediction":
+            action = next_action = torch.zeros(runs, dtype=torch.long, device=self.trace.device)
+        else:
+            action, next_action = self._action(td, k.action), self._action(td, ("next", k.action))
+        weight = td.get(k.step_weight, None)
+        return _Transition(features, action, reward, next_features, next_action, done,
+                           terminated, weight)  # fmt: skip
 
-        q, grad = net.value_and_grad(tensordict.get(k.features), action)
+    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        net = self.value_network
+        features, action, reward, next_features, next_action, done, terminated, weight = (
+            self._read_transition(tensordict)
+        )
+
+        q, grad = net.value_and_grad(features, action)
         with torch.no_grad():
             next_action = net._check_action(next_action)
             q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
@@ -236,7 +313,6 @@ class TDConjLoss(LossModule):
                 f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
             )
 
-        weight = tensordict.get(k.step_weight, None)
         weight = torch.ones_like(delta) if weight is None else weight.reshape(-1).to(delta)
         first = ~self.has_prev
         alpha = None if self.alpha is None else self.alpha * weight

@@ -12,10 +12,16 @@ learn with one tensor op per step. Their common contract, used by
 from __future__ import annotations
 
 import copy
+from typing import Literal
 
 import torch
 from torch import Tensor, nn
 from torch.func import functional_call, stack_module_state, vmap
+
+from torch_homing.conj import check_choice
+
+# the centred bias's input: the RMS norm of the raw features, or ‖μ‖ (LinearQNetwork)
+CenterBias = Literal["rms", "mean_norm"]
 
 
 class RunBatchedValue(nn.Module):
@@ -123,11 +129,10 @@ class LinearQNetwork(RunBatchedValue):
         dtype: torch.dtype | None = None,
         device: torch.device | str | None = None,
         center: bool = False,
-        center_bias: str = "rms",
+        center_bias: CenterBias = "rms",
     ) -> None:
         super().__init__()
-        if center_bias not in ("rms", "mean_norm"):
-            raise ValueError(f"center_bias must be 'rms' or 'mean_norm', got {center_bias!r}")
+        check_choice("center_bias", center_bias, CenterBias)
         if in_features < 1 or num_actions < 1 or num_runs < 1:
             raise ValueError(
                 "in_features, num_actions and num_runs must be positive, got "

@@ -17,6 +17,8 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing.config import EvalTheta
+from torch_homing.conj import check_choice
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import vector
@@ -24,8 +26,7 @@ from torch_homing.trainers import vector
 
 def check_theta(theta: str) -> None:
     """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3) or ``per_run``."""
-    if theta not in ("mean", "per_run"):
-        raise ValueError(f"eval.theta must be 'mean' or 'per_run', got {theta!r}")
+    check_choice("eval.theta", theta, EvalTheta)
 
 
 def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:

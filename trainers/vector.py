@@ -29,6 +29,9 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 from gymnasium.vector.utils import CloudpickleWrapper, batch_space
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing.config import FeatureKind
+from torch_homing.conj import check_choice
+
 HOMING_INFO = ("reactive", "positional_error", "vectorial_error", "pose")
 CLASSIC_EXTRA = ("steps_beyond_terminated", "last_u")  # classic-control attributes besides state
 
@@ -598,8 +601,7 @@ def feature_transform(env_cfg: DictConfig, space: gym.Space, device: torch.devic
     f = env_cfg.features
     if f.kind == "none":
         return None
-    if f.kind not in ("tile_coding", "rbf"):
-        raise ValueError(f"env.features.kind must be none, tile_coding or rbf, got {f.kind!r}")
+    check_choice("env.features.kind", f.kind, FeatureKind)
     box = space[env_cfg.features_key] if isinstance(space, gym.spaces.Dict) else space
     if not isinstance(box, gym.spaces.Box):
         raise ValueError(f"{f.kind} features need a Box observation, got {box}")
