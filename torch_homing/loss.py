@@ -255,14 +255,19 @@ class TDConjLoss(LossModule):
         runs, actions = self.value_network.num_runs, self.value_network.num_actions
         if value.numel() == runs:
             return value.reshape(runs)
+        got = f"got shape {tuple(value.shape)}"
         if actions > 1 and value.shape[-1] == actions and value.numel() == runs * actions:
             rows = value.reshape(runs, actions)
-            if bool(((rows == 0) | (rows == 1)).all() and (rows.sum(-1) == 1).all()):
-                return rows.argmax(-1)
+            ones = rows.sum(-1)
+            if bool(((rows == 0) | (rows == 1)).all() and (ones == 1).all()):
+                return rows.to(torch.uint8).argmax(-1)
+            if bool(((rows == 0) | (rows == 1)).all()):  # TorchRL's one-hot QValueActor marks
+                got = (f"got rows with {ones.max().item()} ones: every tied maximum is marked "
+                       "(a zero θ ties them all)")  # fmt: skip
         raise ValueError(
             f"{key!r} must hold one action index per run, shape [{runs}], or one one-hot row per "
-            f"run, shape [{runs}, {actions}]; got shape {tuple(value.shape)}. With TorchRL's "
-            "GymEnv, GymEnv(..., categorical_action_encoding=True) gives index actions"
+            f"run, shape [{runs}, {actions}]; {got}. With TorchRL's GymEnv, "
+            "GymEnv(..., categorical_action_encoding=True) gives index actions"
         )
 
     def _read_transition(self, td: TensorDictBase) -> _Transition:

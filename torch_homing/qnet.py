@@ -202,6 +202,8 @@ class LinearQNetwork(RunBatchedValue):
         self.bias_input.copy_(value.clamp_min(1.0))
 
     def forward(self, features: Tensor) -> Tensor:
+        if features.ndim == 1 and self.num_runs == 1:  # one unbatched run, e.g. env.reset()'s
+            return self.forward(features.unsqueeze(0)).squeeze(0)
         self._check_features(features)
         # one matrix-vector product per run: einsum("ran,rn->ra") bit for bit, without the
         # cost of parsing the equation on every call

@@ -1,0 +1,133 @@
+"""TDConjLoss's input contract: unbatched steps, one-hot actions, missing keys named."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from torch_homing import LinearQNetwork, TDConjLoss
+from torch_homing.loss import MissingKeyError
+
+
+def step(runs=2, n=5, action=None, next_action=None, drop=()):
+    g = torch.Generator().manual_seed(0)
+    td = TensorDict({
+        "features": torch.rand(runs, n, generator=g),
+        "action": torch.tensor([0, 2][:runs]) if action is None else action,
+        "next": {"features": torch.rand(runs, n, generator=g),
+                 "action": torch.tensor([1, 1][:runs]) if next_action is None else next_action,
+                 "reward": -torch.ones(runs, 1), "done": torch.zeros(runs, 1, dtype=torch.bool),
+                 "terminated": torch.zeros(runs, 1, dtype=torch.bool)},
+    }, batch_size=[runs])  # fmt: skip
+    for key in drop:
+        del td[key]
+    return td
+
+
+def learn(td, runs=2, steps=3, **kw):
+    torch.manual_seed(0)
+    q = LinearQNetwork(5, 3, runs)
+    q.weight.data.normal_()
+    loss = TDConjLoss(q, **kw)
+    outs = [loss(td) for _ in range(steps)]
+    return q, loss, outs
+
+
+def test_an_unbatched_step_is_one_run():
+    batched = step(runs=1)
+    unbatched = TensorDict({
+        "features": batched["features"][0], "action": batched["action"][0],
+        "next": {k: v[0] for k, v in batched["next"].items()},
+    }, batch_size=[])  # fmt: skip
+    assert unbatched["features"].shape == (5,) and unbatched["action"].shape == ()
+    _, _, a = learn(batched, runs=1)
+    _, _, b = learn(unbatched, runs=1)
+    for x, y in zip(a, b, strict=True):
+        assert torch.equal(x["td_error"], y["td_error"]) and torch.equal(x["lambda"], y["lambda"])
+    # the network answers an unbatched φ too (a TorchRL QValueActor on env.reset())
+    q = LinearQNetwork(5, 3, 1)
+    assert q(torch.rand(5)).shape == (3,)
+    with pytest.raises(ValueError, match="features must have shape"):
+        LinearQNetwork(5, 3, 2)(torch.rand(5))
+
+
+def test_one_hot_actions_are_read_by_their_argmax():
+    onehot = step(action=torch.tensor([[1, 0, 0], [0, 0, 1]], dtype=torch.bool),
+                  next_action=torch.tensor([[0, 1, 0], [0, 1, 0]]))  # fmt: skip
+    _, la, a = learn(step())
+    _, lb, b = learn(onehot)
+    for x, y in zip(a, b, strict=True):
+        assert torch.equal(x["td_error"], y["td_error"]) and torch.equal(x["lambda"], y["lambda"])
+    assert torch.equal(la.trace, lb.trace)
+
+
+@pytest.mark.parametrize("action", [
+    torch.tensor([[1, 1, 0], [0, 0, 1]]),  # two actions at once
+    torch.tensor([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]),  # probabilities, not one-hot
+    torch.tensor([[0, 1], [1, 0]]),  # two columns for three actions
+])  # fmt: skip
+def test_other_action_shapes_name_the_fix(action):
+    with pytest.raises(ValueError, match="categorical_action_encoding=True"):
+        learn(step(action=action), steps=1)
+
+
+@pytest.mark.parametrize("drop, key, fix", [
+    ("features", "'features'", "set_keys(features="),
+    ("action", "'action'", "set_keys(action="),
+    (("next", "reward"), "('next', 'reward')", "set_keys(reward="),
+    (("next", "done"), "('next', 'done')", "set_keys(done="),
+    (("next", "terminated"), "('next', 'terminated')", "set_keys(terminated="),
+    (("next", "features"), "('next', 'features')", "set_keys(features="),
+])  # fmt: skip
+def test_a_missing_key_names_the_key_and_the_set_keys_call(drop, key, fix):
+    with pytest.raises(MissingKeyError) as info:
+        learn(step(drop=[drop]), steps=1)
+    message = str(info.value)
+    assert key in message and fix in message and "NoneType" not in message
+
+
+def test_a_missing_next_action_says_where_sarsa_gets_it():
+    with pytest.raises(MissingKeyError, match=r"\('next', 'action'\).*collector does not write"):
+        learn(step(drop=[("next", "action")]), steps=1)
+
+
+def test_set_keys_maps_other_names():
+    td = step()
+    td.rename_key_("features", "observation")
+    td.rename_key_(("next", "features"), ("next", "observation"))
+    q = LinearQNetwork(5, 3, 2)
+    loss = TDConjLoss(q)
+    with pytest.raises(MissingKeyError, match="set_keys\\(features="):
+        loss(td)
+    loss.set_keys(features="observation")
+    assert loss(td)["td_error"].shape == (2,)
+
+
+def test_a_torchrl_gym_env_step_with_its_default_one_hot_actions():
+    """GymEnv's own unbatched, one-hot steps go into the loss as they come."""
+    from torchrl.envs import GymEnv
+    from torchrl.modules import QValueActor
+
+    env = GymEnv("MountainCar-v0")  # one-hot actions, unbatched [2] observations
+    env.set_seed(0)
+    q = LinearQNetwork(2, 3, 1)
+    actor = QValueActor(q, in_keys=["observation"], spec=env.action_spec)
+    loss = TDConjLoss(q)
+    loss.set_keys(features="observation")
+    td = env.step(actor(env.reset()))
+    td["next", "action"] = actor(td["next"].clone())["action"]
+    # with θ = 0 every action ties, and TorchRL's one-hot argmax marks all of them
+    assert td["action"].tolist() == [1, 1, 1]
+    with pytest.raises(ValueError, match="3 ones: every tied maximum.*categorical_action_enc"):
+        loss(td)
+    with torch.no_grad():
+        q.weight.copy_(torch.tensor([[[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]]]))
+    td = env.step(actor(env.reset()))
+    td["next", "action"] = actor(td["next"].clone())["action"]
+    assert td["action"].shape == (3,) and td["action"].sum() == 1
+    assert td["observation"].shape == (2,)  # unbatched
+    out = loss(td)
+    expected = -1.0 + q(td["next", "observation"]).max() - q(td["observation"]).max()
+    assert out["td_error"].shape == (1,)
+    assert out["td_error"].item() == pytest.approx(expected.item())
