@@ -78,3 +78,84 @@ def test_bad_override_on_the_command_line_names_the_key():
     )
     assert proc.returncode != 0
     assert "lamda" in proc.stderr and "AlgoConfig" in proc.stderr
+
+
+# Every bad value of issue 16 and each range of the schema: (override, the range it breaks)
+BAD_VALUES = [
+    ("alpha0=0", "must be > 0"),
+    ("alpha0=-0.001", "must be > 0"),
+    ("epsilon0=1.5", "must be in [0, 1]"),
+    ("epsilon0=-0.1", "must be in [0, 1]"),
+    ("gamma=1.1", "must be in [0, 1]"),
+    ("tau=0", "must be > 0"),
+    ("gibbs_weight=2", "must be in [0, 1]"),
+    ("n0=-1", "must be >= 0"),
+    ("n0_epsilon=-1", "must be >= 0"),
+    ("episodes=0", "must be >= 1"),
+    ("runs=0", "must be >= 1"),
+    ("seed=-1", "must be >= 0"),
+    ("checkpoint_every=-1", "must be >= 0"),
+    ("stop_after_episodes=0", "must be >= 1"),
+    ("torch_threads=0", "must be >= 1"),
+    ("vector_workers=-2", "must be >= 0"),
+    ("dtype=float99", "must be one of float32, float64"),
+    ("device=gpu", "must be cpu, cuda or cuda:N"),
+    ("vector=threads", "must be one of workers, sync, async"),
+    ("centering_bias=norm", "must be one of rms, mean_norm"),
+    ("algo.form=bogus", "must be one of hs, fr, pr, hs_true_gradient, fixed"),
+    ("algo.bounds=clamp", "must be one of clip, xi, none"),
+    ("algo.trace=dutchy", "must be one of accumulating, replacing, dutch"),
+    ("algo.lambda_from=states", "must be one of gradient, state"),
+    ("algo.update_rows=row", "must be one of all, taken"),
+    ("algo.lam=1.5", "must be in [0, 1]"),
+    ("algo.xi=1", "must be in [0, 1)"),
+    ("env.features.kind=fourier", "must be one of none, tile_coding, rbf"),
+    ("env.features.n_tilings=0", "must be >= 1"),
+    ("env.features.sigma=0", "must be > 0"),
+    ("eval.theta=median", "must be one of mean, per_run"),
+    ("eval.epsilon=2", "must be in [0, 1]"),
+    ("eval.episodes=-1", "must be >= 0"),
+]
+
+
+@pytest.mark.parametrize("override, rule", BAD_VALUES)
+def test_every_value_out_of_its_range_is_named_with_the_range(override, rule):
+    from torch_homing.config import ConfigError, validate
+
+    key, value = override.split("=")
+    with pytest.raises(ConfigError) as info:
+        validate(make([override]))
+    message = str(info.value)
+    assert f"{key}=" in message and value in message and rule in message, message
+
+
+def test_the_defaults_and_every_shipped_config_are_valid():
+    from torch_homing.config import validate
+
+    for overrides in ([], ["env=mountaincar"], ["env=cartpole"], ["env=khepera_pose_oracle"],
+                      ["tuning=calibrated"], ["+experiment=paper", "+paper_algo=td_conj_fr"],
+                      *([f"algo={a}"] for a in ALGOS)):  # fmt: skip
+        validate(make(overrides))
+
+
+def test_bad_values_on_the_command_line_exit_2_naming_each_and_write_nothing(tmp_path):
+    bad = ["alpha0=0", "epsilon0=1.5", "dtype=float99", "gamma=2"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "torch_homing.trainers.train", *bad],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    for override in bad:
+        assert override.split("=")[0] + "=" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert list(tmp_path.iterdir()) == []  # no run folder, no .hydra, no log
+
+
+def test_schemas_are_not_choices():
+    proc = subprocess.run([sys.executable, "-m", "torch_homing.trainers.train", "--help"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0 and "algo: sarsa_lambda" in proc.stdout
+    assert "_schema" not in proc.stdout.split("== Config ==")[0]
+    for group in ("algo", "env", "logger"):
+        with pytest.raises(ConfigCompositionException, match=f"(?s)Could not find .{group}/{group}_schema.*Available options"):
+            make([f"{group}={group}_schema"])
