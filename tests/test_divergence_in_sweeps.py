@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 from tests.test_train import TINY, read_rows
+from torch_homing.trainers.launch import ExitCode
 
 BASE = [sys.executable, "-m", "torch_homing.trainers.train", *TINY, "episodes=2",
         "eval.episodes=0", "logger=csv", "logger.plots=false"]  # fmt: skip
@@ -22,15 +23,15 @@ def test_one_diverging_job_leaves_the_rest_of_the_sweep_running(tmp_path):
     assert any(word in diverged["error"] for word in ("non-finite", "not finite"))
     finished = json.loads((tmp_path / "0.001" / "results.json").read_text())
     assert finished["status"] == "finished" and len(read_rows(tmp_path / "0.001")) == 4
-    # resume=auto does not rerun a deterministic failure
+    # resume=auto does not rerun a deterministic failure, and says so with the diverged code
     again = [*BASE, "alpha0=1e30", "resume=auto", f"hydra.run.dir={tmp_path / '1e+30'}"]
     proc = subprocess.run(again, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0 and "already diverged" in proc.stdout + proc.stderr
+    assert proc.returncode == ExitCode.DIVERGED and "already diverged" in proc.stdout + proc.stderr
 
 
 def test_a_single_diverging_run_exits_non_zero_with_its_status_recorded(tmp_path):
     proc = subprocess.run([*BASE, "alpha0=1e30", f"hydra.run.dir={tmp_path}"],
                           capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert proc.returncode == 2
+    assert proc.returncode == ExitCode.DIVERGED == 4  # not 2, bad input
     assert "DivergenceError" in proc.stdout + proc.stderr
     assert json.loads((tmp_path / "results.json").read_text())["status"] == "diverged"

@@ -17,6 +17,7 @@ from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
 from torch_homing.trainers.checkpoint import CheckpointError, load_checkpoint
+from torch_homing.trainers.launch import ExitCode
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -29,9 +30,19 @@ TINY = [
 ]  # fmt: skip
 
 
+# MountainCar in a few hundred steps: for the resume and exit-code tests
+MC = [
+    "env=mountaincar", "runs=2", "episodes=4", "eval.episodes=0", "progress=false",
+    "checkpoint_every=1", "logger.plots=false", "env.kwargs.max_episode_steps=30", "vector=sync",
+]  # fmt: skip
+CLI = [sys.executable, "-m", "torch_homing.trainers.train"]
+
+
 def config(*overrides):
+    """The tiny homing world, unless ``overrides`` start with ``MC`` (then MountainCar)."""
+    base = [] if overrides[:1] == (MC[0],) else TINY
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*TINY, *overrides])
+        return compose("config", overrides=[*base, *overrides])
 
 
 def read_rows(run_dir: Path) -> list[dict]:
@@ -100,7 +111,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
 
 def test_resume_rejects_corrupt_and_mismatched_checkpoints(tmp_path):
     train(config("episodes=2"), tmp_path)
-    with pytest.raises(CheckpointError, match="does not match.*runs: checkpoint has 2"):
+    with pytest.raises(CheckpointError, match="does not match(?s:.*)runs: 2 → 3"):
         train(config("episodes=2", "runs=3", f"resume={tmp_path}"), tmp_path / "other")
     bad = tmp_path / "bad.pt"
     bad.write_bytes((tmp_path / "checkpoint.pt").read_bytes()[:200])
@@ -110,16 +121,27 @@ def test_resume_rejects_corrupt_and_mismatched_checkpoints(tmp_path):
         load_checkpoint(tmp_path / "missing", {})
 
 
-def test_divergence_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path):
-    train(config("episodes=4", "stop_after_episodes=1"), tmp_path)
-    before = (tmp_path / "checkpoint.pt").read_bytes()
+def test_divergence_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path, caplog):
     from torch_homing.loss import DivergenceError
+    from torch_homing.trainers.checkpoint import save_checkpoint
 
-    with pytest.raises(DivergenceError, match="non-finite|not finite"):
-        train(config("episodes=4", "alpha0=1e30", f"resume={tmp_path}"), tmp_path)
-    assert (tmp_path / "checkpoint.pt").read_bytes() == before
+    train(config(*MC, "stop_after_episodes=1"), tmp_path)
+    # a θ that is finite but overflows at the next step: the checkpoint is the last good one
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert torch.isfinite(ckpt["q"]["weight"]).all()
+    ckpt["q"]["weight"].fill_(3e38)
+    ckpt.pop("format_version")
+    save_checkpoint(tmp_path / "checkpoint.pt", ckpt)
+    before = (tmp_path / "checkpoint.pt").read_bytes()
+    with pytest.raises(DivergenceError, match="non-finite|not finite"):
+        train(config(*MC, f"resume={tmp_path}"), tmp_path)
+    assert (tmp_path / "checkpoint.pt").read_bytes() == before
+    assert f"The last good checkpoint, {tmp_path / 'checkpoint.pt'}, is kept" in caplog.text
+    assert "smaller alpha0 than 0.0625, e.g. alpha0=0.00625" in caplog.text
+    caplog.clear()
+    with pytest.raises(DivergenceError):  # diverges before its first checkpoint
+        train(config(*MC, "alpha0=1e30", "checkpoint_every=0"), tmp_path / "fresh")
+    assert "No checkpoint was written before (checkpoint_every=0)" in caplog.text
+    assert "last good checkpoint" not in caplog.text
 
 
 def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
@@ -147,7 +169,7 @@ def test_sigterm_checkpoints_and_the_run_resumes(tmp_path):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 0, out
+    assert proc.returncode == ExitCode.INTERRUPTED == 3, out  # a scheduler can tell: not done
     assert "stopped by SIGTERM" in out
     ckpt = load_checkpoint(tmp_path, {"runs": 2})
     assert sum(ckpt["completed"]) >= 2
@@ -173,3 +195,82 @@ def test_feature_centering_trains_evaluates_and_checkpoints_its_mean(tmp_path):
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert (ckpt["q"]["feature_count"] > 0).all() and (ckpt["q"]["bias_input"] > 1).all()
     assert ckpt["fingerprint"]["feature_centering"] is True
+
+
+def test_resume_with_a_changed_gamma_fails_naming_each_change(tmp_path):
+    train(config(*MC, "stop_after_episodes=2"), tmp_path)
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    with pytest.raises(CheckpointError) as info:
+        train(config(*MC, "gamma=0.5", "epsilon0=0.3", "tau=5", f"resume={tmp_path}"), tmp_path)
+    message = str(info.value)
+    for change in ("gamma: 1.0 → 0.5", "epsilon0: 0.0 → 0.3", "tau: 1.0 → 5.0"):
+        assert change in message, message
+    assert "only checkpoint_every, stop_after_episodes, progress, logger" in message
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before
+    # what does not change the numbers may change
+    again = config(*MC, "checkpoint_every=3", "progress=true", "vector=workers",
+                   "logger=csv", f"resume={tmp_path}")  # fmt: skip
+    assert train(again, tmp_path)["status"] == "finished"
+
+
+def test_a_checkpoint_from_before_the_whole_config_fingerprint_still_resumes(tmp_path):
+    from torch_homing.trainers.checkpoint import save_checkpoint
+
+    train(config(*MC, "stop_after_episodes=2"), tmp_path)
+    old = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    old.pop("format_version")
+    old["fingerprint"] = {"runs": 2, "episodes": 4, "seed": 0, "env": "MountainCar-v0",
+                          "n_features": old["fingerprint"]["n_features"], "n_actions": 3,
+                          "form": "hs", "lam": 0.0, "bounds": "clip", "dtype": "float32",
+                          "bias": False, "feature_centering": False}  # fmt: skip
+    del old["config"]["algo"]["update_rows"]  # a key added after that checkpoint was written
+    save_checkpoint(tmp_path / "checkpoint.pt", old)
+    with pytest.raises(CheckpointError, match=r"algo.update_rows: \(not in the checkpoint\)"):
+        train(config(*MC, "algo.update_rows=taken", f"resume={tmp_path}"), tmp_path)
+    with pytest.raises(CheckpointError, match="gamma: 1.0 → 0.9"):
+        train(config(*MC, "gamma=0.9", f"resume={tmp_path}"), tmp_path)
+    assert train(config(*MC, f"resume={tmp_path}"), tmp_path)["status"] == "finished"
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_resume_from_the_command_line_continues_in_the_same_folder(tmp_path):
+    """Exit 3 when stopped; resume=<dir> writes into <dir> (no new folder, .hydra kept) and the
+    run ends there as finished; a rejected resume exits 2, prints the saved overrides and
+    writes nothing."""
+    args = [*CLI, *MC, "logger.tensorboard=true", "gamma=0.9"]
+    first = subprocess.run([*args, "stop_after_episodes=2"], capture_output=True, text=True,
+                           timeout=300, cwd=tmp_path)  # fmt: skip
+    assert first.returncode == ExitCode.INTERRUPTED == 3, first.stderr[-3000:]
+    (run_dir,) = (tmp_path / "outputs").glob("*/*")
+    assert json.loads((run_dir / "results.json").read_text())["status"] == "interrupted"
+    record = _files(run_dir / ".hydra")
+
+    before = _files(tmp_path)
+    rejected = subprocess.run([*CLI, *MC, "gamma=0.5", f"resume={run_dir}"],
+                              capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    assert rejected.returncode == ExitCode.BAD_INPUT == 2
+    assert "gamma: 0.9 → 0.5" in rejected.stderr
+    assert "it was started with the overrides: env=mountaincar" in rejected.stderr
+    assert "gamma=0.9 stop_after_episodes=2" in rejected.stderr
+    assert _files(tmp_path) == before  # no new folder, no .hydra overwrite, no log line
+
+    second = subprocess.run([*args, "checkpoint_every=2", f"resume={run_dir}"],
+                            capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    assert second.returncode == ExitCode.FINISHED == 0, second.stderr[-3000:]
+    assert list((tmp_path / "outputs").glob("*/*")) == [run_dir]
+    assert json.loads((run_dir / "results.json").read_text())["status"] == "finished"
+    assert len(read_rows(run_dir)) == 2 * 4
+    assert _files(run_dir / ".hydra") == record  # how the run was started, unchanged
+    assert len(list((run_dir / "tb").glob("events.out.tfevents.*"))) == 2  # both sessions
+    log = (run_dir / "train.log").read_text()
+    assert "stopped by stop_after_episodes=2" in log and "resumed from" in log
+
+
+def test_a_resume_that_finds_nothing_exits_2_and_makes_no_folder(tmp_path):
+    proc = subprocess.run([*CLI, *MC, f"resume={tmp_path / 'nowhere'}"], capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2 and "no checkpoint at" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
