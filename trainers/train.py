@@ -330,7 +330,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path, run_dir)
     except DivergenceError as err:
         status = "diverged"
-        log.error("%s. %s", err, _divergence_advice(cfg, run_dir, completed))
+        log.error("DivergenceError: %s. %s", err, _divergence_advice(cfg, run_dir, completed))
         raise
     finally:
         for s, handler in previous.items():
@@ -376,8 +376,7 @@ def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray) ->
         else f"No checkpoint was written before (checkpoint_every={cfg.checkpoint_every})"
     )
     return (f"{kept}. Start a new run (without resume=) with a smaller alpha0 than "
-            f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or rewards of a smaller scale; "
-            f"gamma={cfg.gamma:g} below 1 also shortens the returns")  # fmt: skip
+            f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or check the rewards' scale")
 
 
 def _all_finite(x: torch.Tensor) -> bool:
