@@ -88,7 +88,9 @@ def test_cartpole_config_trains(tmp_path):
 def test_bad_feature_settings_are_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="not all finite: set env.features.low"):
         train(config("env=cartpole", "env.features.low=null", "env.features.high=null"), tmp_path)
-    with pytest.raises(ValueError, match="env.features.kind='fourier': must be one of none, tile_coding, rbf"):
+    with pytest.raises(
+        ValueError, match="env.features.kind='fourier': must be one of none, tile_coding, rbf"
+    ):
         train(config("env=mountaincar", "env.features.kind=fourier"), tmp_path)
     with pytest.raises(ValueError, match="algo.trace='dutchy': must be one of accumulating"):
         train(config("env=mountaincar", "algo.trace=dutchy"), tmp_path)

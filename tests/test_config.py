@@ -157,5 +157,8 @@ def test_schemas_are_not_choices():
     assert proc.returncode == 0 and "algo: sarsa_lambda" in proc.stdout
     assert "_schema" not in proc.stdout.split("== Config ==")[0]
     for group in ("algo", "env", "logger"):
-        with pytest.raises(ConfigCompositionException, match=f"(?s)Could not find .{group}/{group}_schema.*Available options"):
+        with pytest.raises(
+            ConfigCompositionException,
+            match=f"(?s)Could not find .{group}/{group}_schema.*Available options",
+        ):
             make([f"{group}={group}_schema"])

@@ -249,8 +249,8 @@ def test_resume_from_the_command_line_continues_in_the_same_folder(tmp_path):
     record = _files(run_dir / ".hydra")
 
     before = _files(tmp_path)
-    rejected = subprocess.run([*CLI, *MC, "gamma=0.5", f"resume={run_dir}"],
-                              capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    rejected = subprocess.run([*CLI, *MC, "gamma=0.5", f"resume={run_dir}"], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)  # fmt: skip
     assert rejected.returncode == ExitCode.BAD_INPUT == 2
     assert "gamma: 0.9 → 0.5" in rejected.stderr
     assert "it was started with the overrides: env=mountaincar" in rejected.stderr
@@ -274,3 +274,18 @@ def test_a_resume_that_finds_nothing_exits_2_and_makes_no_folder(tmp_path):
                           text=True, timeout=300, cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 2 and "no checkpoint at" in proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_resume_auto_is_checked_before_hydra_writes(tmp_path):
+    from torch_homing.trainers.launch import check_before_run
+
+    def hydra_config(*overrides):
+        with initialize_config_module("torch_homing.conf", version_base="1.3"):
+            return compose("config", overrides=[*MC, *overrides, "resume=auto",
+                           f"hydra.run.dir={tmp_path}"], return_hydra_config=True)  # fmt: skip
+
+    check_before_run(hydra_config())  # no checkpoint yet: a fresh start
+    train(config(*MC, "stop_after_episodes=1"), tmp_path)
+    check_before_run(hydra_config("checkpoint_every=5"))
+    with pytest.raises(CheckpointError, match="gamma: 1.0 → 0.5"):
+        check_before_run(hydra_config("gamma=0.5"))

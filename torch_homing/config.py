@@ -81,7 +81,8 @@ class AlgoConfig:
     trace: Annotated[str, TraceKind] = "accumulating"
     # λ from g over the whole θ (SPEC §1) | state: eq. 54 with the state features φ_t, φ_{t-1}
     lambda_from: Annotated[str, LambdaFrom] = "gradient"
-    update_rows: Annotated[str, UpdateRows] = "all"  # all: θ ← θ + αδe (SPEC §1) | taken: only θ(a_t), eq. 53/56
+    # all: θ ← θ + αδe (SPEC §1) | taken: only θ(a_t), eq. 53/56
+    update_rows: Annotated[str, UpdateRows] = "all"
 
 
 @dataclass
@@ -93,7 +94,8 @@ class FeaturesConfig:
     n_tilings: Annotated[int, AT_LEAST_ONE] = 8  # tile_coding
     tiles: list[int] = field(default_factory=lambda: [8])  # per dimension, or one for all
     centers: list[int] = field(default_factory=lambda: [5])  # rbf: per dimension, or one
-    sigma: Annotated[float | None, POSITIVE] = None  # rbf width in unit-box coordinates (None: the centre spacing)
+    # rbf width in unit-box coordinates (None: the centre spacing)
+    sigma: Annotated[float | None, POSITIVE] = None
     low: list[float] | None = None  # None: the observation space's bounds (must be finite)
     high: list[float] | None = None
 
@@ -167,12 +169,15 @@ class TrainConfig:
     vector: Annotated[str, VectorKind] = "workers"
     vector_workers: Annotated[int, NON_NEGATIVE] = 0
     pipeline: bool = True  # process envs step while the learner updates (the same results)
-    torch_threads: Annotated[int, AT_LEAST_ONE] = 1  # intra-op threads of the learner (its tensors are small)
-    checkpoint_every: Annotated[int, NON_NEGATIVE] = 25  # episodes (of the slowest run) between checkpoints; 0 = only at end
+    # intra-op threads of the learner (its tensors are small)
+    torch_threads: Annotated[int, AT_LEAST_ONE] = 1
+    # episodes (of the slowest run) between checkpoints; 0 = only at end
+    checkpoint_every: Annotated[int, NON_NEGATIVE] = 25
     # path to a checkpoint (.pt) or a run folder; "auto": this run's own folder if it holds a
     # checkpoint (a fresh start if not, nothing to do if it finished): restarts a whole sweep
     resume: str | None = None
-    stop_after_episodes: Annotated[int | None, AT_LEAST_ONE] = None  # testing aid: stop (and checkpoint) after N episodes
+    # testing aid: stop (and checkpoint) after N episodes
+    stop_after_episodes: Annotated[int | None, AT_LEAST_ONE] = None
     progress: bool = True
 
 

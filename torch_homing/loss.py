@@ -26,7 +26,6 @@ from torch_homing.conj import (
 )
 from torch_homing.qnet import RunBatchedValue
 
-
 LossMode = Literal["control", "prediction"]  # Sarsa: Q(s, a) | TD: V(s)
 
 
@@ -99,9 +98,9 @@ class TDConjLoss(LossModule):
     features are ``[runs, n]``; with ``num_runs=1`` an unbatched step (features ``[n]``, scalars
     ``[]``) is read as one run. Actions are indices, or one-hot rows ``[runs, A]`` (TorchRL's
     default encoding), read by their argmax. A missing key is a :class:`MissingKeyError` naming
-    the key and the ``set_keys`` call that maps it. Entries written: ``loss_td`` (scalar) and, per run, ``td_error`` (δ_t),
-    ``lambda`` (λ_t used), ``lambda_raw`` and ``lambda_clipped`` (raw λ left [0, 1], or a
-    degenerate denominator forced it to 0).
+    the key and the ``set_keys`` call that maps it. Entries written: ``loss_td`` (scalar) and,
+    per run, ``td_error`` (δ_t), ``lambda`` (λ_t used), ``lambda_raw`` and ``lambda_clipped``
+    (raw λ left [0, 1], or a degenerate denominator forced it to 0).
 
     Example:
         >>> import torch

@@ -375,8 +375,10 @@ def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray) ->
         if path.is_file()
         else f"No checkpoint was written before (checkpoint_every={cfg.checkpoint_every})"
     )
-    return (f"{kept}. Start a new run (without resume=) with a smaller alpha0 than "
-            f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or check the rewards' scale")
+    return (
+        f"{kept}. Start a new run (without resume=) with a smaller alpha0 than "
+        f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or check the rewards' scale"
+    )
 
 
 def _all_finite(x: torch.Tensor) -> bool:
