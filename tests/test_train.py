@@ -101,7 +101,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
     assert second["steps_per_second"] == pytest.approx(second["total_steps"] / second["wall_time"])
     a = torch.load(full / "checkpoint.pt", weights_only=True)
     b = torch.load(part / "checkpoint.pt", weights_only=True)
-    assert torch.equal(a["q"]["weight"], b["q"]["weight"])
+    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
     assert a["total_steps"] == b["total_steps"]
     strip = [{k: v for k, v in r.items() if k not in ("wall_time",)} for r in read_rows(full)]
@@ -128,7 +128,7 @@ def test_divergence_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path, c
     train(config(*MC, "stop_after_episodes=1"), tmp_path)
     # a θ that is finite but overflows at the next step: the checkpoint is the last good one
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    ckpt["q"]["weight"].fill_(3e38)
+    ckpt["q"]["theta"].fill_(3e38)
     ckpt.pop("format_version")
     save_checkpoint(tmp_path / "checkpoint.pt", ckpt)
     before = (tmp_path / "checkpoint.pt").read_bytes()
