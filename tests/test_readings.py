@@ -134,9 +134,9 @@ def test_the_row_mask_is_not_saved_so_older_checkpoints_still_load():
 
 def test_bad_readings_are_clear_errors():
     q = LinearQNetwork(4, 3, 1)
-    with pytest.raises(ValueError, match="lambda_from must be 'gradient' or 'state'"):
+    with pytest.raises(ValueError, match="lambda_from=.*must be one of gradient, state"):
         TDConjLoss(q, lambda_from="states")
-    with pytest.raises(ValueError, match="update_rows must be 'all' or 'taken'"):
+    with pytest.raises(ValueError, match="update_rows=.*must be one of all, taken"):
         TDConjLoss(q, update_rows="row")
     ens = EnsembleValue(lambda: torch.nn.Linear(4, 3), num_runs=1, in_features=4, num_actions=3)
     with pytest.raises(ValueError, match="needs a LinearQNetwork"):
@@ -159,7 +159,7 @@ def test_a_misspelt_reading_fails_before_training(tmp_path):
     from tests.test_train import config
     from torch_homing.trainers.train import train
 
-    with pytest.raises(ValueError, match="lambda_from must be"):
+    with pytest.raises(ValueError, match="lambda_from"):
         train(config("algo.lambda_from=states"), tmp_path)
     assert not (tmp_path / "episodes.csv").exists()
 
@@ -177,7 +177,7 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
     with open(tmp_path / "eval_episodes.csv") as f:
         envs = sorted(int(r["env"]) for r in csv.DictReader(f))
     assert envs == [0, 0, 1, 1]  # two episodes with each of the two runs' θ
-    with pytest.raises(ValueError, match="eval.theta must be 'mean' or 'per_run'"):
+    with pytest.raises(ValueError, match="eval.theta='median': must be one of mean, per_run"):
         train(config("eval.theta=median"), tmp_path / "bad")
 
 
@@ -337,7 +337,7 @@ def test_paper_reading_is_its_two_parts_and_a_contradiction_fails():
         TDConjLoss(q, reading="paper", update_rows="all")
     with pytest.raises(ValueError, match="lambda_from='gradient' was given"):
         TDConjLoss(q, reading="paper", lambda_from="gradient")
-    with pytest.raises(ValueError, match="reading must be 'gradient' or 'paper'"):
+    with pytest.raises(ValueError, match="reading='papers': must be one of gradient, paper"):
         TDConjLoss(q, reading="papers")
 
 
@@ -361,6 +361,6 @@ def test_a_paper_checkpoint_cannot_resume_as_gradient_and_old_ones_still_match()
     from torch_homing.trainers.train import fingerprint
 
     gradient, paper = (fingerprint(config(*o), 5, 3) for o in ([], ["algo.reading=paper"]))
-    assert "lambda_from" not in gradient and "update_rows" not in gradient  # as before readings
-    assert (paper["lambda_from"], paper["update_rows"]) == ("state", "taken")
-    assert fingerprint(config("algo.lambda_from=state", "algo.update_rows=taken"), 5, 3) == paper
+    # the fingerprint is the whole config: the reading is in it, so the two never mix
+    assert (gradient["algo.reading"], paper["algo.reading"]) == ("gradient", "paper")
+    assert {k for k in gradient if gradient[k] != paper[k]} == {"algo.reading"}

@@ -11,7 +11,7 @@
 # torch_homing.envs.acrobot_batched); vector=sync steps Gymnasium's own, with the same results
 # on the CPU.
 defaults:
-  - /env/env_schema@env
+  - /env_schema@env
 env:
   name: acrobot
   id: torch_homing/Acrobot-v1  # gym.make: Gymnasium's env; make_vec: the batched twin

@@ -6,7 +6,7 @@
 # Gymnasium's dynamics and seeding (vector=native, torch_homing.envs.mountain_car_batched);
 # vector=sync steps Gymnasium's own envs, with the same results on the CPU.
 defaults:
-  - /env/env_schema@env
+  - /env_schema@env
 env:
   name: mountaincar
   id: torch_homing/MountainCar-v0  # gym.make: Gymnasium's env; make_vec: the batched twin
