@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 
 @dataclass
@@ -81,11 +81,27 @@ class EvalConfig:
 
 
 @dataclass
+class StudyConfig:
+    """A parameter study in one batch (``+experiment=param_study``): run r learns with
+    α₀ = ``alphas[r // seeds_per_alpha]`` and the env seed of its seed index
+    ``r % seeds_per_alpha``, so every α meets the same start states (common random numbers)."""
+
+    alphas: list[float] = field(default_factory=list)  # empty: every run learns with alpha0
+    seeds_per_alpha: int = 1
+    # a run whose largest |θ| passes this has diverged: in a study it stops (the others go on)
+    # and the report marks its α as diverged; without a study a divergence stops the job
+    divergence_bound: float = 1.0e12
+    # per-domain scales and grids of +experiment=param_study, chosen by env.name
+    domains: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
 class TrainConfig:
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    study: StudyConfig = field(default_factory=StudyConfig)
 
     episodes: int = 500  # EP
     runs: int = 10  # independent agents trained side by side
@@ -117,6 +133,22 @@ class TrainConfig:
     resume: str | None = None
     stop_after_episodes: int | None = None  # testing aid: stop (and checkpoint) after N episodes
     progress: bool = True
+
+
+def _study_runs(alphas: list[float], seeds_per_alpha: int) -> int:
+    """``runs`` of a parameter study: ``${study_runs:${study.alphas},${study.seeds_per_alpha}}``."""
+    if not alphas:
+        raise ValueError("runs=${study_runs:...} needs study.alphas: set study.alphas=[a1,a2,...]")
+    return len(alphas) * int(seeds_per_alpha)
+
+
+def _study_grid(alpha0: float, factors: list[float]) -> list[float]:
+    """A grid around a tuning's α₀: ``${study_grid:${alpha0},[0.25,0.5,1,2,4]}``."""
+    return [float(alpha0) * float(f) for f in factors]
+
+
+OmegaConf.register_new_resolver("study_runs", _study_runs, replace=True)
+OmegaConf.register_new_resolver("study_grid", _study_grid, replace=True)
 
 
 def register_configs() -> None:

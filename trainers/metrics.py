@@ -24,6 +24,7 @@ EPISODE_COLUMNS = [
     "lambda_mean",
     "lambda_out_of_bounds_share",
     "alpha",
+    "alpha0",
     "epsilon",
     "sigma2",
     "total_steps",

@@ -802,8 +802,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--confidence", type=float, default=0.95)
     args = parser.parse_args(argv)
+    from torch_homing.trainers import study_report  # (it imports this module)
+
     try:
-        path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
+        if study_report.is_study(args.run_dirs):  # +experiment=param_study jobs: the α study
+            path = study_report.write_study_report(args.run_dirs, args.out, args.confidence)
+        else:
+            path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
     except ReportError as err:
         parser.error(str(err))
     print(f"wrote {path} and its figures")

@@ -29,7 +29,7 @@ from torch_homing.config import register_configs
 from torch_homing.loss import DivergenceError, TDConjLoss
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
-from torch_homing.trainers import vector
+from torch_homing.trainers import study, vector
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
@@ -63,6 +63,8 @@ def fingerprint(cfg: DictConfig, n_features: int, n_actions: int) -> dict[str, A
         **({"centering_bias": cfg.centering_bias} if cfg.feature_centering else {}),
         # absent = accumulating, so checkpoints from before trace kinds existed still resume
         **({"trace": cfg.algo.trace} if cfg.algo.trace != "accumulating" else {}),
+        **({"study": [list(cfg.study.alphas), cfg.study.seeds_per_alpha]}
+           if study.is_study(cfg) else {}),
     }  # fmt: skip
 
 
@@ -132,13 +134,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     optimizer = torch.optim.SGD(q.parameters(), lr=1.0)  # α_ep enters per run as step_weight
     policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
 
-    # α_ep and ε_ep of every episode number (from 1), looked up per run
+    # α_ep and ε_ep of every episode number (from 1), looked up per run; α₀ is per run (a study)
     numbers = torch.arange(1, episodes + 2)
-    alpha_table = decay_schedule(cfg.alpha0, cfg.n0 * episodes, numbers).numpy()
+    alpha0 = study.run_alpha0(cfg)
+    alpha_table = study.alpha_table(cfg)  # [EP + 1, runs]
     epsilon_table = decay_schedule(cfg.epsilon0, cfg.n0_epsilon * episodes, numbers).numpy()
 
     def alpha_of(ep: np.ndarray) -> np.ndarray:  # ep: the episode being played, from 1
-        return alpha_table[np.minimum(ep, episodes + 1) - 1]
+        return alpha_table[np.minimum(ep, episodes + 1) - 1, np.arange(runs)]
 
     def epsilon_of(ep: np.ndarray) -> np.ndarray:
         return epsilon_table[np.minimum(ep, episodes + 1) - 1]
@@ -154,11 +157,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     # -- state of the loop: fresh, or from a checkpoint --------------------------------------
     fp = fingerprint(cfg, n_features, n_actions)
     completed = np.zeros(runs, dtype=np.int64)  # episodes finished, per run
+    diverged_at = np.zeros(runs, dtype=np.int64)  # a study's run stopped in this episode (0: not)
     acc = EpisodeAccumulator(runs)
     total_steps, wall_before = 0, 0.0
     samples: dict[str, list[dict[str, float]]] = {}
     rows: list[dict[str, Any]] = []
-    obs, _ = envs.reset(seed=[cfg.seed * 10_007 + r for r in range(runs)])
+    obs, _ = envs.reset(seed=study.run_seeds(cfg))
     feats = features(vector.observation(obs, fkey))
     if resume:
         ckpt = load_checkpoint(resume, fp)
@@ -171,6 +175,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         feats = ckpt["features"].to(device=device, dtype=dtype)
         action, explored = ckpt["action"].to(device), ckpt["explored"].to(device)
         completed = np.asarray(ckpt["completed"], dtype=np.int64)
+        diverged_at = np.asarray(ckpt.get("diverged_at", diverged_at), dtype=np.int64)
         total_steps, wall_before = ckpt["total_steps"], ckpt["wall_time"]
         samples, rows = ckpt["samples"], ckpt["rows"]
         acc.load_state(ckpt["accumulator"], time.perf_counter(), ckpt["episode_elapsed"])
@@ -194,7 +199,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             "policy_rng": policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
             "env_states": vector.get_states(envs), "features": feats.cpu(),
             "action": action.cpu(), "explored": explored.cpu(), "completed": completed.tolist(),
-            "total_steps": total_steps, "wall_time": wall_before + now - t0,
+            "diverged_at": diverged_at.tolist(), "total_steps": total_steps,
+            "wall_time": wall_before + now - t0,
             "samples": samples, "rows": logger.rows, "accumulator": acc.state(),
             "episode_elapsed": (now - acc.start_time).tolist(),
         })  # fmt: skip
@@ -209,6 +215,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     next_checkpoint = _next_multiple(completed.min(), cfg.checkpoint_every)
     status = "finished"
     checkpoint_every, stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
+    in_study = study.is_study(cfg)
     in_flight = False  # the envs are already stepping with `action` (sent before learning)
     try:
         while (completed < episodes).any():
@@ -243,7 +250,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             optimizer.zero_grad()
             out["loss_td"].backward()
             optimizer.step()
-            if not _all_finite(q.weight):
+            if in_study:  # a diverging α is a result of the study: its run stops, the rest go on
+                gone = study.diverged_runs(q.weight, cfg.study.divergence_bound) & active
+                if gone.any():
+                    study.freeze_runs(q, loss, gone)
+                    diverged_at[gone], completed[gone] = completed[gone] + 1, episodes
+                    active = completed < episodes
+                    if not in_flight:  # (else its env is paused when the next run finishes)
+                        vector.pause(envs, ~active)
+                    log.warning("runs %s diverged (alpha0 %s): stopped", np.flatnonzero(gone)
+                                .tolist(), alpha0[gone].tolist())  # fmt: skip
+            elif not _all_finite(q.weight):
                 bad = (~torch.isfinite(q.weight)).flatten(1).any(1).nonzero().flatten().tolist()
                 raise DivergenceError(f"θ became non-finite for runs {bad}")
             total_steps += 1
@@ -286,7 +303,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                 for r in np.flatnonzero(ended):
                     ep = int(completed[r]) + 1
                     row = {"run": int(r), "episode": ep, "success": int(terminated[r]),
-                           "alpha": float(alpha[r]), "epsilon": float(eps[r]),
+                           "alpha": float(alpha[r]), "alpha0": float(alpha0[r]),
+                           "epsilon": float(eps[r]),
                            "sigma2": float(sigma2[r]), "total_steps": total_steps,
                            **acc.row(r, now)}  # fmt: skip
                     logger.log_episode(row)
@@ -344,7 +362,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     wall = wall_before + time.perf_counter() - t0
     results = {"status": status, "total_steps": total_steps, "wall_time": wall,
                "steps_per_second": total_steps / max(wall, 1e-9),  # over every session
-               "checkpoint": str(path), "completed": completed.tolist()}  # fmt: skip
+               "checkpoint": str(path), "completed": completed.tolist(),
+               **({"diverged_at": diverged_at.tolist()} if in_study else {})}  # fmt: skip
     if status == "interrupted":
         _write_json(run_dir / "results.json", results)
         return results

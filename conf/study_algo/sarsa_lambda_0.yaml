@@ -1,0 +1,6 @@
+# @package _global_
+# TD(λ) baseline with λ = 0: Sarsa(λ) (used by +experiment=param_study).
+defaults:
+  - override /algo: sarsa_lambda
+algo:
+  lam: 0

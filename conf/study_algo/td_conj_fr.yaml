@@ -1,0 +1,4 @@
+# @package _global_
+# TD-conj(0), the fr form of eq. 54, `gradient` reading (SPEC §1; used by +experiment=param_study).
+defaults:
+  - override /algo: td_conj_fr

@@ -1,0 +1,201 @@
+"""+experiment=param_study: per-run α₀ in one batch, a diverging α, the sweep and its report."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+
+from torch_homing.config import register_configs
+from torch_homing.loss import DivergenceError
+from torch_homing.trainers import study
+from torch_homing.trainers.report import main as report_main
+from torch_homing.trainers.train import train
+
+register_configs()
+
+# MountainCar, tile coded and greedy: the policy draws no random numbers that depend on the
+# batch, so a run's numbers depend only on its own α₀ and env seed
+FAST = [
+    "env=mountaincar",
+    "episodes=3",
+    "env.kwargs.max_episode_steps=60",
+    "eval.episodes=0",
+    "progress=false",
+    "checkpoint_every=0",
+    "logger=csv",
+    "logger.plots=false",
+    "vector=sync",
+]
+GRID = ["study.alphas=[0.05,0.2]", "study.seeds_per_alpha=2"]
+
+
+def config(*overrides):
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        return compose("config", overrides=[*FAST, *overrides])
+
+
+def rows(run_dir):
+    with open(run_dir / "episodes.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def theta(run_dir):
+    return torch.load(run_dir / "checkpoint.pt", weights_only=True)["q"]["weight"]
+
+
+def test_run_alpha0_and_seeds_follow_the_grid():
+    cfg = config("runs=6", "study.alphas=[0.1,0.2,0.4]", "study.seeds_per_alpha=2", "seed=3")
+    assert study.run_alpha0(cfg).tolist() == [0.1, 0.1, 0.2, 0.2, 0.4, 0.4]
+    assert study.run_seeds(cfg) == [30_021, 30_022] * 3
+    table = study.alpha_table(cfg)  # eq. 60 per run: α₀ (n0 + 1) / (n0 + ep), n0 = 0.75 EP
+    assert table.shape == (4, 6)
+    assert table[2, 4] == pytest.approx(0.4 * 3.25 / 5.25)
+    plain = config("runs=3", "alpha0=0.3", "seed=3")
+    assert study.run_alpha0(plain).tolist() == [0.3] * 3
+    assert study.run_seeds(plain) == [30_021, 30_022, 30_023]
+
+
+def test_study_and_runs_must_agree():
+    with pytest.raises(ValueError, match=r"runs=3, but a study of 2 alphas x 2 seeds has 4 runs"):
+        study.run_alpha0(config("runs=3", *GRID))
+    with pytest.raises(ValueError, match="study.alphas must all be > 0"):
+        study.run_alpha0(config("runs=2", "study.alphas=[0.1,0]"))
+
+
+@pytest.mark.parametrize("trace", ["accumulating", "dutch"])
+def test_per_run_alpha_in_one_batch_equals_separate_runs(tmp_path, trace):
+    over = ["algo=td_conj_hs", f"algo.trace={trace}"]
+    train(config(*over, "runs=4", *GRID), tmp_path / "batch")
+    for i, a in enumerate((0.05, 0.2)):
+        train(config(*over, "runs=2", f"alpha0={a}"), tmp_path / f"alone{i}")
+    batch = theta(tmp_path / "batch")
+    assert not torch.equal(batch[0], batch[2])  # the two α₀ learnt different θ
+    for i in range(2):
+        assert torch.equal(batch[2 * i : 2 * i + 2], theta(tmp_path / f"alone{i}"))
+    drop = ("wall_time", "total_steps")
+    for i in range(2):
+        mine = [
+            {k: v for k, v in r.items() if k not in drop}
+            for r in rows(tmp_path / "batch")
+            if int(r["run"]) // 2 == i
+        ]
+        for r in mine:
+            r["run"] = str(int(r["run"]) - 2 * i)
+        alone = [
+            {k: v for k, v in r.items() if k not in drop} for r in rows(tmp_path / f"alone{i}")
+        ]
+        assert sorted(mine, key=str) == sorted(alone, key=str)
+        assert {float(r["alpha0"]) for r in alone} == {(0.05, 0.2)[i]}
+
+
+def test_a_diverging_alpha_stops_its_runs_only(tmp_path):
+    # α₀ = 50 with 8 active binary features: each step overshoots 400-fold, θ explodes at once
+    over = [
+        "algo=sarsa_lambda",
+        "algo.lam=0.9",
+        "runs=4",
+        "study.alphas=[0.05,50]",
+        "study.seeds_per_alpha=2",
+    ]
+    results = train(config(*over), tmp_path)
+    assert results["status"] == "finished"
+    assert results["diverged_at"][:2] == [0, 0] and min(results["diverged_at"][2:]) >= 1
+    table = rows(tmp_path)
+    assert {(int(r["run"]), int(r["episode"])) for r in table if int(r["run"]) < 2} == {
+        (r, e) for r in range(2) for e in (1, 2, 3)
+    }
+    assert all(int(r["run"]) < 2 for r in table if int(r["episode"]) > 1)
+    assert torch.isfinite(theta(tmp_path)).all()
+    with pytest.raises(DivergenceError):  # without a study a divergence still stops the job
+        train(config("algo=sarsa_lambda", "algo.lam=0.9", "runs=2", "alpha0=50"), tmp_path / "x")
+
+
+def test_param_study_sweep_and_its_report(tmp_path):
+    sweep = tmp_path / "sweep"
+    args = [
+        sys.executable,
+        "-m",
+        "torch_homing.trainers.train",
+        "-m",
+        "+experiment=param_study",
+        "env=mountaincar",
+        "+study_algo=sarsa_lambda_0.9,td_conj_hs_paper",
+        "algo.trace=dutch",
+        *GRID,
+        "episodes=3",
+        "env.kwargs.max_episode_steps=60",
+        "hydra/launcher=basic",
+        f"hydra.sweep.dir={sweep}",
+    ]
+    subprocess.run(args, check=True, capture_output=True, timeout=300)
+    jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
+    assert jobs == ["sarsa_lambda_0.9_dutch", "td_conj_hs_paper_dutch"]
+    for job in jobs:
+        table = rows(sweep / job)
+        assert len(table) == 4 * 3
+        assert sorted({float(r["alpha0"]) for r in table}) == [0.05, 0.2]
+        cfg = json.loads((sweep / job / "results.json").read_text())
+        assert cfg["status"] == "finished" and len(cfg["completed"]) == 4
+    out = tmp_path / "report"
+    assert report_main([str(sweep), "--out", str(out)]) == 0
+    assert (out / "study.png").stat().st_size > 10_000
+    with open(out / "study_best.csv") as f:
+        best = list(csv.DictReader(f))
+    assert [(r["algorithm"], r["trace"]) for r in best] == [
+        ("TD(0.9)", "dutch"),
+        ("TD-conj hs paper", "dutch"),
+    ]
+    for r in best:
+        assert r["alphas"] == "0.05 0.2" and float(r["best_alpha0"]) in (0.05, 0.2)
+        assert int(r["runs"]) == 2 and float(r["steps"]) == pytest.approx(-float(r["return"]))
+    with open(out / "study_points.csv") as f:
+        points = list(csv.DictReader(f))
+    assert {p["alpha0"] for p in points} == {"0.05", "0.2"} and len(points) == 2 * 2 * 2
+    # the best α₀ is the one whose mean return over its runs' episodes is highest
+    for r, job in zip(best, jobs, strict=True):
+        per = {}
+        for row in rows(sweep / job):
+            per.setdefault(float(row["alpha0"]), []).append(float(row["return"]))
+        assert float(r["best_alpha0"]) == max(per, key=lambda a: np.mean(per[a]))
+    assert "best α₀" in (out / "study_best.md").read_text()
+
+
+def test_study_points_and_best_alpha_from_known_rows(tmp_path):
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers.report import RunSet
+    from torch_homing.trainers.study_report import best_alphas, study_points
+
+    cfg = OmegaConf.create(
+        {
+            "runs": 6,
+            "episodes": 2,
+            "seed": 0,
+            "algo": {"form": "fixed", "lam": 0.9, "bounds": "clip", "trace": "accumulating"},
+            "study": {"alphas": [0.1, 0.2, 0.4], "seeds_per_alpha": 2},
+        }
+    )
+    steps = {0: [100, 300], 1: [300, 500], 2: [50, 150], 3: [150, 250], 4: [10, 10], 5: [10]}
+    rows = [
+        {"run": r, "episode": e + 1, "steps": s, "return": -s, "alpha0": cfg.study.alphas[r // 2]}
+        for r, ss in steps.items()
+        for e, s in enumerate(ss)
+    ]
+    run = RunSet(tmp_path, cfg, rows, results={"diverged_at": [0, 0, 0, 0, 0, 2]})
+    points = {(p.measure, p.alpha0): p for p in study_points([run], None, 0.95)}
+    assert points["steps", 0.1].ci.mean == 300 and points["steps", 0.1].ci.n == 2
+    assert points["steps", 0.2].ci.mean == 150
+    # t(0.975, 1) = 12.706; the two run means 100 and 200: s = 70.71, half width 12.706 * 50
+    assert points["steps", 0.2].ci.half_width == pytest.approx(12.706 * 50, rel=1e-4)
+    assert points["steps", 0.4].diverged == 1 and points["steps", 0.4].runs == 2
+    (best,) = best_alphas(list(points.values()))
+    assert best["best_alpha0"] == 0.2 and best["edge"] == ""  # 0.4 diverged: never the best
+    assert best["steps"] == 150 and best["return"] == -150 and best["diverged_alphas"] == "0.4"
+    assert best["algorithm"] == "TD(0.9)" and best["alphas"] == "0.1 0.2 0.4"

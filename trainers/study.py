@@ -1,0 +1,83 @@
+"""Parameter studies in one batch: each run's α₀ and env seed, and stopping a run that diverges.
+
+A study (``+experiment=param_study``, SPEC §6) runs every α of one algorithm's grid, each with
+``study.seeds_per_alpha`` seeds, as the independent runs of one job: run r learns with
+α₀ = ``alphas[r // seeds_per_alpha]`` (through the loss's per-run ``step_weight``) from the env
+seed of its seed index ``r % seeds_per_alpha``. So run r of a study is bit for bit the run
+``r % seeds_per_alpha`` of a job with ``alpha0=alphas[r // seeds_per_alpha]``, and every α of the
+grid meets the same start states.
+
+Seeds: a job's env seeds are ``seed * 10_007 + index``; the study uses ``seed=0`` (indices
+0..seeds_per_alpha-1), a final comparison ``seed=1000`` or above, so the two never share a start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+
+from torch_homing.loss import TDConjLoss
+from torch_homing.policy import decay_schedule
+from torch_homing.qnet import LinearQNetwork
+
+
+def is_study(cfg: DictConfig) -> bool:
+    study = cfg.get("study")
+    return bool(study is not None and study.get("alphas"))
+
+
+def check_study(cfg: DictConfig) -> None:
+    """A ValueError naming the fix unless ``study`` and ``runs`` agree."""
+    if not is_study(cfg):
+        return
+    alphas, per = list(cfg.study.alphas), int(cfg.study.seeds_per_alpha)
+    if per < 1:
+        raise ValueError(f"study.seeds_per_alpha must be >= 1, got {per}")
+    if any(not a > 0 for a in alphas):
+        raise ValueError(f"study.alphas must all be > 0, got {alphas}")
+    if cfg.runs != len(alphas) * per:
+        raise ValueError(
+            f"runs={cfg.runs}, but a study of {len(alphas)} alphas x {per} seeds has "
+            f"{len(alphas) * per} runs: set runs={len(alphas) * per} (or leave runs to "
+            "+experiment=param_study, which sets it from the grid)"
+        )
+
+
+def run_alpha0(cfg: DictConfig) -> np.ndarray:
+    """α₀ of every run ``[runs]``: the study's grid, or ``alpha0`` for all."""
+    check_study(cfg)
+    if not is_study(cfg):
+        return np.full(cfg.runs, float(cfg.alpha0))
+    return np.repeat(np.asarray(cfg.study.alphas, dtype=np.float64), cfg.study.seeds_per_alpha)
+
+
+def alpha_table(cfg: DictConfig) -> np.ndarray:
+    """α_ep of every episode number 1..EP+1 and run, ``[EP + 1, runs]`` (eq. 60 per run)."""
+    numbers = torch.arange(1, cfg.episodes + 2).unsqueeze(-1)
+    alpha0 = torch.as_tensor(run_alpha0(cfg))
+    return decay_schedule(alpha0, cfg.n0 * cfg.episodes, numbers).numpy()
+
+
+def run_seeds(cfg: DictConfig) -> list[int]:
+    """The reset seed of every run: its seed index is r (r mod seeds_per_alpha in a study)."""
+    per = int(cfg.study.seeds_per_alpha) if is_study(cfg) else cfg.runs
+    return [cfg.seed * 10_007 + r % per for r in range(cfg.runs)]
+
+
+def diverged_runs(weight: torch.Tensor, bound: float) -> np.ndarray:
+    """Per run, whether θ left the finite numbers or passed ``bound`` in absolute value."""
+    big = weight.detach().abs().flatten(1).amax(1)
+    return (~(big <= bound)).cpu().numpy()  # NaN compares false: diverged too
+
+
+@torch.no_grad()
+def freeze_runs(q: LinearQNetwork, loss: TDConjLoss, runs: np.ndarray) -> None:
+    """Zero θ and the loss's per-run state of ``runs`` (a bool mask), so a stopped run's numbers
+    stay finite while the batch goes on (its step weight is 0 from now on)."""
+    mask = torch.as_tensor(runs, device=q.weight.device)
+    for p in q.parameters():
+        p[mask] = 0.0
+    for name in ("trace", "grad_prev", "delta_prev", "q_old", "q_diff"):
+        getattr(loss, name)[mask] = 0.0
+    loss.reset_traces(mask)

@@ -1,0 +1,325 @@
+"""The α-study figure and table of ``homing-report`` (SPEC §6, Sutton & Barto's Fig. 12.10 style).
+
+Input: the job folders of ``homing-train -m +experiment=param_study``, each one algorithm whose
+runs learnt with the α₀ of their ``alpha0`` column. Per run, the measure is its mean over the
+episodes 1..N (N: the jobs' ``episodes`` unless ``first_n`` is given); per α₀, the mean over its
+runs with a Student-t interval (:func:`torch_homing.trainers.stats.mean_ci`). An α₀ at which any
+run diverged is marked diverged, drawn as a cross at the top and never chosen as the best.
+
+Outputs in the report folder: ``study.png`` (one curve per algorithm against α₀ on a log axis, a
+column per trace kind, a row per measure), ``study_points.csv`` (every point),
+``study_best.csv`` and ``study_best.md`` (each algorithm's best α₀ with its mean ± CI).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from torch_homing.trainers import plots, stats
+from torch_homing.trainers.report import RunSet, algorithm_label, expand_run_dirs, load_run
+
+plt = plots.plt
+
+#: measure key, its title, and whether higher is better; the best α₀ is chosen by the first
+MEASURES = (("return", "return per episode", True), ("steps", "steps per episode", False))
+
+
+@dataclass(frozen=True)
+class StudyPoint:
+    algorithm: str  # label without the trace kind
+    trace: str
+    alpha0: float
+    measure: str
+    ci: stats.MeanCI
+    diverged: int  # runs that diverged at this α₀
+    runs: int
+
+
+def is_study_dir(path: Path) -> bool:
+    """Whether a run folder is a parameter-study job (its config has ``study.alphas``)."""
+    config = Path(path) / ".hydra" / "config.yaml"
+    if not config.is_file():
+        return False
+    study = OmegaConf.load(config).get("study")
+    return bool(study is not None and study.get("alphas"))
+
+
+def is_study(paths: Sequence[str | Path]) -> bool:
+    """Whether every run folder the arguments name is a parameter-study job."""
+    try:
+        dirs = expand_run_dirs(paths)
+    except Exception:  # noqa: BLE001  (the comparison report gives the clear error)
+        return False
+    return bool(dirs) and all(is_study_dir(d) for d in dirs)
+
+
+def study_label(run: RunSet) -> str:
+    """``TD(0.9)`` or ``TD-conj hs``, with `` paper`` for the paper's reading (SPEC §1)."""
+    algo = run.cfg.algo
+    label = algorithm_label(OmegaConf.merge(run.cfg, {"algo": {"trace": "accumulating"}}))
+    reading = algo.get("reading")
+    if reading is None and algo.form != "fixed":
+        paper = algo.get("lambda_from") == "state" and algo.get("update_rows") == "taken"
+        reading = "paper" if paper else "gradient"
+    return f"{label} paper" if reading == "paper" else label
+
+
+def run_alpha0(run: RunSet) -> np.ndarray:
+    """α₀ of every run of a job: its ``alpha0`` column, else the config's grid (run order)."""
+    seen: dict[int, float] = {}
+    for row in run.rows:
+        a = row.get("alpha0", math.nan)
+        if isinstance(a, (int, float)) and math.isfinite(a):
+            seen.setdefault(int(row["run"]), float(a))
+    if len(seen) == run.runs:
+        return np.array([seen[r] for r in range(run.runs)])
+    study = run.cfg.study
+    return np.repeat(np.asarray(list(study.alphas), dtype=float), int(study.seeds_per_alpha))
+
+
+def per_run_means(run: RunSet, key: str, first_n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per run: the mean of ``key`` over episodes 1..first_n, and whether the run diverged."""
+    data = plots.by_episode(run.rows, key, run.runs)[:, :first_n]
+    complete = np.isfinite(data).all(1) & (data.shape[1] == first_n)
+    diverged_at = np.asarray(run.results.get("diverged_at", [0] * run.runs))
+    diverged = (diverged_at > 0) & (diverged_at <= first_n)
+    means = np.full(run.runs, math.nan)
+    means[complete] = data[complete].mean(1)
+    return means, diverged
+
+
+def study_points(runs: list[RunSet], first_n: int | None, confidence: float) -> list[StudyPoint]:
+    points = []
+    for run in runs:
+        n = first_n or int(run.cfg.episodes)
+        if n > int(run.cfg.episodes):
+            raise ValueError(
+                f"first_n={n} is more than the {run.cfg.episodes} episodes of {run.path}"
+            )
+        alpha0 = run_alpha0(run)
+        trace = str(run.cfg.algo.get("trace", "accumulating"))
+        for key, _, _ in MEASURES:
+            means, diverged = per_run_means(run, key, n)
+            for a in sorted(set(alpha0.tolist())):
+                mine = alpha0 == a
+                ci = stats.mean_ci(means[mine & ~diverged], confidence)
+                points.append(
+                    StudyPoint(
+                        study_label(run),
+                        trace,
+                        a,
+                        key,
+                        ci,
+                        int(diverged[mine].sum()),
+                        int(mine.sum()),
+                    )
+                )
+    return points
+
+
+def best_alphas(points: list[StudyPoint]) -> list[dict[str, Any]]:
+    """Each algorithm's best α₀ by the first measure (diverged α₀ excluded), with all measures."""
+    key0, _, higher = MEASURES[0]
+    table = []
+    for algorithm, trace in dict.fromkeys((p.algorithm, p.trace) for p in points):
+        mine = [p for p in points if (p.algorithm, p.trace) == (algorithm, trace)]
+        grid = sorted({p.alpha0 for p in mine})
+        ok = [p for p in mine if p.measure == key0 and not p.diverged and math.isfinite(p.ci.mean)]
+        row: dict[str, Any] = {
+            "algorithm": algorithm,
+            "trace": trace,
+            "alphas": " ".join(f"{a:g}" for a in grid),
+        }
+        if not ok:
+            row.update(best_alpha0=math.nan, edge="all diverged")
+            table.append(row)
+            continue
+        best = max(ok, key=lambda p: p.ci.mean if higher else -p.ci.mean)
+        at_edge = best.alpha0 in (grid[0], grid[-1])
+        row.update(
+            best_alpha0=best.alpha0,
+            edge=("lowest α of the grid" if best.alpha0 == grid[0] else "highest α of the grid")
+            if at_edge
+            else "",
+        )
+        for p in mine:
+            if p.alpha0 == best.alpha0:
+                row[p.measure] = p.ci.mean
+                row[f"{p.measure}_low"], row[f"{p.measure}_high"] = p.ci.low, p.ci.high
+                row["runs"] = p.ci.n
+        row["diverged_alphas"] = " ".join(
+            f"{p.alpha0:g}" for p in mine if p.measure == key0 and p.diverged
+        )
+        table.append(row)
+    return table
+
+
+def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
+    traces = list(dict.fromkeys(p.trace for p in points))
+    algorithms = list(dict.fromkeys(p.algorithm for p in points))
+    colours = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(algorithms), 2)))
+    fig, axes = plt.subplots(
+        len(MEASURES), len(traces), figsize=(4 + 5 * len(traces), 8), squeeze=False, sharex=True
+    )
+    for i, (key, title, _) in enumerate(MEASURES):
+        for j, trace in enumerate(traces):
+            ax = axes[i, j]
+            for k, algorithm in enumerate(algorithms):
+                mine = sorted(
+                    (
+                        p
+                        for p in points
+                        if p.measure == key and p.trace == trace and p.algorithm == algorithm
+                    ),
+                    key=lambda p: p.alpha0,
+                )
+                if not mine:
+                    continue
+                good = [p for p in mine if not p.diverged and math.isfinite(p.ci.mean)]
+                x = np.array([p.alpha0 for p in good])
+                y = np.array([p.ci.mean for p in good])
+                ls = "--" if algorithm.endswith("paper") else "-"
+                ax.plot(x, y, ls, marker="o", ms=3, color=colours[k], label=algorithm)
+                low = np.array([p.ci.low for p in good])
+                high = np.array([p.ci.high for p in good])
+                finite = np.isfinite(low) & np.isfinite(high)
+                ax.fill_between(x[finite], low[finite], high[finite], color=colours[k], alpha=0.15)
+                bad = [p.alpha0 for p in mine if p.diverged]
+                if bad:  # diverged: a cross on the upper/lower edge, where "worse" is
+                    ax.plot(
+                        bad,
+                        [1.0] * len(bad),
+                        "x",
+                        color=colours[k],
+                        transform=ax.get_xaxis_transform(),
+                        clip_on=False,
+                    )
+            ax.set_xscale("log")
+            ax.set_title(f"{trace} traces" if i == 0 else "")
+            ax.set_ylabel(f"{title}, episodes 1–{first_n}")
+            if i == len(MEASURES) - 1:
+                ax.set_xlabel("α₀ (log scale)")
+            ax.grid(True, which="both", alpha=0.3)
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.suptitle(
+        f"Parameter study: mean over runs, {100 * confidence:g} % Student-t CI\n"
+        "(dashed: the paper's reading; × on top: an α₀ at which a run diverged)"
+    )
+    fig.tight_layout()
+    return fig
+
+
+def _ci_text(row: dict[str, Any], key: str, confidence: float) -> str:
+    if key not in row:
+        return "–"
+    low, high = row[f"{key}_low"], row[f"{key}_high"]
+    return stats.MeanCI(row[key], low, high, row["runs"], confidence).format()
+
+
+def _provenance(runs: list[RunSet]) -> list[str]:
+    first = runs[0]
+    overrides = first.path / ".hydra" / "overrides.yaml"
+    command = " ".join(OmegaConf.load(overrides)) if overrides.is_file() else "?"
+    commits = sorted({str(r.results.get("commit", "not recorded")) for r in runs})
+    seeds = sorted({(int(r.cfg.seed), int(r.cfg.study.seeds_per_alpha)) for r in runs})
+    return [
+        f"- jobs: {len(runs)} in {first.path.parent}",
+        f"- one job's overrides: `homing-train {command}`",
+        f"- commit: {', '.join(commits)}",
+        "- seeds: "
+        + "; ".join(
+            f"seed={s} (env seeds {s * 10_007}..{s * 10_007 + k - 1}, {k} per α₀)" for s, k in seeds
+        ),
+    ]
+
+
+def write_study_report(
+    paths: Sequence[str | Path],
+    out: str | Path | None = None,
+    confidence: float = 0.95,
+    first_n: int | None = None,
+) -> Path:
+    """Draw ``study.png`` and write the tables; returns the path of ``study_best.md``."""
+    runs = [load_run(p) for p in expand_run_dirs(paths)]
+    out = Path(out) if out else runs[0].path.parent / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    points = study_points(runs, first_n, confidence)
+    n_label = str(first_n) if first_n else "/".join(sorted({str(r.cfg.episodes) for r in runs}))
+    fig = draw(points, n_label, confidence)
+    fig.savefig(out / "study.png", dpi=120)
+    plt.close(fig)
+    with open(out / "study_points.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(
+            ["algorithm", "trace", "alpha0", "measure", "mean", "low", "high", "runs", "diverged"]
+        )
+        for p in points:
+            w.writerow(
+                [
+                    p.algorithm,
+                    p.trace,
+                    f"{p.alpha0:g}",
+                    p.measure,
+                    p.ci.mean,
+                    p.ci.low,
+                    p.ci.high,
+                    p.ci.n,
+                    p.diverged,
+                ]
+            )
+    table = best_alphas(points)
+    columns = [
+        "algorithm",
+        "trace",
+        "best_alpha0",
+        "edge",
+        "return",
+        "return_low",
+        "return_high",
+        "steps",
+        "steps_low",
+        "steps_high",
+        "runs",
+        "diverged_alphas",
+        "alphas",
+    ]
+    with open(out / "study_best.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns, restval="")
+        w.writeheader()
+        w.writerows(table)
+    c = f"{100 * confidence:g} %"
+    lines = [
+        f"# Parameter study: each algorithm's best α₀ (episodes 1–{n_label})",
+        "",
+        "![study](study.png)",
+        "",
+        f"| algorithm | trace | best α₀ | return ± {c} CI | steps ± {c} CI | runs | note |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in table:
+        note = [row.get("edge", "")]
+        if row.get("diverged_alphas"):
+            note.append(f"diverged at α₀ {row['diverged_alphas']}")
+        cells = [
+            row["algorithm"],
+            row["trace"],
+            f"{row['best_alpha0']:g}",
+            _ci_text(row, "return", confidence),
+            _ci_text(row, "steps", confidence),
+            str(row.get("runs", 0)),
+            "; ".join(x for x in note if x),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "A best α₀ at the edge of its grid is not bracketed: extend the grid.", ""]
+    lines += [*_provenance(runs), ""]
+    path = out / "study_best.md"
+    path.write_text("\n".join(lines))
+    return path
