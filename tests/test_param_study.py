@@ -184,7 +184,14 @@ def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     )
     steps = {0: [100, 300], 1: [300, 500], 2: [50, 150], 3: [150, 250], 4: [10, 10], 5: [10]}
     rows = [
-        {"run": r, "episode": e + 1, "steps": s, "return": -s, "alpha0": cfg.study.alphas[r // 2]}
+        {
+            "run": r,
+            "episode": e + 1,
+            "steps": s,
+            "return": -s,
+            "success": int(s < 200),
+            "alpha0": cfg.study.alphas[r // 2],
+        }
         for r, ss in steps.items()
         for e, s in enumerate(ss)
     ]
@@ -198,4 +205,28 @@ def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     (best,) = best_alphas(list(points.values()))
     assert best["best_alpha0"] == 0.2 and best["edge"] == ""  # 0.4 diverged: never the best
     assert best["steps"] == 150 and best["return"] == -150 and best["diverged_alphas"] == "0.4"
+    assert best["success"] == 0.75  # run 2: both episodes under 200 steps, run 3: one of two
     assert best["algorithm"] == "TD(0.9)" and best["alphas"] == "0.1 0.2 0.4"
+
+
+def test_a_study_resumes_exactly_with_its_diverged_runs(tmp_path):
+    over = [
+        "algo=td_conj_hs",
+        "algo.trace=dutch",
+        "runs=4",
+        "study.alphas=[0.05,50]",
+        "study.seeds_per_alpha=2",
+        "episodes=4",
+        "checkpoint_every=1",
+    ]
+    full = train(config(*over), tmp_path / "full")
+    assert (
+        train(config(*over, "stop_after_episodes=2"), tmp_path / "part")["status"] == "interrupted"
+    )
+    again = train(config(*over, f"resume={tmp_path / 'part'}"), tmp_path / "part")
+    assert again["diverged_at"] == full["diverged_at"] and min(full["diverged_at"][2:]) >= 1
+    assert torch.equal(theta(tmp_path / "full"), theta(tmp_path / "part"))
+    with pytest.raises(Exception, match="study"):  # a resume must keep the study's grid
+        train(
+            config(*over, "study.alphas=[0.05,0.1]", f"resume={tmp_path / 'part'}"), tmp_path / "x"
+        )

@@ -24,12 +24,21 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from torch_homing.trainers import plots, stats
-from torch_homing.trainers.report import RunSet, algorithm_label, expand_run_dirs, load_run
+from torch_homing.trainers.report import (
+    ReportError,
+    RunSet,
+    algorithm_label,
+    expand_run_dirs,
+    load_run,
+)
 
 plt = plots.plt
 
 #: measure key, its title, and whether higher is better; the best α₀ is chosen by the first
 MEASURES = (("return", "return per episode", True), ("steps", "steps per episode", False))
+#: in the tables only: the share of a run's episodes that succeeded (MountainCar: reached the
+#: flag, not truncated by the cap)
+TABLE_ONLY = (("success", "success share", True),)
 
 
 @dataclass(frozen=True)
@@ -56,7 +65,7 @@ def is_study(paths: Sequence[str | Path]) -> bool:
     """Whether every run folder the arguments name is a parameter-study job."""
     try:
         dirs = expand_run_dirs(paths)
-    except Exception:  # noqa: BLE001  (the comparison report gives the clear error)
+    except ReportError:  # (the comparison report gives the clear error)
         return False
     return bool(dirs) and all(is_study_dir(d) for d in dirs)
 
@@ -106,7 +115,7 @@ def study_points(runs: list[RunSet], first_n: int | None, confidence: float) -> 
             )
         alpha0 = run_alpha0(run)
         trace = str(run.cfg.algo.get("trace", "accumulating"))
-        for key, _, _ in MEASURES:
+        for key, _, _ in (*MEASURES, *TABLE_ONLY):
             means, diverged = per_run_means(run, key, n)
             for a in sorted(set(alpha0.tolist())):
                 mine = alpha0 == a
@@ -287,6 +296,9 @@ def write_study_report(
         "steps",
         "steps_low",
         "steps_high",
+        "success",
+        "success_low",
+        "success_high",
         "runs",
         "diverged_alphas",
         "alphas",
@@ -301,8 +313,9 @@ def write_study_report(
         "",
         "![study](study.png)",
         "",
-        f"| algorithm | trace | best α₀ | return ± {c} CI | steps ± {c} CI | runs | note |",
-        "|---|---|---|---|---|---|---|",
+        f"| algorithm | trace | best α₀ | return ± {c} CI | steps ± {c} CI | success share "
+        f"± {c} CI | runs | note |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for row in table:
         note = [row.get("edge", "")]
@@ -314,6 +327,7 @@ def write_study_report(
             f"{row['best_alpha0']:g}",
             _ci_text(row, "return", confidence),
             _ci_text(row, "steps", confidence),
+            _ci_text(row, "success", confidence),
             str(row.get("runs", 0)),
             "; ".join(x for x in note if x),
         ]
