@@ -230,3 +230,43 @@ def test_a_study_resumes_exactly_with_its_diverged_runs(tmp_path):
         train(
             config(*over, "study.alphas=[0.05,0.1]", f"resume={tmp_path / 'part'}"), tmp_path / "x"
         )
+
+
+@pytest.mark.parametrize(("tuning", "alpha0"), [("paper", 2e-6), ("calibrated", 0.01)])
+def test_the_homing_world_gets_the_reduced_study_around_its_tunings_alpha(tuning, alpha0):
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        cfg = compose(
+            "config",
+            overrides=[
+                "+experiment=param_study",
+                "env=khepera_homing",
+                f"tuning={tuning}",
+                "+study_algo=td_conj_hs_paper",
+            ],
+        )
+    assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (20, 30, 500)
+    assert list(cfg.study.alphas) == pytest.approx([alpha0 * f for f in (0.25, 0.5, 1, 2, 4)])
+    assert (cfg.algo.lambda_from, cfg.algo.update_rows, cfg.eval.episodes) == ("state", "taken", 0)
+
+
+def test_a_tiny_homing_study_trains(tmp_path):
+    from tests.test_train import TINY
+
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        cfg = compose(
+            "config",
+            overrides=[
+                "+experiment=param_study",
+                "env=khepera_homing",
+                *TINY,
+                "study.alphas=[1e-4,1e-3]",
+                "study.seeds_per_alpha=1",
+                "episodes=2",
+                "env.kwargs.max_episode_steps=20",
+            ],
+        )
+    assert train(cfg, tmp_path)["status"] == "finished"
+    assert sorted({(int(r["run"]), float(r["alpha0"])) for r in rows(tmp_path)}) == [
+        (0, 1e-4),
+        (1, 1e-3),
+    ]

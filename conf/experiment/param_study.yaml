@@ -23,7 +23,8 @@ env:
   kwargs:
     max_episode_steps: ${study.domains.${env.name}.max_episode_steps}
 progress: false   # parallel jobs: one tqdm bar per job would interleave on the terminal
-vector: sync      # the launcher runs one job per core already (see experiment/paper.yaml)
+# the launcher runs one job per core already, so no worker processes (see experiment/paper.yaml)
+vector: ${study.domains.${env.name}.vector}
 logger:
   plots: false    # per-run figures of a hundred runs say nothing; the report draws the study
   sample_runs: []
@@ -43,6 +44,7 @@ study:
       episodes: 50
       max_episode_steps: 1000
       seeds_per_alpha: 30
+      vector: sync
       # α₀ x 8 tilings = 0.1 .. 3.2, x2 apart (α decays to 0.44 α₀ by episode 50, eq. 60)
       alphas: [0.0125, 0.025, 0.05, 0.1, 0.2, 0.4]
     acrobot:
@@ -51,6 +53,7 @@ study:
       episodes: 50
       max_episode_steps: 500
       seeds_per_alpha: 30
+      vector: native  # the batched native env (vector=native)
       alphas: [0.0125, 0.025, 0.05, 0.1, 0.2, 0.4]
     khepera_homing:
       # a reduced scale (SPEC §6: the homing study at a reduced scale over every variant):
@@ -59,6 +62,7 @@ study:
       episodes: 30
       max_episode_steps: 500
       seeds_per_alpha: 4
+      vector: sync
       alphas: ${study_grid:${alpha0},[0.25,0.5,1,2,4]}
 
 hydra:
