@@ -15,7 +15,6 @@ from hydra import compose, initialize_config_module
 from torch_homing.config import register_configs
 from torch_homing.loss import DivergenceError
 from torch_homing.trainers import study
-from torch_homing.trainers.report import main as report_main
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -144,7 +143,9 @@ def test_param_study_sweep_and_its_report(tmp_path):
         cfg = json.loads((sweep / job / "results.json").read_text())
         assert cfg["status"] == "finished" and len(cfg["completed"]) == 4
     out = tmp_path / "report"
-    assert report_main([str(sweep), "--out", str(out)]) == 0
+    # in a fresh process, as a user runs it (the config's resolvers must come with the report)
+    report = [sys.executable, "-m", "torch_homing.trainers.report", str(sweep), "--out", str(out)]
+    subprocess.run(report, check=True, capture_output=True, timeout=120)
     assert (out / "study.png").stat().st_size > 10_000
     with open(out / "study_best.csv") as f:
         best = list(csv.DictReader(f))

@@ -4,7 +4,7 @@ Input: the job folders of ``homing-train -m +experiment=param_study``, each one 
 runs learnt with the α₀ of their ``alpha0`` column. Per run, the measure is its mean over the
 episodes 1..N (N: the jobs' ``episodes`` unless ``first_n`` is given); per α₀, the mean over its
 runs with a Student-t interval (:func:`torch_homing.trainers.stats.mean_ci`). An α₀ at which any
-run diverged is marked diverged, drawn as a cross at the top and never chosen as the best.
+run diverged is marked diverged, drawn as a cross on the worse edge and never chosen as the best.
 
 Outputs in the report folder: ``study.png`` (one curve per algorithm against α₀ on a log axis, a
 column per trace kind, a row per measure), ``study_points.csv`` (every point),
@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
+import torch_homing.config  # noqa: F401  (registers the study_runs and study_grid resolvers)
 from torch_homing.trainers import plots, stats
 from torch_homing.trainers.report import (
     ReportError,
@@ -178,7 +179,8 @@ def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
     fig, axes = plt.subplots(
         len(MEASURES), len(traces), figsize=(4 + 5 * len(traces), 8), squeeze=False, sharex=True
     )
-    for i, (key, title, _) in enumerate(MEASURES):
+    grid = sorted({p.alpha0 for p in points})
+    for i, (key, title, higher) in enumerate(MEASURES):
         for j, trace in enumerate(traces):
             ax = axes[i, j]
             for k, algorithm in enumerate(algorithms):
@@ -202,16 +204,18 @@ def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
                 finite = np.isfinite(low) & np.isfinite(high)
                 ax.fill_between(x[finite], low[finite], high[finite], color=colours[k], alpha=0.15)
                 bad = [p.alpha0 for p in mine if p.diverged]
-                if bad:  # diverged: a cross on the upper/lower edge, where "worse" is
+                if bad:  # diverged: a cross on the edge where "worse" is
                     ax.plot(
                         bad,
-                        [1.0] * len(bad),
+                        [0.0 if higher else 1.0] * len(bad),
                         "x",
                         color=colours[k],
                         transform=ax.get_xaxis_transform(),
                         clip_on=False,
                     )
             ax.set_xscale("log")
+            ax.set_xticks(grid, [f"{a:g}" for a in grid], rotation=45)
+            ax.xaxis.set_minor_formatter(plt.NullFormatter())
             ax.set_title(f"{trace} traces" if i == 0 else "")
             ax.set_ylabel(f"{title}, episodes 1–{first_n}")
             if i == len(MEASURES) - 1:
@@ -220,7 +224,7 @@ def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
     axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.suptitle(
         f"Parameter study: mean over runs, {100 * confidence:g} % Student-t CI\n"
-        "(dashed: the paper's reading; × on top: an α₀ at which a run diverged)"
+        "(dashed: the paper's reading; × on the worse edge: an α₀ at which a run diverged)"
     )
     fig.tight_layout()
     return fig
