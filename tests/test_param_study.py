@@ -158,7 +158,9 @@ def test_param_study_sweep_and_its_report(tmp_path):
         assert int(r["runs"]) == 2 and float(r["steps"]) == pytest.approx(-float(r["return"]))
     with open(out / "study_points.csv") as f:
         points = list(csv.DictReader(f))
-    assert {p["alpha0"] for p in points} == {"0.05", "0.2"} and len(points) == 2 * 2 * 2
+    assert {p["alpha0"] for p in points} == {"0.05", "0.2"} and len(
+        points
+    ) == 2 * 2 * 3  # algorithms, α₀, measures
     # the best α₀ is the one whose mean return over its runs' episodes is highest
     for r, job in zip(best, jobs, strict=True):
         per = {}
