@@ -3,9 +3,10 @@
 A study (``+experiment=param_study``, SPEC §6) runs every α of one algorithm's grid, each with
 ``study.seeds_per_alpha`` seeds, as the independent runs of one job: run r learns with
 α₀ = ``alphas[r // seeds_per_alpha]`` (through the loss's per-run ``step_weight``) from the env
-seed of its seed index ``r % seeds_per_alpha``. So run r of a study is bit for bit the run
-``r % seeds_per_alpha`` of a job with ``alpha0=alphas[r // seeds_per_alpha]``, and every α of the
-grid meets the same start states.
+seed of its seed index ``r % seeds_per_alpha``, so every α of the grid meets the same start
+states. Under a policy that draws no random numbers (MountainCar's greedy one) run r is bit for
+bit the run ``r % seeds_per_alpha`` of a job with ``alpha0=alphas[r // seeds_per_alpha]``; with
+exploration the batch's one policy generator gives it other (equally independent) draws.
 
 Seeds: a job's env seeds are ``seed * 10_007 + index``; the study uses ``seed=0`` (indices
 0..seeds_per_alpha-1), a final comparison ``seed=1000`` or above, so the two never share a start.
