@@ -175,7 +175,10 @@ def best_alphas(points: list[StudyPoint]) -> list[dict[str, Any]]:
 def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
     traces = list(dict.fromkeys(p.trace for p in points))
     algorithms = list(dict.fromkeys(p.algorithm for p in points))
-    colours = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(algorithms), 2)))
+    # one colour per algorithm, the same for both readings (the paper's is dashed)
+    bases = list(dict.fromkeys(a.removesuffix(" paper") for a in algorithms))
+    cmap = plt.get_cmap("tab10" if len(bases) <= 10 else "tab20")
+    colours = [cmap(bases.index(a.removesuffix(" paper")) % cmap.N) for a in algorithms]
     fig, axes = plt.subplots(
         len(MEASURES), len(traces), figsize=(4 + 5 * len(traces), 8), squeeze=False, sharex=True
     )
