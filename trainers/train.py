@@ -28,7 +28,7 @@ from torch_homing.config import ConfigError, register_configs, validate
 from torch_homing.loss import DivergenceError, TDConjLoss, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
-from torch_homing.trainers import vector
+from torch_homing.trainers import study, vector
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
@@ -133,13 +133,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                       lambda_from=parts[0], update_rows=parts[1])  # fmt: skip
     policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
 
-    # α_ep and ε_ep of every episode number (from 1), looked up per run
+    # α_ep and ε_ep of every episode number (from 1), looked up per run; α₀ is per run (a study)
     numbers = torch.arange(1, episodes + 2)
-    alpha_table = decay_schedule(cfg.alpha0, cfg.n0 * episodes, numbers).numpy()
+    alpha0 = study.run_alpha0(cfg)
+    alpha_table = study.alpha_table(cfg)  # [EP + 1, runs]
     epsilon_table = decay_schedule(cfg.epsilon0, cfg.n0_epsilon * episodes, numbers).numpy()
 
     def alpha_of(ep: np.ndarray) -> np.ndarray:  # ep: the episode being played, from 1
-        return alpha_table[np.minimum(ep, episodes + 1) - 1]
+        return alpha_table[np.minimum(ep, episodes + 1) - 1, np.arange(runs)]
 
     def epsilon_of(ep: np.ndarray) -> np.ndarray:
         return epsilon_table[np.minimum(ep, episodes + 1) - 1]
@@ -155,11 +156,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     # -- state of the loop: fresh, or from a checkpoint --------------------------------------
     fp = fingerprint(cfg, n_features, n_actions)
     completed = np.zeros(runs, dtype=np.int64)  # episodes finished, per run
+    diverged_at = np.zeros(runs, dtype=np.int64)  # a study's run stopped in this episode (0: not)
     acc = EpisodeAccumulator(runs, device)
     total_steps, wall_before = 0, 0.0
     samples: dict[str, list[dict[str, float]]] = {}
     rows: list[dict[str, Any]] = []
-    obs, _ = envs.reset(seed=[cfg.seed * 10_007 + r for r in range(runs)])
+    obs, _ = envs.reset(seed=study.run_seeds(cfg))
     feats = features(vector.observation(obs, fkey))
     if resume:
         ckpt = load_checkpoint(resume, fp, schema_defaults())
@@ -171,6 +173,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         feats = ckpt["features"].to(device=device, dtype=dtype)
         action, explored = ckpt["action"].to(device), ckpt["explored"].to(device)
         completed = np.asarray(ckpt["completed"], dtype=np.int64)
+        diverged_at = np.asarray(ckpt.get("diverged_at", diverged_at), dtype=np.int64)
         total_steps, wall_before = ckpt["total_steps"], ckpt["wall_time"]
         samples, rows = ckpt["samples"], ckpt["rows"]
         acc.load_state(ckpt["accumulator"], time.perf_counter(), ckpt["episode_elapsed"])
@@ -194,7 +197,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             "policy_rng": policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
             "env_states": vector.get_states(envs), "features": feats.cpu(),
             "action": action.cpu(), "explored": explored.cpu(), "completed": completed.tolist(),
-            "total_steps": total_steps, "wall_time": wall_before + now - t0,
+            "diverged_at": diverged_at.tolist(), "total_steps": total_steps,
+            "wall_time": wall_before + now - t0,
             "samples": samples, "rows": logger.rows, "accumulator": acc.state(),
             "episode_elapsed": (now - acc.start_time).tolist(),
         })  # fmt: skip
@@ -209,13 +213,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     next_checkpoint = _next_multiple(completed.min(), cfg.checkpoint_every)
     status = "finished"
     checkpoint_every, stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
+    in_study = study.is_study(cfg)
     in_flight = False  # the envs are already stepping with `action` (sent before learning)
     u = q.net_input(feats)  # Q's input for s: φ (centred) and the bias input
-    weight = eps_t = active = None  # per run, changed only where an episode ends
+    stale = True  # the per-run α_ep, ε_ep and active runs change only where an episode ends
     try:
         while (completed < episodes).any():
-            if weight is None:
-                active = completed < episodes
+            if stale:
+                stale, active = False, completed < episodes
                 alpha, eps = alpha_of(completed + 1), epsilon_of(completed + 1)
                 weight = torch.as_tensor(alpha * active, device=device, dtype=dtype)
                 eps_t = torch.as_tensor(eps, device=device, dtype=dtype)
@@ -247,6 +252,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                 torch.as_tensor(terminated, device=device), torch.as_tensor(done, device=device),
                 next_values, next_action, weight,
             )  # fmt: skip
+            if in_study:  # a diverging α is a result of the study: its run stops, the rest go on
+                gone = study.diverged_runs(q.theta, cfg.study.divergence_bound) & active
+                if gone.any():
+                    study.freeze_runs(q, loss, gone)
+                    diverged_at[gone], completed[gone] = completed[gone] + 1, episodes
+                    active = completed < episodes
+                    stale = True  # the stopped runs' weight is 0 from the next step on
+                    if not in_flight:  # (else its env is paused when the next run finishes)
+                        vector.pause(envs, ~active)
+                    log.warning("runs %s diverged (alpha0 %s): stopped", np.flatnonzero(gone)
+                                .tolist(), alpha0[gone].tolist())  # fmt: skip
             total_steps += 1
             q.observe_features(feats, active_t)
 
@@ -270,7 +286,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                 for r, measures in acc.rows(np.flatnonzero(ended), now).items():
                     ep = int(completed[r]) + 1
                     row = {"run": r, "episode": ep, "success": int(terminated[r]),
-                           "alpha": float(alpha[r]), "epsilon": float(eps[r]),
+                           "alpha": float(alpha[r]), "alpha0": float(alpha0[r]),
+                           "epsilon": float(eps[r]),
                            "sigma2": float(sigma2[r]), "total_steps": total_steps,
                            **measures}  # fmt: skip
                     logger.log_episode(row)
@@ -284,7 +301,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
                         sps=f"{total_steps / max(now - t0, 1e-9):.0f}",
                     )
                 completed[ended] += 1
-                weight = None  # α_ep, ε_ep and the active runs change
+                stale = True  # α_ep, ε_ep and the active runs change
                 acc.reset(ended, now)
                 q.end_episode(torch.as_tensor(ended, device=device))
                 if (completed[ended] >= episodes).any():  # a run is done: its env stops
@@ -330,7 +347,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     wall = wall_before + time.perf_counter() - t0
     results = {"status": status, "total_steps": total_steps, "wall_time": wall,
                "steps_per_second": total_steps / max(wall, 1e-9),  # over every session
-               "checkpoint": str(path), "completed": completed.tolist()}  # fmt: skip
+               "checkpoint": str(path), "completed": completed.tolist(),
+               **({"diverged_at": diverged_at.tolist()} if in_study else {})}  # fmt: skip
     if status == "interrupted":
         _write_json(run_dir / "results.json", results)
         return results
