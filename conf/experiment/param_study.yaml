@@ -44,20 +44,20 @@ study:
       episodes: 50
       max_episode_steps: 1000
       seeds_per_alpha: 20
-      vector: sync
+      vector: native  # the batched native env: the same numbers as sync (tests/test_classic_batched.py)
       # α₀ x 8 tilings = 0.1 .. 3.2, x√2 apart (α decays to 0.44 α₀ by episode 50, eq. 60). A
       # pilot (x2 apart, 5 seeds, 20 episodes; docs/param_study.md) put the optimum of TD(0.9)
       # at 0.05 with accumulating traces (0.1 diverged) and at 0.2 with dutch ones (0.4
       # diverged), TD-conj hs's at 0.1-0.2: the x√2 steps resolve the region below divergence.
       alphas: [0.0125, 0.0177, 0.025, 0.0354, 0.05, 0.0707, 0.1, 0.141, 0.2, 0.283, 0.4]
     acrobot:
-      # written before conf/env/acrobot.yaml existed: a grid for 8 tilings like MountainCar's;
-      # check it with a pilot once the env is merged (Gymnasium's 500-step limit)
+      # conf/env/acrobot.yaml: 16 tilings, α₀ = 0.2/16; the grid brackets it x√2 apart,
+      # α₀ x 16 = 0.05 .. 1.6 (Gymnasium's 500-step limit)
       episodes: 50
       max_episode_steps: 500
       seeds_per_alpha: 30
       vector: native  # the batched native env (vector=native)
-      alphas: [0.0125, 0.025, 0.05, 0.1, 0.2, 0.4]
+      alphas: [0.003125, 0.00442, 0.00625, 0.00884, 0.0125, 0.0177, 0.025, 0.0354, 0.05, 0.0707, 0.1]
     khepera_homing:
       # a reduced scale (SPEC §6: the homing study at a reduced scale over every variant):
       # 4 seeds (a Mann-Whitney test of 4 against 4 can reach p < 0.05), 30 episodes of at most
