@@ -75,6 +75,12 @@ class KheperaHomingEnv(gym.Env):
     with the TV behind (home not visible).  ``start="random"``: a uniformly drawn free pose not
     already at home.  ``reset(options={"pose": (x, y, yaw)})`` places the robot exactly.
 
+    ## Seeding
+    σ̂² (the RBF width) adapts at each *unseeded* reset that ends an episode.  A *seeded* reset
+    ``reset(seed=s)`` puts σ̂² and its statistics back to the state the env was made with (or
+    the last one given to :meth:`load_feature_state`), so the same seed gives the same episode,
+    as Gymnasium's ``check_env`` requires.  Seed the first reset only to let σ̂² adapt.
+
     ## Episode End
     * Termination: :math:`NRB_t \ge \psi_{upper}` (home); ``info["is_success"]``.
     * Truncation: ``max_episode_steps`` steps (a time limit, not terminal: bootstrap).
@@ -200,6 +206,9 @@ class KheperaHomingEnv(gym.Env):
             views, bin_size=bin_size, nrb_reduce=nrb_reduce, freeze_after=sigma2_freeze_after
         )
         self.stored_views = views
+        # what a seeded reset restores σ̂² and its statistics to: the initial state, or the last
+        # one loaded (load_feature_state), so reset(seed=s) reproduces exactly
+        self._seed_features = self.features.feature_state()
         self._route = geo.optimal_route()
         self._route_errors = geo.RouteErrors(self._route)
 
@@ -231,9 +240,13 @@ class KheperaHomingEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Start an episode; σ̂² is updated first if an episode was run since the last reset."""
+        """Start an episode. Unseeded: σ̂² is updated first if an episode was run since the last
+        reset. Seeded: σ̂² and its statistics go back to the initial (or last loaded) state, so
+        the same seed gives the same episode."""
         super().reset(seed=seed)
-        if self._stepped:
+        if seed is not None:
+            self.features.load_feature_state(self._seed_features)
+        elif self._stepped:
             self.features.end_episode()
         self._stepped = False
         self._t = 0
@@ -321,8 +334,9 @@ class KheperaHomingEnv(gym.Env):
         return self.features.feature_state()
 
     def load_feature_state(self, state: dict[str, float | int]) -> None:
-        """Restore :meth:`feature_state`."""
+        """Restore :meth:`feature_state`; a later seeded reset restores this state too."""
         self.features.load_feature_state(state)
+        self._seed_features = self.features.feature_state()
 
     @property
     def features_state(self) -> dict[str, float | int]:
@@ -339,8 +353,9 @@ class KheperaHomingEnv(gym.Env):
         """Everything the next step depends on, mid-episode included (for exact resume).
 
         Physics (MuJoCo's full integration state), the step counter, NRB_{t-1}, the last
-        position, the env's RNG and the feature statistics. Settable, so a vector env can
-        restore every sub-env with ``set_attr("sim_state", states)``.
+        position, the env's RNG, the feature statistics and the state a seeded reset restores
+        them to. Settable, so a vector env can restore every sub-env with
+        ``set_attr("sim_state", states)``.
         """
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         physics = np.empty(mujoco.mj_stateSize(self.model, spec))
@@ -353,6 +368,7 @@ class KheperaHomingEnv(gym.Env):
             "prev_xy": self._prev_xy.copy(),
             "rng": self.np_random.bit_generator.state,
             "features": self.feature_state(),
+            "seed_features": dict(self._seed_features),
         }
 
     @sim_state.setter
@@ -371,6 +387,8 @@ class KheperaHomingEnv(gym.Env):
         self._prev_xy = np.asarray(state["prev_xy"], dtype=np.float64).copy()
         self.np_random.bit_generator.state = state["rng"]
         self.load_feature_state(state["features"])
+        if "seed_features" in state:  # (absent from checkpoints made before it existed)
+            self._seed_features = dict(state["seed_features"])
 
     def route(self) -> np.ndarray:
         """The designated optimal route, a ``[k, 2]`` polyline from the training start to home."""

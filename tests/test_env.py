@@ -191,8 +191,9 @@ def test_sigma2_updates_at_reset_after_an_episode_and_freezes():
         e.step(2)
     e.reset()
     st = e.feature_state()
-    # 2 reset views + 5 steps made σ̂²; the new reset view is already counted for the next one
-    assert st["episodes"] == 1 and st["dh2_count"] == 8
+    # the last seeded reset's view + 5 steps made σ̂² (a seeded reset starts the statistics
+    # afresh); the new reset view is already counted for the next one
+    assert st["episodes"] == 1 and st["dh2_count"] == 7
     assert st["sigma2"] != s0 and st["sigma2"] > 0
     f = KheperaHomingEnv(**SMALL, max_episode_steps=5, sigma2_freeze_after=0)
     f.reset(seed=0)
@@ -217,15 +218,42 @@ def test_vector_env_calls():
     venv.close()
 
 
-def test_gymnasium_env_checker():
+def test_a_seeded_reset_reproduces_after_sigma2_adapted():
+    from gymnasium.utils.env_checker import data_equivalence
+
+    e = KheperaHomingEnv(**SMALL, max_episode_steps=4)
+    initial = e.feature_state()
+
+    def episode(seed):
+        first = e.reset(seed=seed)[0]
+        return first, [e.step(a)[0] for a in (2, 0, 2, 1)]
+
+    a = episode(3)
+    e.reset()  # unseeded: the episode updates σ̂²
+    adapted = e.feature_state()
+    assert adapted["sigma2"] != initial["sigma2"] and adapted["episodes"] == 1
+    e.step(2)
+    assert data_equivalence(episode(3), a)  # back to the initial σ̂², the same episode
+    e.load_feature_state(adapted)  # a loaded state is what later seeded resets restore
+    b = episode(3)
+    assert e.feature_state()["sigma2"] == adapted["sigma2"]
+    assert not data_equivalence(b, a) and data_equivalence(episode(3), b)
+    f = KheperaHomingEnv(**SMALL, max_episode_steps=4)
+    f.sim_state = e.sim_state  # the restore target travels with the env state (resume)
+    f.reset()
+    assert f.feature_state()["episodes"] == adapted["episodes"] + 1
+    assert data_equivalence(f.reset(seed=3)[0], b[0])
+    e.close()
+    f.close()
+
+
+def test_gymnasium_env_checker_passes_the_default_env():
     from gymnasium.utils.env_checker import check_env
 
-    # σ̂² is learned state updated at each reset after an episode, so a later reset with the
-    # same seed legitimately gives other features; frozen σ̂² makes the env stationary as the
-    # checker's determinism checks require.
-    e = KheperaHomingEnv(
-        **SMALL, sigma2_freeze_after=0, render_mode="rgb_array", render_width=64, render_height=56
-    )
+    env = gym.make("torch_homing/KheperaHoming-v0")  # σ̂² adapts: a seeded reset restores it
+    check_env(env.unwrapped)
+    env.close()
+    e = KheperaHomingEnv(**SMALL, render_mode="rgb_array", render_width=64, render_height=56)
     check_env(e, skip_render_check=False)
     img = e.render()
     assert img.shape == (56, 64, 3) and img.dtype == np.uint8 and img.std() > 5

@@ -32,3 +32,23 @@ def test_batched_env_passes_check_env_specs(parallel: bool):
         assert td["next", "positional_error"].shape == (2, 3)
     finally:
         env.close()
+
+
+def test_a_seeded_torchrl_env_reproduces_after_sigma2_adapted():
+    import torch
+
+    env = make_torchrl_env(max_episode_steps=3, **SMALL)
+    check_env_specs(env, seed=0)
+
+    def seeded_rollout():
+        env.set_seed(0)  # TorchRL's seed is a seeded reset of the Gymnasium env
+        torch.manual_seed(0)  # the random actions of rollout()
+        return env.rollout(3, auto_reset=False, tensordict=env.reset())
+
+    first = seeded_rollout()
+    sigma2 = env._env.unwrapped.feature_state()["sigma2"]
+    env.rollout(5, break_when_any_done=False)  # unseeded resets after episodes: σ̂² adapts
+    assert env._env.unwrapped.feature_state()["sigma2"] != sigma2
+    again = seeded_rollout()
+    assert (first == again).all()
+    env.close()
