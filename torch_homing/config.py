@@ -57,9 +57,14 @@ class EnvConfig:
 
 @dataclass
 class LoggerConfig:
-    name: str = "tensorboard"  # tensorboard | csv
-    tensorboard: bool = True
-    csv: bool = True
+    """Where the measures go: a ``torchrl.record.loggers`` logger, plus the CSV tables."""
+
+    name: str = "tensorboard"
+    backend: str = "tensorboard"  # tensorboard | csv | wandb | mlflow | none
+    csv: bool = True  # episodes.csv, the table homing-report reads
+    project: str = "torch-homing"  # wandb project, mlflow experiment
+    offline: bool = False  # wandb: write under <run>/wandb only, send nothing
+    tracking_uri: str | None = None  # mlflow (None: <run>/mlruns)
     sample_episodes: list[int] = field(
         default_factory=lambda: [1, -2, -1]
     )  # -1 = last, -2 = middle

@@ -75,26 +75,125 @@ class EpisodeAccumulator:
         }
 
 
-class RunLogger:
-    """Writes the per-episode table (``episodes.csv``), sample episodes and TensorBoard events.
+LOGGER_BACKENDS = ("tensorboard", "csv", "wandb", "mlflow", "none")
+SAMPLE_TAGS = ("alpha", "epsilon", "td_error", "lambda")  # per-step scalars of sample episodes
 
-    Every measure is a named TensorBoard scalar ``run_<r>/<measure>`` at step = episode, and
-    ``mean/<measure>`` once every run has finished that episode.
+
+def make_backend(
+    backend: str,
+    run_dir: Path,
+    project: str = "torch-homing",
+    offline: bool = False,
+    tracking_uri: str | None = None,
+):
+    """The ``torchrl.record.loggers`` logger writing this run's scalars, or None (``none``).
+
+    tensorboard: ``<run_dir>/tb``; csv: ``<run_dir>/csv_logs/scalars/<tag>.csv``; wandb: a run
+    named after the folder, files under ``<run_dir>/wandb`` (``offline``: nothing is sent);
+    mlflow: an experiment ``project`` at ``tracking_uri`` (None: ``<run_dir>/mlruns``).
+    """
+    if backend not in LOGGER_BACKENDS:
+        raise ValueError(
+            f"logger.backend must be one of {', '.join(LOGGER_BACKENDS)}, got {backend!r}"
+        )
+    if backend == "none":
+        return None
+    from torchrl.record import loggers
+
+    run_dir = Path(run_dir)
+    try:
+        if backend == "tensorboard":
+            return loggers.TensorboardLogger(exp_name="tb", log_dir=str(run_dir))
+        if backend == "csv":
+            return loggers.CSVLogger(exp_name="csv_logs", log_dir=str(run_dir))
+        if backend == "wandb":
+            return loggers.WandbLogger(exp_name=run_dir.name, offline=offline,
+                                       save_dir=str(run_dir), project=project)  # fmt: skip
+        uri = tracking_uri or (run_dir / "mlruns").resolve().as_uri()
+        return loggers.MLFlowLogger(exp_name=project, tracking_uri=uri)
+    except ImportError as err:
+        raise ValueError(
+            f"logger.backend={backend} needs the {backend} package: "
+            f"pip install 'torch-homing[{backend}]' ({err})"
+        ) from err
+
+
+def flat_hparams(config: Any) -> dict[str, Any]:
+    """A config (DictConfig or nested dict) as ``{"a.b": value}`` with scalar values."""
+    try:
+        from omegaconf import DictConfig, OmegaConf
+
+        if isinstance(config, DictConfig):
+            config = OmegaConf.to_container(config, resolve=True)
+    except ImportError:  # pragma: no cover
+        pass
+    out: dict[str, Any] = {}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+        elif isinstance(value, bool | int | float | str):
+            out[prefix] = value
+        else:  # lists, None
+            out[prefix] = str(value)
+
+    walk("", config)
+    return out
+
+
+def final_metrics(results: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, float]:
+    """What a finished run is compared by: its evaluation and its last training episodes."""
+    metrics: dict[str, float] = {}
+    for start, summary in (results.get("evaluation") or {}).items():
+        for key in ("mean_steps", "mean_return", "success_rate"):
+            if summary.get(key) is not None:
+                metrics[f"eval/{start}/{key}"] = float(summary[key])
+    if rows:
+        last: dict[int, dict[str, Any]] = {}
+        for row in rows:
+            last[row["run"]] = row
+        for key in ("return", "steps", "success"):
+            metrics[f"last_episode/{key}"] = float(np.mean([r[key] for r in last.values()]))
+    for key in ("steps_per_second", "wall_time", "total_steps"):
+        if key in results:
+            metrics[f"train/{key}"] = float(results[key])
+    return metrics
+
+
+class RunLogger:
+    """Writes the per-episode table (``episodes.csv``), sample episodes, and every measure to a
+    TorchRL logger (``torchrl.record.loggers``: tensorboard, csv, wandb or mlflow).
+
+    Every measure is a named scalar ``run_<r>/<measure>`` at step = episode, and
+    ``mean/<measure>`` once every run has finished that episode; sample episodes are
+    ``sample_run<r>_ep<e>/<tag>`` at step = t. A run that resumes (``rows``: the episodes kept
+    by its checkpoint) starts the log afresh and replays those rows and their sample files, so
+    no point is lost and none is doubled: the tensorboard and csv files are rewritten; wandb
+    and mlflow get a new run holding the whole history.
     """
 
     def __init__(
         self,
         run_dir: Path,
         runs: int,
-        tensorboard: bool = True,
+        backend: str | bool = "tensorboard",
         write_csv: bool = True,
         rows: list[dict[str, Any]] | None = None,
         homing: bool = True,
+        *,
+        project: str = "torch-homing",
+        offline: bool = False,
+        tracking_uri: str | None = None,
     ) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.runs, self.homing = runs, homing
-        self.rows: list[dict[str, Any]] = list(rows or [])
+        if isinstance(backend, bool):  # the old tensorboard=True/False
+            backend = "tensorboard" if backend else "none"
+        self.backend = backend
+        kept = list(rows or [])
+        self.rows: list[dict[str, Any]] = []
         self.columns = [
             c for c in EPISODE_COLUMNS
             if homing or c not in ("positional_rms", "vectorial_rms", "reactive_share", "sigma2")
@@ -104,20 +203,56 @@ class RunLogger:
             with open(self.csv_path, "w", newline="") as f:  # rows past the checkpoint
                 writer = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
                 writer.writeheader()
-                writer.writerows(self.rows)
+                writer.writerows(kept)
         self._pending: dict[int, list[dict[str, Any]]] = {}
-        for row in self.rows:
-            self._pending.setdefault(row["episode"], []).append(row)
-        self._pending = {k: v for k, v in self._pending.items() if len(v) < runs}
-        self.writer = None
-        if tensorboard:
-            from torch.utils.tensorboard import SummaryWriter
+        self._clear_backend_files()
+        self.logger = make_backend(backend, self.run_dir, project, offline, tracking_uri)
+        for row in kept:  # replay: the log holds exactly the kept history
+            self._log_row(row)
+            self.rows.append(row)
+            path = self._sample_path(row["run"], row["episode"])
+            if path.is_file():
+                with open(path, newline="") as f:
+                    self._log_samples(row["run"], row["episode"], list(csv.DictReader(f)))
 
-            done = min((self._count(r) for r in range(runs)), default=0)
-            self.writer = SummaryWriter(str(self.run_dir / "tb"), purge_step=done + 1)
+    @property
+    def writer(self):
+        """The TensorBoard ``SummaryWriter`` (``backend="tensorboard"``), else None."""
+        return self.logger.experiment if self.backend == "tensorboard" else None
 
-    def _count(self, run: int) -> int:
-        return sum(1 for row in self.rows if row["run"] == run)
+    def _clear_backend_files(self) -> None:
+        """A (re)started run's log files start empty; the kept rows are replayed into them."""
+        import shutil
+
+        if self.backend == "tensorboard":
+            shutil.rmtree(self.run_dir / "tb", ignore_errors=True)
+        elif self.backend == "csv":
+            shutil.rmtree(self.run_dir / "csv_logs", ignore_errors=True)
+
+    def _sample_path(self, run: int, episode: int) -> Path:
+        return self.run_dir / "samples" / f"run{run}_episode{episode}.csv"
+
+    def _log_row(self, row: dict[str, Any]) -> None:
+        if self.logger is None:
+            return
+        episode = row["episode"]
+        for key in self.columns[2:]:
+            self.logger.log_scalar(f"run_{row['run']}/{key}", float(row[key]), step=episode)
+        group = self._pending.setdefault(episode, [])
+        group.append(row)
+        if len(group) == self.runs:
+            for key in self.columns[2:]:
+                mean = float(np.mean([float(g[key]) for g in group]))
+                self.logger.log_scalar(f"mean/{key}", mean, step=episode)
+            del self._pending[episode]
+
+    def _log_samples(self, run: int, episode: int, steps: list[dict[str, Any]]) -> None:
+        if self.logger is None:
+            return
+        for s in steps:
+            for key in SAMPLE_TAGS:
+                tag = f"sample_run{run}_ep{episode}/{key}"
+                self.logger.log_scalar(tag, float(s[key]), step=int(s["t"]))
 
     def log_episode(self, row: dict[str, Any]) -> None:
         row = {k: (float(v) if isinstance(v, np.floating) else v) for k, v in row.items()}
@@ -125,43 +260,66 @@ class RunLogger:
         if self.csv_path is not None:
             with open(self.csv_path, "a", newline="") as f:
                 csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore").writerow(row)
-        if self.writer is None:
-            return
-        episode = row["episode"]
-        for key in self.columns[2:]:
-            self.writer.add_scalar(f"run_{row['run']}/{key}", row[key], episode)
-        group = self._pending.setdefault(episode, [])
-        group.append(row)
-        if len(group) == self.runs:
-            for key in self.columns[2:]:
-                self.writer.add_scalar(f"mean/{key}", np.mean([g[key] for g in group]), episode)
-            del self._pending[episode]
+        self._log_row(row)
 
     def log_scalars(self, prefix: str, values: dict[str, float], step: int = 0) -> None:
-        if self.writer is not None:
+        if self.logger is not None:
             for key, value in values.items():
-                self.writer.add_scalar(f"{prefix}/{key}", value, step)
+                self.logger.log_scalar(f"{prefix}/{key}", float(value), step=step)
 
     def log_sample_episode(self, run: int, episode: int, steps: list[dict[str, float]]) -> Path:
-        """Per-step α, ε, δ_t, λ_t, pose... of one episode: a CSV file and TensorBoard scalars."""
-        folder = self.run_dir / "samples"
-        folder.mkdir(exist_ok=True)
-        path = folder / f"run{run}_episode{episode}.csv"
+        """Per-step α, ε, δ_t, λ_t, pose... of one episode: a CSV file and logged scalars."""
+        path = self._sample_path(run, episode)
+        path.parent.mkdir(exist_ok=True)
         with open(path, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=SAMPLE_COLUMNS, extrasaction="ignore")
             writer.writeheader()
             writer.writerows(steps)
-        if self.writer is not None:
-            for s in steps:
-                for key in ("alpha", "epsilon", "td_error", "lambda"):
-                    self.writer.add_scalar(f"sample_run{run}_ep{episode}/{key}", s[key], s["t"])
+        self._log_samples(run, episode, steps)
         return path
 
+    def log_hparams(self, config: Any, results: dict[str, Any]) -> dict[str, float]:
+        """The run's settings with its final metrics (:func:`final_metrics`), returned.
+
+        tensorboard: the HPARAMS tab (a ``tb/hparams`` session); wandb: the run's config and
+        summary; mlflow: params and metrics; csv: a text file and ``hparams/<metric>`` scalars.
+        """
+        hparams, metrics = flat_hparams(config), final_metrics(results, self.rows)
+        if self.logger is None:
+            return metrics
+        if self.backend == "tensorboard":
+            self.writer.add_hparams(hparams, metrics, run_name="hparams")
+        elif self.backend == "wandb":
+            self.logger.log_hparams(hparams)
+            self.logger.experiment.summary.update(metrics)
+        else:
+            self.logger.log_hparams(hparams)
+            self.log_scalars("hparams", metrics)
+        return metrics
+
     def add_figure(self, tag: str, figure, step: int = 0) -> None:
-        if self.writer is not None:
+        """A matplotlib figure as an image (the figure stays open)."""
+        if self.backend == "tensorboard":
             self.writer.add_figure(tag, figure, step, close=False)
+        elif self.backend == "wandb":
+            import wandb
+
+            self.logger.experiment.log({tag: wandb.Image(figure)})
+        elif self.backend == "mlflow":
+            import mlflow
+
+            mlflow.log_figure(figure, f"{tag}_{step}.png")
+        elif self.backend == "csv":
+            folder = self.run_dir / "csv_logs" / "figures"
+            folder.mkdir(parents=True, exist_ok=True)
+            figure.savefig(folder / f"{tag.replace('/', '_')}_{step}.png", dpi=110)
 
     def close(self) -> None:
-        if self.writer is not None:
-            self.writer.flush()
-            self.writer.close()
+        if self.logger is None:
+            return
+        self.logger.close()  # flush, then the experiment's finish() or close()
+        if self.backend == "mlflow":
+            import mlflow
+
+            mlflow.end_run()
+        self.logger = None

@@ -180,7 +180,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     else:
         acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
         action, explored = act(feats, epsilon_of(completed + 1))
-    logger = RunLogger(run_dir, runs, cfg.logger.tensorboard, cfg.logger.csv, rows, homing)
+    logger = RunLogger(run_dir, runs, cfg.logger.backend, cfg.logger.csv, rows, homing,
+                       project=cfg.logger.project, offline=cfg.logger.offline,
+                       tracking_uri=cfg.logger.tracking_uri)  # fmt: skip
     sample_eps = {e if e > 0 else (episodes if e == -1 else max(1, episodes // 2))
                   for e in cfg.logger.sample_episodes}  # fmt: skip
     sample_runs = {r for r in cfg.logger.sample_runs if r < runs}
@@ -354,6 +356,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
 
         write_training_plots(run_dir, logger, envs if homing else None)
     logger.log_scalars("train", {"wall_time": wall, "total_steps": total_steps})
+    logger.log_hparams(cfg, results)
     logger.close()
     envs.close()
     _write_json(run_dir / "results.json", results)

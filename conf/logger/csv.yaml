@@ -1,6 +1,7 @@
-# Only the per-episode CSV table and sample-episode files (no TensorBoard events).
+# No TensorBoard events: the per-episode CSV table, sample-episode files and torchrl's
+# CSVLogger (every scalar in <run>/csv_logs/scalars/<tag>.csv, figures as PNG files).
 defaults:
   - logger_schema
 name: csv
-tensorboard: false
+backend: csv
 csv: true

@@ -1,6 +1,7 @@
-# TensorBoard scalars and figures, plus the per-episode CSV table the report reads.
+# TensorBoard scalars, hparams and figures (torchrl TensorboardLogger, <run>/tb), plus the
+# per-episode CSV table the report reads.
 defaults:
   - logger_schema
 name: tensorboard
-tensorboard: true
+backend: tensorboard
 csv: true

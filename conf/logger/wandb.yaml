@@ -1,0 +1,9 @@
+# Weights & Biases (torchrl WandbLogger; pip install 'torch-homing[wandb]'): a run named after
+# the run folder, files under <run>/wandb. logger.offline=true sends nothing (wandb sync later).
+defaults:
+  - logger_schema
+name: wandb
+backend: wandb
+csv: true
+project: torch-homing
+offline: false
