@@ -121,6 +121,9 @@ def test_mlflow_file_store_run(tmp_path):
     (run,) = client.search_runs([exp.experiment_id])
     assert "hparams/eval/train_start/mean_steps" in run.data.metrics
     assert run.data.params["alpha0"] == "0.0625"
+    assert [a.path for a in client.list_artifacts(run.info.run_id, "plots")] == [
+        "plots/learning_curves_0.png"
+    ]
 
 
 def test_an_unknown_backend_is_named(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -90,7 +91,8 @@ def make_backend(
 
     tensorboard: ``<run_dir>/tb``; csv: ``<run_dir>/csv_logs/scalars/<tag>.csv``; wandb: a run
     named after the folder, files under ``<run_dir>/wandb`` (``offline``: nothing is sent);
-    mlflow: an experiment ``project`` at ``tracking_uri`` (None: ``<run_dir>/mlruns``).
+    mlflow: an experiment ``project`` at ``tracking_uri`` (None: a file store ``<run_dir>/mlruns``;
+    a database such as ``sqlite:///mlflow.db`` is mlflow 3's recommended store).
     """
     if backend not in LOGGER_BACKENDS:
         raise ValueError(
@@ -109,7 +111,10 @@ def make_backend(
         if backend == "wandb":
             return loggers.WandbLogger(exp_name=run_dir.name, offline=offline,
                                        save_dir=str(run_dir), project=project)  # fmt: skip
-        uri = tracking_uri or (run_dir / "mlruns").resolve().as_uri()
+        uri = tracking_uri
+        if uri is None:  # a file store in the run folder (mlflow >= 3 wants this opt-in for it)
+            uri = (run_dir / "mlruns").resolve().as_uri()
+            os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
         return loggers.MLFlowLogger(exp_name=project, tracking_uri=uri)
     except ImportError as err:
         raise ValueError(
