@@ -141,7 +141,7 @@ def test_collector_sarsa_gives_the_trainers_numbers(tmp_path, form):
     assert {int(r["success"]) for r in table} == {0, 1}  # both kinds of episode end occurred
     assert steps == [int(r["steps"]) for r in table]
     assert success == [int(r["success"]) for r in table]
-    assert torch.equal(q.weight.detach(), ckpt["q"]["weight"])
+    assert torch.equal(q.weight.detach(), ckpt["q"]["theta"])
     assert torch.equal(loss.trace, ckpt["loss"]["trace"])
 
 
