@@ -268,7 +268,7 @@ def test_resume_from_the_command_line_continues_in_the_same_folder(tmp_path):
     """Exit 3 when stopped; resume=<dir> writes into <dir> (no new folder, .hydra kept) and the
     run ends there as finished; a rejected resume exits 2, prints the saved overrides and
     writes nothing."""
-    args = [*CLI, *MC, "logger.tensorboard=true", "gamma=0.9"]
+    args = [*CLI, *MC, "logger.backend=tensorboard", "gamma=0.9"]
     first = subprocess.run([*args, "stop_after_episodes=2"], capture_output=True, text=True,
                            timeout=300, cwd=tmp_path)  # fmt: skip
     assert first.returncode == ExitCode.INTERRUPTED == 3, first.stderr[-3000:]
@@ -292,7 +292,8 @@ def test_resume_from_the_command_line_continues_in_the_same_folder(tmp_path):
     assert json.loads((run_dir / "results.json").read_text())["status"] == "finished"
     assert len(read_rows(run_dir)) == 2 * 4
     assert _files(run_dir / ".hydra") == record  # how the run was started, unchanged
-    assert len(list((run_dir / "tb").glob("events.out.tfevents.*"))) == 2  # both sessions
+    # a resume rewrites the log from the checkpoint's rows (tests/test_loggers.py): one file
+    assert len(list((run_dir / "tb").glob("events.out.tfevents.*"))) == 1
     log = (run_dir / "train.log").read_text()
     assert "stopped by stop_after_episodes=2" in log and "resumed from" in log
 
