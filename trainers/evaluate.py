@@ -89,7 +89,10 @@ def run_episodes(
     n_steps = np.array([r["steps"] for r in rows])
     summary = {"episodes": len(rows), "epsilon": epsilon, "mean_steps": float(n_steps.mean()),
                "mean_return": float(np.mean([r["return"] for r in rows])),
-               "success_rate": float(success.mean())}  # fmt: skip
+               "success_rate": float(success.mean()),
+               # how long a homing episode takes (None if none homed): the summary's number
+               "median_steps_success": float(np.median(n_steps[success == 1])) if success.any()
+               else None}  # fmt: skip
     for k in success_steps:
         summary[f"success_within_{k}"] = float((success & (n_steps <= k)).mean())
     if homing:

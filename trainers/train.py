@@ -38,6 +38,7 @@ from torch_homing.trainers.checkpoint import (
 )
 from torch_homing.trainers.evaluate import check_theta, evaluate
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
+from torch_homing.trainers.summary import print_summary
 
 log = logging.getLogger("torch_homing.train")
 
@@ -412,8 +413,7 @@ def main(cfg: DictConfig) -> float | None:
         log.error("%s: %s", type(err).__name__, err)
         raise SystemExit(2) from err
     ev = results.get("evaluation") or {}
-    log.info("done: %s", {k: v for k, v in results.items() if k != "evaluation"})
-    log.info("evaluation: %s", ev)
+    print_summary(results, run_dir, cfg.env.homing)  # the numbers are in results.json
     return ev.get("train_start", {}).get("mean_steps")
 
 
