@@ -1,12 +1,16 @@
-# torch-homing trainer: the paper's Sarsa-conj(0) (hs form) with Table 1's settings.
+# torch-homing trainer. Bare `homing-train` learns to home in ~10 min on 2 cores: Sarsa(0.98) with
+# true online traces and the calibrated settings (tuning=default). The paper's Sarsa-conj(0) (hs)
+# with Table 1 as printed: tuning=paper; at Table 1's scale as well: tuning=paper preset=paper.
 # Every key is typed by torch_homing.config.TrainConfig: a typo fails at once.
 defaults:
   - train_schema
   - algo: td_conj_hs
-  - env: khepera_homing
   - logger: tensorboard
-  - preset: quick
-  - tuning: paper     # Table 1; tuning=calibrated: what learns in this world (docs/learning.md)
+  # the learning settings: default (what learns here), paper (Table 1 as printed), calibrated,
+  # none (the env config's own: MountainCar, CartPole and the pose oracle choose it themselves)
+  - tuning: default
+  - env: khepera_homing  # after tuning, so that an env config can choose its own (tuning: none)
+  - preset: default      # the budget: 2 runs x 150 episodes of <= 500 steps; quick, reduced, paper
   # -m sweeps run their jobs in parallel processes, one per core (the joblib launcher's default
   # n_jobs=-1; set hydra.launcher.n_jobs=N to change it). Any other Hydra launcher is a config
   # choice: hydra/launcher=submitit_local or submitit_slurm (docs/results.md, "Scaling out").

@@ -33,9 +33,38 @@ def test_every_algo_config_composes(algo):
     LambdaSpec(form=cfg.algo.form, lam=cfg.algo.lam, bounds=cfg.algo.bounds, xi=cfg.algo.xi)
 
 
-def test_defaults_are_table_1():
+def test_the_default_is_the_configuration_that_homes():
+    """docs/learning.md, "Choosing the default": Sarsa(0.98), dutch traces, tuning=calibrated,
+    2 runs x 150 episodes of <= 500 steps, 10 evaluation episodes per start, each run's own θ."""
     cfg = make()
+    assert (cfg.algo.name, cfg.algo.form, cfg.algo.lam, cfg.algo.trace) == (
+        "sarsa_lambda_0.98", "fixed", 0.98, "dutch"
+    )  # fmt: skip
+    assert (cfg.alpha0, cfg.n0, cfg.epsilon0, cfg.n0_epsilon, cfg.gamma, cfg.gibbs_weight) == (
+        0.01, 0.75, 0.05, 0.5, 1.0, 0.0
+    )  # fmt: skip
+    assert cfg.feature_centering and cfg.centering_bias == "rms"
+    assert (cfg.env.kwargs.psi_upper, cfg.env.kwargs.psi_lower) == (0.96, 0.94)
+    assert cfg.env.id == "torch_homing/KheperaHoming-v0"  # the world is the paper's, unchanged
+    assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (2, 150, 500)
+    assert (cfg.eval.episodes, cfg.eval.theta, cfg.eval.random_starts) == (10, "per_run", True)
+    assert cfg.seed == 0
+    # an algorithm chosen on the command line runs with the same settings
+    hs = make(["algo=td_conj_hs"])
+    assert (hs.algo.form, hs.algo.trace, hs.alpha0) == ("hs", "dutch", 0.01)
+    # the old default, Table 1 on the 40-episode budget, is two overrides away
+    old = make(["tuning=paper", "preset=quick"])
+    assert (old.algo.name, old.runs, old.episodes, old.env.kwargs.max_episode_steps) == (
+        "td_conj_hs", 2, 40, 1000
+    )  # fmt: skip
+
+
+def test_tuning_paper_is_table_1():
+    cfg = make(["tuning=paper"])
     assert cfg.algo.form == "hs" and cfg.algo.bounds == "clip"
+    assert cfg.algo.trace == "accumulating" and not cfg.feature_centering
+    assert cfg.gibbs_weight == 0.5 and cfg.eval.theta == "mean"
+    assert (cfg.env.kwargs.psi_upper, cfg.env.kwargs.psi_lower) == (0.997, 0.95)
     assert (cfg.alpha0, cfg.n0, cfg.epsilon0, cfg.n0_epsilon, cfg.gamma) == (
         2e-6,
         0.75,
@@ -44,8 +73,9 @@ def test_defaults_are_table_1():
         1.0,
     )
     assert cfg.env.kwargs.bin_size == 3 and cfg.env.kwargs.n_views == 3
-    paper = make(["preset=paper"])
+    paper = make(["tuning=paper", "preset=paper"])
     assert (paper.episodes, paper.runs, paper.eval.episodes) == (500, 10, 100)
+    assert paper.env.kwargs.max_episode_steps == 1000
 
 
 def test_sarsa_lambda_takes_its_lambda_from_the_command_line():

@@ -17,7 +17,7 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-HOMING = ["env.kwargs.camera_width=32", "env.kwargs.camera_height=24",
+HOMING = ["tuning=paper", "env.kwargs.camera_width=32", "env.kwargs.camera_height=24",
           "env.kwargs.max_episode_steps=50"]  # fmt: skip
 # CartPole's episodes end at different steps in each run, so runs finish at different times
 CARTPOLE = ["env=cartpole", "runs=3", "episodes=4", "eval.episodes=5", "progress=false",

@@ -178,7 +178,7 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
         train(config("eval.theta=median"), tmp_path / "bad")
 
 
-def test_tuning_presets_compose_paper_by_default_and_calibrated_on_request():
+def test_tuning_presets_compose_paper_and_calibrated_on_request():
     from hydra import compose, initialize_config_module
 
     from torch_homing.config import register_configs
@@ -189,7 +189,7 @@ def test_tuning_presets_compose_paper_by_default_and_calibrated_on_request():
         with initialize_config_module("torch_homing.conf", version_base="1.3"):
             return compose("config", overrides=list(overrides))
 
-    paper = config()
+    paper = config("tuning=paper")
     assert paper.alpha0 == 2e-6 and paper.epsilon0 == 0.5 and not paper.feature_centering
     cal = config("tuning=calibrated")
     assert cal.env.kwargs.psi_upper == 0.96 and cal.env.kwargs.psi_lower == 0.94

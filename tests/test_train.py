@@ -21,8 +21,10 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-# A small, fast world: a tiny camera and short episodes.
+# A small, fast world: a tiny camera and short episodes; Table 1's settings (what these tests
+# were written for: ε₀ = 0.5, the runs' mean θ), not the default's.
 TINY = [
+    "tuning=paper",
     "env.kwargs.camera_width=32", "env.kwargs.camera_height=24", "env.kwargs.max_episode_steps=40",
     "runs=2", "episodes=3", "eval.episodes=4", "progress=false", "checkpoint_every=1",
     "alpha0=1e-3",

@@ -21,9 +21,9 @@ from torch_homing.trainers.train import train
 register_configs()
 
 SMALL = ["env.kwargs.camera_width=32", "env.kwargs.camera_height=24"]
-TINY = [*SMALL, "env.kwargs.max_episode_steps=40", "runs=3", "episodes=3", "eval.episodes=0",
-        "progress=false", "checkpoint_every=0", "alpha0=1e-3", "logger.plots=false",
-        "logger.tensorboard=false"]  # fmt: skip
+TINY = ["tuning=paper", *SMALL, "env.kwargs.max_episode_steps=40", "runs=3", "episodes=3",
+        "eval.episodes=0", "progress=false", "checkpoint_every=0", "alpha0=1e-3",
+        "logger.plots=false", "logger.tensorboard=false"]  # fmt: skip
 
 
 def config(*overrides):

@@ -4,6 +4,7 @@
 # terminated, which for CartPole is a failure (the pole fell): read the steps instead.
 defaults:
   - /env/env_schema@env
+  - override /tuning: none   # its own settings below, not the homing world's tuning
 env:
   name: cartpole
   id: CartPole-v1

@@ -5,6 +5,7 @@
 # separates "the task is too hard" from "the visual features are too poor" (docs/learning.md).
 defaults:
   - /env/env_schema@env
+  - override /tuning: none   # its own settings below, not the homing world's tuning
 env:
   name: khepera_pose_oracle
   id: torch_homing/KheperaHoming-v0

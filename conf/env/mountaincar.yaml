@@ -5,6 +5,7 @@
 # gives S&B's (practically) unlimited episodes.
 defaults:
   - /env/env_schema@env
+  - override /tuning: none   # its own settings below, not the homing world's tuning
 env:
   name: mountaincar
   id: MountainCar-v0

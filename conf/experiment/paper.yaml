@@ -5,6 +5,7 @@
 #   homing-report outputs/paper/<date>/*               # the figures, the table and report.md
 defaults:
   - override /preset: reduced
+  - override /tuning: paper   # Table 1 as printed, as before; tuning=calibrated for what learns
   - _self_
 
 progress: false   # parallel jobs: one tqdm bar per job would interleave on the terminal

@@ -1,5 +1,6 @@
 # @package _global_
-# The default: Table 1's settings on a small budget that finishes in minutes on 2 cores.
+# A smoke run that finishes in a few minutes on 2 cores: 2 agents x 40 episodes (too few to learn
+# to home). `tuning=paper preset=quick` is what bare homing-train ran before the default learnt.
 episodes: 40
 runs: 2
 eval:
