@@ -1,0 +1,11 @@
+- tuning=calibrated
+- algo=sarsa_lambda
+- algo.lam=0.98
+- episodes=100
+- runs=2
+- env.kwargs.max_episode_steps=500
+- eval.episodes=20
+- eval.epsilon=0.05
+- resume=outputs/choose/T1_sarsa098_dutch_e100_cap500
+- progress=false
+- logger.plots=false
