@@ -10,7 +10,7 @@ defaults:
   # none (the env config's own: MountainCar, CartPole and the pose oracle choose it themselves)
   - tuning: default
   - env: khepera_homing  # after tuning, so that an env config can choose its own (tuning: none)
-  - preset: default      # the budget: 2 runs x 150 episodes of <= 500 steps; quick, reduced, paper
+  - preset: default      # the budget: 2 runs x 150 episodes; quick (40), reduced, paper
   # -m sweeps run their jobs in parallel processes, one per core (the joblib launcher's default
   # n_jobs=-1; set hydra.launcher.n_jobs=N to change it). Any other Hydra launcher is a config
   # choice: hydra/launcher=submitit_local or submitit_slurm (docs/results.md, "Scaling out").

@@ -35,7 +35,7 @@ def test_every_algo_config_composes(algo):
 
 def test_the_default_is_the_configuration_that_homes():
     """docs/learning.md, "Choosing the default": Sarsa(0.98), dutch traces, tuning=calibrated,
-    2 runs x 150 episodes of <= 500 steps, 10 evaluation episodes per start, each run's own θ."""
+    2 runs x 150 episodes of <= 1000 steps, 10 evaluation episodes per start, each run's own θ."""
     cfg = make()
     assert (cfg.algo.name, cfg.algo.form, cfg.algo.lam, cfg.algo.trace) == (
         "sarsa_lambda_0.98", "fixed", 0.98, "dutch"
@@ -46,7 +46,7 @@ def test_the_default_is_the_configuration_that_homes():
     assert cfg.feature_centering and cfg.centering_bias == "rms"
     assert (cfg.env.kwargs.psi_upper, cfg.env.kwargs.psi_lower) == (0.96, 0.94)
     assert cfg.env.id == "torch_homing/KheperaHoming-v0"  # the world is the paper's, unchanged
-    assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (2, 150, 500)
+    assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (2, 150, 1000)
     assert (cfg.eval.episodes, cfg.eval.theta, cfg.eval.random_starts) == (10, "per_run", True)
     assert cfg.seed == 0
     # an algorithm chosen on the command line runs with the same settings
