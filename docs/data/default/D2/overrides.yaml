@@ -1,0 +1,1 @@
+- env.kwargs.max_episode_steps=1000
