@@ -45,6 +45,7 @@ from torch_homing.trainers.launch import (
     schema_defaults,
 )
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
+from torch_homing.trainers.summary import print_summary
 
 log = logging.getLogger("torch_homing.train")
 
@@ -457,8 +458,7 @@ def main(cfg: DictConfig) -> float | None:
             return None  # one diverging or stopped job of a sweep must not stop the others
         raise SystemExit(ExitCode.DIVERGED if status == "diverged" else ExitCode.INTERRUPTED)
     ev = results.get("evaluation") or {}
-    log.info("done: %s", {k: v for k, v in results.items() if k != "evaluation"})
-    log.info("evaluation: %s", ev)
+    print_summary(results, run_dir, cfg.env.homing)  # the numbers are in results.json
     return ev.get("train_start", {}).get("mean_steps")
 
 

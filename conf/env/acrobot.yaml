@@ -12,6 +12,7 @@
 # on the CPU.
 defaults:
   - /env_schema@env
+  - override /tuning: none   # its own settings below, not the homing world's tuning
 env:
   name: acrobot
   id: torch_homing/Acrobot-v1  # gym.make: Gymnasium's env; make_vec: the batched twin

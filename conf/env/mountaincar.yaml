@@ -7,6 +7,7 @@
 # vector=sync steps Gymnasium's own envs, with the same results on the CPU.
 defaults:
   - /env_schema@env
+  - override /tuning: none   # its own settings below, not the homing world's tuning
 env:
   name: mountaincar
   id: torch_homing/MountainCar-v0  # gym.make: Gymnasium's env; make_vec: the batched twin
