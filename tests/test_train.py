@@ -320,3 +320,16 @@ def test_resume_auto_is_checked_before_hydra_writes(tmp_path):
     check_before_run(hydra_config("checkpoint_every=5"))
     with pytest.raises(CheckpointError, match="gamma: 1.0 → 0.5"):
         check_before_run(hydra_config("gamma=0.5"))
+
+
+def test_results_record_the_commit_of_the_code_that_ran():
+    """Every table names its commit: results.json carries git's HEAD of the imported code."""
+    import re
+
+    from torch_homing.trainers.launch import source_commit
+
+    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                          cwd=Path(__file__).parent).stdout.strip()  # fmt: skip
+    commit = source_commit()
+    assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", commit)
+    assert commit.removesuffix("-dirty") == head

@@ -41,6 +41,22 @@ class ExitCode(IntEnum):
     DIVERGED = 4  # θ became non-finite; results.json says so and resume=auto will not rerun it
 
 
+def source_commit() -> str:
+    """The git commit of the code this run imports (``-dirty`` with uncommitted changes), or
+    ``"unknown"`` outside a checkout: recorded in results.json beside every table's numbers."""
+    import subprocess
+
+    source = Path(__file__).resolve().parent
+    try:
+        run = functools.partial(subprocess.run, cwd=source, capture_output=True, text=True,
+                                timeout=10, check=True)  # fmt: skip
+        commit = run(["git", "rev-parse", "HEAD"]).stdout.strip()
+        dirty = run(["git", "status", "--porcelain", "--untracked-files=no"]).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("-dirty" if dirty else "")
+
+
 def finished_status(run_dir: Path) -> str | None:
     """``finished`` or ``diverged`` if the folder's run has ended for good, else None."""
     path = Path(run_dir) / "results.json"

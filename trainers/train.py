@@ -43,6 +43,7 @@ from torch_homing.trainers.launch import (
     finished_status,
     register_resolvers,
     schema_defaults,
+    source_commit,
 )
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
 from torch_homing.trainers.summary import print_summary
@@ -351,6 +352,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     results = {"status": status, "total_steps": total_steps, "wall_time": wall,
                "steps_per_second": total_steps / max(wall, 1e-9),  # over every session
                "checkpoint": str(path), "completed": completed.tolist(),
+               "commit": source_commit(),
                **({"diverged_at": diverged_at.tolist()} if in_study else {})}  # fmt: skip
     if status == "interrupted":
         _write_json(run_dir / "results.json", results)
