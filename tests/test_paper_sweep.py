@@ -22,13 +22,9 @@ from omegaconf import OmegaConf
 
 from tests.test_train import TINY as TRAIN_TINY
 from torch_homing.config import register_configs
-from torch_homing.trainers.report import (
-    ReportError,
-    eval_samples,
-    load_runs,
-    main,
-    run_set_lines,
-)
+from torch_homing.trainers.report import main
+from torch_homing.trainers.runs import ReportError, eval_samples, load_runs
+from torch_homing.trainers.tables import run_set_lines
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -212,7 +208,7 @@ def test_resume_auto_continues_a_stopped_job_and_skips_a_finished_one(tmp_path):
 
 
 def test_labels_name_the_reading_and_mark_a_non_accumulating_conj_as_ours():
-    from torch_homing.trainers.report import algorithm_label
+    from torch_homing.trainers.runs import algorithm_label
 
     def label(**algo):
         return algorithm_label(OmegaConf.create({"algo": {"lam": 0.9, "bounds": "clip", **algo}}))
@@ -235,7 +231,7 @@ def test_labels_name_the_reading_and_mark_a_non_accumulating_conj_as_ours():
 
 
 def test_success_share_intervals_stay_inside_zero_one_with_per_run_theta(sweep, tmp_path):
-    from torch_homing.trainers.report import MEASURES, summarise
+    from torch_homing.trainers.measures import MEASURES, summarise
 
     folder = tmp_path / "per_run"
     shutil.copytree(sweep / JOBS[1], folder)

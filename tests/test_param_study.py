@@ -173,7 +173,7 @@ def test_param_study_sweep_and_its_report(tmp_path):
 def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.report import RunSet
+    from torch_homing.trainers.runs import Job
     from torch_homing.trainers.study_report import best_alphas, study_points
 
     cfg = OmegaConf.create(
@@ -198,8 +198,8 @@ def test_study_points_and_best_alpha_from_known_rows(tmp_path):
         for r, ss in steps.items()
         for e, s in enumerate(ss)
     ]
-    run = RunSet(tmp_path, cfg, rows, results={"diverged_at": [0, 0, 0, 0, 0, 2]})
-    points = {(p.measure, p.alpha0): p for p in study_points([run], None, 0.95)}
+    job = Job(tmp_path, cfg, rows, results={"diverged_at": [0, 0, 0, 0, 0, 2]})
+    points = {(p.measure, p.alpha0): p for p in study_points([job], None, 0.95)}
     assert points["steps", 0.1].ci.mean == 300 and points["steps", 0.1].ci.n == 2
     assert points["steps", 0.2].ci.mean == 150
     # t(0.975, 1) = 12.706; the two run means 100 and 200: s = 70.71, half width 12.706 * 50

@@ -25,9 +25,9 @@ from omegaconf import OmegaConf
 
 import torch_homing.config  # noqa: F401  (registers the study_runs and study_grid resolvers)
 from torch_homing.trainers import plots, stats
-from torch_homing.trainers.report import (
+from torch_homing.trainers.runs import (
+    Job,
     ReportError,
-    RunSet,
     algorithm_label,
     expand_run_dirs,
     load_run,
@@ -71,7 +71,7 @@ def is_study(paths: Sequence[str | Path]) -> bool:
     return bool(dirs) and all(is_study_dir(d) for d in dirs)
 
 
-def study_label(run: RunSet) -> str:
+def study_label(run: Job) -> str:
     """The report's label without the trace kind (the study's own column): ``TD(0.9)``,
     ``TD-conj hs [gradient]``, ``TD-conj hs [paper]`` (SPEC §1's readings)."""
     return algorithm_label(OmegaConf.merge(run.cfg, {"algo": {"trace": "accumulating"}}))
@@ -82,7 +82,7 @@ def _base(label: str) -> str:
     return label.removesuffix(" [paper]").removesuffix(" [gradient]")
 
 
-def run_alpha0(run: RunSet) -> np.ndarray:
+def run_alpha0(run: Job) -> np.ndarray:
     """α₀ of every run of a job: its ``alpha0`` column, else the config's grid (run order)."""
     seen: dict[int, float] = {}
     for row in run.rows:
@@ -95,7 +95,7 @@ def run_alpha0(run: RunSet) -> np.ndarray:
     return np.repeat(np.asarray(list(study.alphas), dtype=float), int(study.seeds_per_alpha))
 
 
-def per_run_means(run: RunSet, key: str, first_n: int) -> tuple[np.ndarray, np.ndarray]:
+def per_run_means(run: Job, key: str, first_n: int) -> tuple[np.ndarray, np.ndarray]:
     """Per run: the mean of ``key`` over episodes 1..first_n, and whether the run diverged."""
     data = plots.by_episode(run.rows, key, run.runs)[:, :first_n]
     complete = np.isfinite(data).all(1) & (data.shape[1] == first_n)
@@ -106,7 +106,7 @@ def per_run_means(run: RunSet, key: str, first_n: int) -> tuple[np.ndarray, np.n
     return means, diverged
 
 
-def study_points(runs: list[RunSet], first_n: int | None, confidence: float) -> list[StudyPoint]:
+def study_points(runs: list[Job], first_n: int | None, confidence: float) -> list[StudyPoint]:
     points = []
     for run in runs:
         n = first_n or int(run.cfg.episodes)
@@ -240,7 +240,7 @@ def _ci_text(row: dict[str, Any], key: str, confidence: float) -> str:
     return stats.MeanCI(row[key], low, high, row["runs"], confidence).format()
 
 
-def _provenance(runs: list[RunSet]) -> list[str]:
+def _provenance(runs: list[Job]) -> list[str]:
     first = runs[0]
     overrides = first.path / ".hydra" / "overrides.yaml"
     command = " ".join(OmegaConf.load(overrides)) if overrides.is_file() else "?"

@@ -1,0 +1,272 @@
+"""Loading ``homing-train`` job folders for the report: one :class:`Job` per algorithm's folder.
+
+The words, used the same way in this code, the CSV columns and the report's text: a **run** is
+one agent (one θ, one row ``run`` in ``episodes.csv``); a **job** is one algorithm's folder,
+holding ``cfg.runs`` independent runs; the report aggregates over a job's runs and calls each
+of them a **run set** (``run_sets`` in ``table.csv``, "over run sets" in its intervals).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from torch_homing.loss import READINGS, reading_parts
+from torch_homing.trainers import plots
+from torch_homing.trainers.metrics import EPISODE_COLUMNS
+
+#: Where Fig. 9 puts the conj forms on its λ axis (the paper's section 6.2.1): beside TD(0.8),
+#: TD(0.9) and TD(0.95), in the order of eq. 54.
+CONJ_POSITIONS = {"hs": 0.8, "fr": 0.9, "pr": 0.95}
+
+#: The paper's names of the three forms: ¹λ, ²λ, ³λ (Hestenes–Stiefel, Fletcher–Reeves, Polak–R.)
+CONJ_ORDER = ("hs", "fr", "pr", "hs_true_gradient")
+
+
+class ReportError(ValueError):
+    """Input the report cannot use; the message says what is wrong and what to pass."""
+
+
+@dataclass
+class Job:
+    """One job: one algorithm's ``homing-train`` folder of ``runs`` independent runs (run sets)."""
+
+    path: Path
+    cfg: DictConfig
+    rows: list[dict[str, Any]]
+    evaluation: dict[str, Any] = field(default_factory=dict)
+    eval_rows: list[dict[str, Any]] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+    @property
+    def runs(self) -> int:
+        return int(self.cfg.runs)
+
+    @property
+    def form(self) -> str:
+        return str(self.cfg.algo.form)
+
+    @property
+    def is_lambda(self) -> bool:
+        return self.form == "fixed"
+
+    @property
+    def lam(self) -> float:
+        return float(self.cfg.algo.lam)
+
+    @property
+    def position(self) -> float:
+        """The x of Fig. 9: λ for TD(λ), the paper's neighbour for a conj form."""
+        return self.lam if self.is_lambda else CONJ_POSITIONS.get(self.form, 1.0)
+
+    @property
+    def sort_key(self) -> tuple:
+        if self.is_lambda:
+            return (0, self.lam, self.label)
+        order = CONJ_ORDER.index(self.form) if self.form in CONJ_ORDER else len(CONJ_ORDER)
+        return (1, order, self.label)
+
+    @property
+    def per_run_eval(self) -> bool:
+        """Evaluated with each run set's own θ (``eval.theta=per_run``), not their mean."""
+        return self.cfg.eval.get("theta", "mean") == "per_run"
+
+    @property
+    def success_steps(self) -> list[int]:
+        return [int(k) for k in self.cfg.eval.success_steps]
+
+    def samples(self) -> dict[tuple[int, int], Path]:
+        """``(run, episode) -> CSV`` of the logged sample episodes."""
+        out = {}
+        for p in (self.path / "samples").glob("run*_episode*.csv"):
+            run, episode = p.stem.removeprefix("run").split("_episode")
+            out[(int(run), int(episode))] = p
+        return dict(sorted(out.items()))
+
+
+#: The name this class had before the report was split (it is a job, not a run set).
+RunSet = Job
+
+
+def _parts(algo: DictConfig) -> tuple[str, str]:
+    return reading_parts(algo.get("reading", "gradient"), algo.get("lambda_from"),
+                         algo.get("update_rows"))  # fmt: skip
+
+
+def reading_name(algo: DictConfig) -> str:
+    """SPEC §1's reading a job used: ``gradient``, ``paper``, or its parts where it mixed them."""
+    parts = _parts(algo)
+    names = [name for name, own in READINGS.items() if own == parts]
+    return names[0] if names else f"λ from {parts[0]}, {parts[1]} rows"
+
+
+def algorithm_label(cfg: DictConfig) -> str:
+    """``TD(0.9)`` for Sarsa(λ) (the paper's TD(λ)), ``TD-conj hs [gradient]`` for a conj form.
+
+    A conj form always names its reading; a trace other than accumulating makes it this
+    project's extension (Theorem 1 is for accumulating traces), so its label says "ours". TD(λ)
+    names only what changes it: the paper's update of θ(a_t) alone, and its trace kind.
+    """
+    algo = cfg.algo
+    trace = algo.get("trace", "accumulating")
+    tags = []
+    if algo.form == "fixed":
+        label = f"TD({float(algo.lam):g})"
+        if _parts(algo)[1] == "taken":  # a fixed λ has no λ source: the update is all it reads
+            tags.append("paper")
+        if trace != "accumulating":
+            tags.append(trace)
+    else:
+        label = f"TD-conj {algo.form}"
+        if algo.bounds != "clip":
+            label += f" ({algo.bounds})"
+        tags.append(reading_name(algo))
+        if trace != "accumulating":
+            tags.append(f"{trace}, ours")
+    return label + (f" [{', '.join(tags)}]" if tags else "")
+
+
+# -- reading ---------------------------------------------------------------------------------------
+
+
+def _number(value: str) -> float | int:
+    try:
+        return int(value)
+    except ValueError:
+        try:
+            return float(value)
+        except ValueError:
+            return math.nan
+
+
+def read_table(path: Path) -> list[dict[str, Any]]:
+    with open(path, newline="") as f:
+        return [{k: _number(v) if k != "start" else v for k, v in row.items()}
+                for row in csv.DictReader(f)]  # fmt: skip
+
+
+def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
+    """Job folders from the arguments: a job folder itself, or a sweep folder holding some."""
+    if not paths:
+        raise ReportError("no run folders given: pass homing-train run folders or a sweep folder")
+    found: list[Path] = []
+    for arg in paths:
+        path = Path(arg)
+        if not path.exists():
+            raise ReportError(f"{path} does not exist")
+        if not path.is_dir():
+            raise ReportError(f"{path} is not a folder: pass a homing-train run or sweep folder")
+        if (path / "episodes.csv").is_file():
+            found.append(path)
+            continue
+        children = sorted(p.parent for p in path.glob("*/episodes.csv"))
+        if not children:
+            raise ReportError(
+                f"{path} has no episodes.csv, and no sub-folder has one: pass the folder of a "
+                "homing-train run (it writes episodes.csv) or a sweep folder that holds such "
+                "runs (logger.csv=false writes no table the report can read)"
+            )
+        found.extend(children)
+    unique = list(dict.fromkeys(p.resolve() for p in found))
+    return unique
+
+
+def load_run(path: Path) -> Job:
+    """One job folder; a clear :class:`ReportError` for anything the report cannot use."""
+    path = Path(path)
+    table = path / "episodes.csv"
+    if not table.is_file():
+        raise ReportError(f"{path} has no episodes.csv: is it a homing-train run folder?")
+    config = path / ".hydra" / "config.yaml"
+    if not config.is_file():
+        raise ReportError(
+            f"{path} has no .hydra/config.yaml: the report reads the algorithm and the settings "
+            "from it (run homing-train with Hydra's default hydra.output_subdir)"
+        )
+    cfg = OmegaConf.load(config)
+    for key in ("algo", "runs", "episodes", "eval"):
+        if key not in cfg:
+            raise ReportError(f"{config} has no '{key}': not a homing-train config")
+    rows = read_table(table)
+    if not rows:
+        raise ReportError(f"{table} has no episodes yet (only its header)")
+    missing = {"run", "episode", "return", "steps"} - set(rows[0])
+    if missing:
+        raise ReportError(f"{table} lacks the columns {sorted(missing)}: not a homing-train table")
+    for row in rows:
+        for key in EPISODE_COLUMNS:
+            row.setdefault(key, math.nan)  # a classic-control job has no route errors
+    job = Job(path, cfg, rows)
+    if (path / "eval.json").is_file():
+        job.evaluation = json.loads((path / "eval.json").read_text())
+    if (path / "eval_episodes.csv").is_file():
+        job.eval_rows = read_table(path / "eval_episodes.csv")
+    if (path / "results.json").is_file():
+        job.results = json.loads((path / "results.json").read_text())
+    job.label = algorithm_label(cfg)
+    return job
+
+
+def load_runs(paths: Sequence[str | Path]) -> list[Job]:
+    jobs = [load_run(p) for p in expand_run_dirs(paths)]
+    labels = [r.label for r in jobs]
+    for r in jobs:  # the same algorithm twice (another seed, another sweep): tell them apart
+        if labels.count(r.label) > 1:
+            r.label = f"{r.label} · {r.path.name}"
+    return sorted(jobs, key=lambda r: r.sort_key)
+
+
+def find_focus(jobs: list[Job], name: str | None) -> Job:
+    if name is None:
+        hs = [r for r in jobs if r.form == "hs" and r.cfg.algo.bounds == "clip"]
+        return hs[0] if hs else jobs[0]
+    for r in jobs:
+        if name in (r.label, r.path.name, str(r.cfg.algo.name)):
+            return r
+    raise ReportError(f"--focus {name!r} matches no run: choose one of "
+                      f"{[r.label for r in jobs]} or a folder name")  # fmt: skip
+
+
+# -- one value per run ---------------------------------------------------------------------------
+
+
+def per_run(job: Job, key: str, first: int = 2) -> np.ndarray:
+    """One value per run set: the mean of ``key`` over its episodes ``first``..EP."""
+    data = plots.by_episode(job.rows, key, job.runs)[:, first - 1 :]
+    out = np.full(job.runs, np.nan)
+    for r in range(job.runs):
+        x = data[r][np.isfinite(data[r])]
+        if len(x):
+            out[r] = x.mean()
+    return out
+
+
+def eval_samples(job: Job, key: str, start: str = "train_start") -> np.ndarray:
+    """Per evaluation episode: its steps, or 1/0 for success within the k-th step limit.
+
+    With ``eval.theta=per_run`` (each run set evaluated with its own θ) the unit is the run set:
+    one value per run set, the mean over its evaluation episodes.
+    """
+    rows = [r for r in job.eval_rows if r.get("start") == start]
+    if not rows:
+        return np.array([])
+    steps = np.array([r["steps"] for r in rows], dtype=float)
+    if key == "eval_steps":
+        values = steps
+    else:
+        k = job.success_steps[int(key.rsplit("_", 1)[1])]
+        success = np.array([r["success"] for r in rows], dtype=float)
+        values = ((success == 1) & (steps <= k)).astype(float)
+    if not job.per_run_eval:
+        return values
+    envs = np.array([r["env"] for r in rows])
+    return np.array([values[envs == e].mean() for e in np.unique(envs)])
