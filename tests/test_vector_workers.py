@@ -17,6 +17,7 @@ from hydra import compose, initialize_config_module
 from torch_homing.config import register_configs
 from torch_homing.trainers import vector
 from torch_homing.trainers.train import train
+from torch_homing.trainers.workers import WorkerVectorEnv
 
 register_configs()
 
@@ -57,7 +58,7 @@ def test_workers_give_what_gymnasiums_sync_vector_env_gives():
     gym_sync = SyncVectorEnv(sync.env_fns, autoreset_mode=AutoresetMode.SAME_STEP)
     workers = vector.make(env_cfg, 5, "workers", workers=2)  # slices of 2 and 3 envs
     try:
-        assert isinstance(workers, vector.WorkerVectorEnv) and vector.can_step_async(workers)
+        assert isinstance(workers, WorkerVectorEnv) and vector.can_step_async(workers)
         assert workers.single_observation_space == sync.single_observation_space
         assert workers.num_envs == 5
         seeds = [3, 1, 4, 1, 5]
@@ -128,13 +129,13 @@ def read_rows(run_dir):
 def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch):
     calls = {"step": 0, "step_async": 0}
     for method in calls:
-        original = getattr(vector.WorkerVectorEnv, method)
+        original = getattr(WorkerVectorEnv, method)
 
         def counted(self, *args, _original=original, _method=method):
             calls[_method] += 1
             return _original(self, *args)
 
-        monkeypatch.setattr(vector.WorkerVectorEnv, method, counted)
+        monkeypatch.setattr(WorkerVectorEnv, method, counted)
     outs, sent_ahead = {}, {}
     for name, overrides in {
         "sync": ["vector=sync"],
