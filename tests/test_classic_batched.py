@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_module
 
 import torch_homing.envs  # noqa: F401  (registers the ids)
 from torch_homing.config import register_configs
-from torch_homing.trainers import vector
+from torch_homing.trainers import checkpoint, vector
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -121,13 +121,13 @@ def test_sim_state_round_trip_and_exchange_with_gymnasium():
     rng = np.random.default_rng(2)
     for _ in range(30):
         ref.step(rng.integers(0, 3, n))
-    states = vector.get_states(ref)
+    states = checkpoint.get_states(ref)
     mine = batched("torch_homing/Acrobot-v1", n)
     mine.reset(seed=123)
-    vector.set_states(mine, states)
+    checkpoint.set_states(mine, states)
     again = batched("torch_homing/Acrobot-v1", n)
     again.reset(seed=7)
-    vector.set_states(again, vector.get_states(mine))
+    checkpoint.set_states(again, checkpoint.get_states(mine))
     for _ in range(500):  # past the time limit: the resets come from the restored generators
         actions = rng.integers(0, 3, n)
         theirs, out, out2 = ref.step(actions), mine.step(actions), again.step(actions)

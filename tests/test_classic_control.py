@@ -12,7 +12,7 @@ import torch
 from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
-from torch_homing.trainers import vector
+from torch_homing.trainers import checkpoint, vector
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -68,7 +68,7 @@ def test_classic_state_round_trip_continues_the_same_episode():
     env.reset(seed=3)
     for _ in range(5):
         env.step(1)
-    saved = vector._to_safe(env.sim_state)
+    saved = checkpoint._to_safe(env.sim_state)
     after = [env.step(a)[0] for a in (0, 0, 1)]
     elapsed = env.get_wrapper_attr("_elapsed_steps")
     other = vector.ClassicState(gym.make("CartPole-v1", disable_env_checker=True))

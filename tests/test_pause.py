@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_module
 
 from tests.test_vector_workers import assert_same
 from torch_homing.config import register_configs
-from torch_homing.trainers import vector
+from torch_homing.trainers import checkpoint, vector
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -36,22 +36,22 @@ def test_a_paused_env_holds_still_until_its_next_reset(mode):
         envs.reset(seed=[0, 1])
         for _ in range(3):
             obs, *_ = envs.step(np.array([2, 2]))
-        held = vector.get_states(envs)[0]
+        held = checkpoint.get_states(envs)[0]
         vector.pause(envs, np.array([True, False]))
         assert envs.get_attr("paused") == (True, False)
-        moving = vector.get_states(envs)[1]
+        moving = checkpoint.get_states(envs)[1]
         for _ in range(4):
             now, reward, terminated, truncated, _ = envs.step(np.array([0, 0]))
             assert reward[0] == 0.0 and not terminated[0] and not truncated[0]
             assert np.array_equal(now["features"][0], obs["features"][0])
-        assert_same(vector.get_states(envs)[0], held)  # no physics, no steps counted
+        assert_same(checkpoint.get_states(envs)[0], held)  # no physics, no steps counted
         with pytest.raises(AssertionError):
-            assert_same(vector.get_states(envs)[1], moving)  # the other env went on
+            assert_same(checkpoint.get_states(envs)[1], moving)  # the other env went on
         envs.reset(seed=[0, 1])  # a reset wakes it
         assert envs.get_attr("paused") == (False, False)
         envs.step(np.array([2, 2]))
         with pytest.raises(AssertionError):
-            assert_same(vector.get_states(envs)[0], held)
+            assert_same(checkpoint.get_states(envs)[0], held)
     finally:
         envs.close()
 

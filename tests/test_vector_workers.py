@@ -15,7 +15,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
-from torch_homing.trainers import vector
+from torch_homing.trainers import checkpoint, vector
 from torch_homing.trainers.train import train
 from torch_homing.trainers.workers import WorkerVectorEnv
 
@@ -77,9 +77,9 @@ def test_workers_give_what_gymnasiums_sync_vector_env_gives():
         assert ended >= 5  # final_obs and final_info were compared too
         assert_same(sync.get_attr("sim_state"), workers.get_attr("sim_state"))
         assert vector.sigma2(workers) == vector.sigma2(sync)
-        states = vector.get_states(sync)
+        states = checkpoint.get_states(sync)
         workers.reset(seed=0)
-        vector.set_states(workers, states)  # set_attr, one value per env
+        checkpoint.set_states(workers, states)  # set_attr, one value per env
         assert_same(sync.step(np.zeros(5, int)), workers.step(np.zeros(5, int)))
     finally:
         for envs in (gym_sync, sync, workers):

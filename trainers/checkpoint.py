@@ -1,4 +1,5 @@
-"""Checkpoints that lose nothing: written atomically, read safely, checked before use.
+"""Checkpoints that lose nothing: written atomically, read safely, checked before use, and
+holding every env's simulation state (:func:`get_states`), so a resumed run goes on exactly.
 
 A resumed run must compute what the saved one would have: its fingerprint is the whole resolved
 config, less :data:`RESUMABLE` — the keys that say where and how a run executes or reports,
@@ -11,9 +12,13 @@ import os
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import torch
+
+if TYPE_CHECKING:
+    from gymnasium.vector import VectorEnv
 
 FORMAT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -181,3 +186,28 @@ def load_checkpoint(
     if fingerprint is not None:
         check_fingerprint(path, payload, fingerprint, defaults)
     return payload
+
+
+def _to_safe(value: Any) -> Any:
+    """numpy → torch so a checkpoint loads with ``weights_only=True``."""
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(value.copy())
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _to_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_to_safe(v) for v in value)
+    return value
+
+
+def get_states(envs: VectorEnv) -> list[Any]:
+    """Every sub-env's full simulation state (``sim_state``), checkpoint-safe."""
+    return [_to_safe(s) for s in envs.get_attr("sim_state")]
+
+
+def set_states(envs: VectorEnv, states: list[Any]) -> None:
+    """Restore :func:`get_states`; a ValueError where an env has no restorable state."""
+    if len(states) != envs.num_envs:
+        raise ValueError(f"checkpoint holds {len(states)} env states, this run has {envs.num_envs}")
+    envs.set_attr("sim_state", list(states))

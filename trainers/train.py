@@ -33,9 +33,11 @@ from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
     config_fingerprint,
+    get_states,
     load_checkpoint,
     resume_folder,
     save_checkpoint,
+    set_states,
 )
 from torch_homing.trainers.evaluate import evaluate
 from torch_homing.trainers.launch import (
@@ -170,7 +172,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         loss.load_state_dict(ckpt["loss"])
         policy.set_rng_state(ckpt["policy_rng"])
         torch.set_rng_state(ckpt["torch_rng"])
-        vector.set_states(envs, ckpt["env_states"])
+        set_states(envs, ckpt["env_states"])
         feats = ckpt["features"].to(device=device, dtype=dtype)
         action, explored = ckpt["action"].to(device), ckpt["explored"].to(device)
         completed = np.asarray(ckpt["completed"], dtype=np.int64)
@@ -198,7 +200,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             "fingerprint": fp, "config": OmegaConf.to_container(cfg, resolve=True),
             "q": q.state_dict(), "loss": loss.state_dict(),
             "policy_rng": policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
-            "env_states": vector.get_states(envs), "features": feats.cpu(),
+            "env_states": get_states(envs), "features": feats.cpu(),
             "action": action.cpu(), "explored": explored.cpu(), "completed": completed.tolist(),
             "diverged_at": diverged_at.tolist(), "total_steps": total_steps,
             "wall_time": wall_before + now - t0,

@@ -288,31 +288,6 @@ def sigma2(envs: VectorEnv) -> list[float]:
     return [float(s["sigma2"]) for s in envs.call("feature_state")]
 
 
-def _to_safe(value: Any) -> Any:
-    """numpy → torch so a checkpoint loads with ``weights_only=True``."""
-    if isinstance(value, np.ndarray):
-        return torch.from_numpy(value.copy())
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {k: _to_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return type(value)(_to_safe(v) for v in value)
-    return value
-
-
-def get_states(envs: VectorEnv) -> list[Any]:
-    """Every sub-env's full simulation state (``sim_state``), checkpoint-safe."""
-    return [_to_safe(s) for s in envs.get_attr("sim_state")]
-
-
-def set_states(envs: VectorEnv, states: list[Any]) -> None:
-    """Restore :func:`get_states`; a ValueError where an env has no restorable state."""
-    if len(states) != envs.num_envs:
-        raise ValueError(f"checkpoint holds {len(states)} env states, this run has {envs.num_envs}")
-    envs.set_attr("sim_state", list(states))
-
-
 def mean_feature_state(envs: VectorEnv) -> dict[str, float | int]:
     """The runs' feature state with σ̂² averaged: what the mean θ is evaluated with."""
     states = envs.call("feature_state")
