@@ -22,6 +22,7 @@ from torch_homing.config import EvalTheta
 from torch_homing.conj import check_choice
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
+from torch_homing.trainers import homing as homing_hooks
 from torch_homing.trainers import vector
 
 
@@ -91,7 +92,7 @@ def run_episodes(
         steps += counting
         ret += reward * counting
         if homing:
-            pos2 += vector.step_info(info, done)["positional_error"] ** 2 * counting
+            pos2 += homing_hooks.step_info(info, done)["positional_error"] ** 2 * counting
             moved |= _kidnapped(info, done)
         for i in np.flatnonzero(done & counting):
             rows.append(
@@ -145,7 +146,7 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     homing = cfg.env.homing
     feature_state = None
     if homing and ev.theta == "mean":  # the mean θ goes with the mean σ̂²
-        feature_state = vector.mean_feature_state(train_envs)
+        feature_state = homing_hooks.mean_feature_state(train_envs)
     elif homing:  # each run's θ with its own feature map
         feature_state = [dict(s) for s in train_envs.call("feature_state")]
     frozen = {"sigma2_freeze_after": 0} if homing else {}  # no learning: σ̂² stays fixed too
@@ -168,7 +169,7 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
                            **overrides)  # fmt: skip
         try:
             if feature_state is not None:
-                vector.freeze_features(envs, feature_state)
+                homing_hooks.freeze_features(envs, feature_state)
             summary, rows = run_episodes(
                 envs,
                 q_eval,

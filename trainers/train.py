@@ -28,6 +28,7 @@ from torch_homing.config import ConfigError, register_configs, validate
 from torch_homing.loss import DivergenceError, TDConjLoss, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
+from torch_homing.trainers import homing as homing_hooks
 from torch_homing.trainers import study, vector
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
@@ -272,7 +273,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             q.observe_features(feats, active_t)
 
             # -- measure: sums per run, read where an episode ends ----------------------------
-            step_info = vector.step_info(info, done) if homing else {}
+            step_info = homing_hooks.step_info(info, done) if homing else {}
             acc.add_env(reward, active, step_info)
             acc.add_learner(torch.stack([
                 weight * step.td_error.abs() * loss.applied_trace_l1(), explored,
@@ -287,7 +288,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             ended = done & active
             if ended.any():
                 now = time.perf_counter()
-                sigma2 = vector.sigma2(envs) if homing else [math.nan] * runs
+                sigma2 = homing_hooks.sigma2(envs) if homing else [math.nan] * runs
                 for r, measures in acc.rows(np.flatnonzero(ended), now).items():
                     ep = int(completed[r]) + 1
                     row = {"run": r, "episode": ep, "success": int(terminated[r]),
