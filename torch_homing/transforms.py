@@ -12,6 +12,7 @@ on any device:
   (the same code the homing env uses).
 
 Each rewrites the observation spec, so ``check_env_specs`` passes on the transformed env.
+:func:`from_config` builds the one a trainer config's ``env.features`` asks for.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import gymnasium as gym
 import numpy as np
 import torch
 from tensordict import NestedKey, TensorDictBase
@@ -26,9 +28,15 @@ from torch import Tensor
 from torchrl.data import Bounded, Composite, TensorSpec
 from torchrl.envs import Transform
 
+from torch_homing.config import EnvConfig, FeatureKind
+from torch_homing.conj import check_choice
 from torch_homing.features import HistogramRBF, _flush_subnormal
 
-__all__ = ["FeatureTransform", "GaussianRBF", "HistogramRBFTransform", "TileCoding"]
+__all__ = ["FeatureTransform", "GaussianRBF", "HistogramRBFTransform", "TileCoding", "from_config"]
+
+UNBOUNDED_FIX = (
+    "an unbounded observation space needs explicit low/high (e.g. CartPole's velocities)"
+)
 
 
 def _per_dim(value: int | float | Sequence, dims: int, name: str) -> list:
@@ -40,7 +48,8 @@ def _per_dim(value: int | float | Sequence, dims: int, name: str) -> list:
     return value
 
 
-def _bounds(low, high) -> tuple[Tensor, Tensor]:
+def _bounds(low, high, fix: str = UNBOUNDED_FIX) -> tuple[Tensor, Tensor]:
+    """``low`` and ``high`` as float64 vectors, checked; ``fix`` ends the non-finite error."""
     if low is None or high is None:
         raise ValueError("low and high bounds are required (one number per observation dim)")
     low_t = torch.as_tensor(np.asarray(low, dtype=np.float64)).reshape(-1)
@@ -49,8 +58,7 @@ def _bounds(low, high) -> tuple[Tensor, Tensor]:
         raise ValueError(f"low has {low_t.numel()} entries but high has {high_t.numel()}")
     if not (torch.isfinite(low_t).all() and torch.isfinite(high_t).all()):
         raise ValueError(
-            f"bounds must be finite, got low={low_t.tolist()}, high={high_t.tolist()}: an "
-            "unbounded observation space needs explicit low/high (e.g. CartPole's velocities)"
+            f"bounds low={low_t.tolist()}, high={high_t.tolist()} are not all finite: {fix}"
         )
     if not (high_t > low_t).all():
         raise ValueError(f"every high must exceed its low, got {low_t.tolist()}, {high_t.tolist()}")
@@ -367,3 +375,30 @@ class HistogramRBFTransform(FeatureTransform):
         value = tensordict_reset.get(self.in_keys[0])  # reset views count, as in the homing env
         tensordict_reset.set(self.out_keys[0], self.rbf(value, accumulate=True))
         return tensordict_reset
+
+
+def from_config(
+    env_cfg: EnvConfig, space: gym.Space, device: torch.device | str = "cpu"
+) -> FeatureTransform | None:
+    """The transform ``env_cfg.features`` asks for, reading the entry ``env_cfg.features_key``.
+
+    ``None`` for ``kind=none`` (the env computes φ itself, under ``features_key``). Bounds
+    default to the observation space's; an unbounded dimension needs ``low``/``high``.
+    """
+    f = env_cfg.features
+    if f.kind == "none":
+        return None
+    check_choice("env.features.kind", f.kind, FeatureKind)
+    box = space[env_cfg.features_key] if isinstance(space, gym.spaces.Dict) else space
+    if not isinstance(box, gym.spaces.Box):
+        raise ValueError(f"{f.kind} features need a Box observation, got {box}")
+    low = np.asarray(box.low if f.low is None else list(f.low), dtype=np.float64)
+    high = np.asarray(box.high if f.high is None else list(f.high), dtype=np.float64)
+    _bounds(low, high, fix=f"set env.features.low and env.features.high for {env_cfg.id}")
+    if f.kind == "tile_coding":
+        tiles = list(f.tiles) if len(f.tiles) > 1 else int(f.tiles[0])
+        module = TileCoding(low, high, n_tilings=f.n_tilings, tiles=tiles)
+    else:
+        centers = list(f.centers) if len(f.centers) > 1 else int(f.centers[0])
+        module = GaussianRBF(low, high, centers=centers, sigma=f.sigma)
+    return module.to(device)

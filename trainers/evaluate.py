@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing import transforms
 from torch_homing.config import EvalTheta
 from torch_homing.conj import check_choice
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
@@ -161,7 +162,7 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     keys = vector.loop_keys(cfg.env)
     if homing:  # the evaluation also reads whether an env was moved
         keys["info_keys"] = (*keys["info_keys"], "kidnapped")
-    transform = vector.feature_transform(cfg.env, train_envs.single_observation_space, device)
+    transform = transforms.from_config(cfg.env, train_envs.single_observation_space, device)
     results: dict[str, Any] = {}
     all_rows = []
     for name, overrides in settings.items():

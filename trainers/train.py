@@ -24,6 +24,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing import transforms
 from torch_homing.config import ConfigError, register_configs, validate
 from torch_homing.loss import DivergenceError, TDConjLoss, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
@@ -122,7 +123,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     pipelined = cfg.pipeline and vector.can_step_async(envs)
     n_actions = int(envs.single_action_space.n)
     # φ(s): the env's own features, or a transform of its raw observation (env.features)
-    phi = vector.feature_transform(cfg.env, envs.single_observation_space, device)
+    phi = transforms.from_config(cfg.env, envs.single_observation_space, device)
     space = envs.single_observation_space
     n_features = (
         phi.n_features if phi is not None else int(np.prod(vector.observation(space, fkey).shape))

@@ -23,8 +23,6 @@ import torch
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
 from omegaconf import DictConfig, OmegaConf
 
-from torch_homing.config import FeatureKind
-from torch_homing.conj import check_choice
 from torch_homing.trainers.homing import HOMING_INFO
 from torch_homing.trainers.workers import WorkerVectorEnv, default_workers
 
@@ -236,34 +234,3 @@ def final_observation(obs: dict | np.ndarray, info: dict, done: np.ndarray, key:
         for i in np.flatnonzero(done):
             values[i] = observation(info["final_obs"][i], key)
     return values
-
-
-def feature_transform(env_cfg: DictConfig, space: gym.Space, device: torch.device | str = "cpu"):
-    """The ``torch_homing.transforms`` module that turns raw observations into φ(s).
-
-    ``None`` for ``env.features.kind=none`` (the env computes φ itself, under ``features_key``).
-    Bounds default to the observation space's; an unbounded dimension needs ``low``/``high``.
-    """
-    from torch_homing.transforms import GaussianRBF, TileCoding
-
-    f = env_cfg.features
-    if f.kind == "none":
-        return None
-    check_choice("env.features.kind", f.kind, FeatureKind)
-    box = space[env_cfg.features_key] if isinstance(space, gym.spaces.Dict) else space
-    if not isinstance(box, gym.spaces.Box):
-        raise ValueError(f"{f.kind} features need a Box observation, got {box}")
-    low = np.asarray(box.low if f.low is None else list(f.low), dtype=np.float64)
-    high = np.asarray(box.high if f.high is None else list(f.high), dtype=np.float64)
-    if not (np.isfinite(low).all() and np.isfinite(high).all()):
-        raise ValueError(
-            f"env {env_cfg.id}: observation bounds low={low.tolist()}, high={high.tolist()} are "
-            "not all finite: set env.features.low and env.features.high"
-        )
-    if f.kind == "tile_coding":
-        tiles = list(f.tiles) if len(f.tiles) > 1 else int(f.tiles[0])
-        module = TileCoding(low, high, n_tilings=f.n_tilings, tiles=tiles)
-    else:
-        centers = list(f.centers) if len(f.centers) > 1 else int(f.centers[0])
-        module = GaussianRBF(low, high, centers=centers, sigma=f.sigma)
-    return module.to(device)
