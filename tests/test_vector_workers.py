@@ -15,8 +15,9 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
-from torch_homing.trainers import vector
+from torch_homing.trainers import checkpoint, homing, vector
 from torch_homing.trainers.train import train
+from torch_homing.trainers.workers import WorkerVectorEnv
 
 register_configs()
 
@@ -57,7 +58,7 @@ def test_workers_give_what_gymnasiums_sync_vector_env_gives():
     gym_sync = SyncVectorEnv(sync.env_fns, autoreset_mode=AutoresetMode.SAME_STEP)
     workers = vector.make(env_cfg, 5, "workers", workers=2)  # slices of 2 and 3 envs
     try:
-        assert isinstance(workers, vector.WorkerVectorEnv) and vector.can_step_async(workers)
+        assert isinstance(workers, WorkerVectorEnv) and vector.can_step_async(workers)
         assert workers.single_observation_space == sync.single_observation_space
         assert workers.num_envs == 5
         seeds = [3, 1, 4, 1, 5]
@@ -75,10 +76,10 @@ def test_workers_give_what_gymnasiums_sync_vector_env_gives():
             ended += int((expected[2] | expected[3]).sum())
         assert ended >= 5  # final_obs and final_info were compared too
         assert_same(sync.get_attr("sim_state"), workers.get_attr("sim_state"))
-        assert vector.sigma2(workers) == vector.sigma2(sync)
-        states = vector.get_states(sync)
+        assert homing.sigma2(workers) == homing.sigma2(sync)
+        states = checkpoint.get_states(sync)
         workers.reset(seed=0)
-        vector.set_states(workers, states)  # set_attr, one value per env
+        checkpoint.set_states(workers, states)  # set_attr, one value per env
         assert_same(sync.step(np.zeros(5, int)), workers.step(np.zeros(5, int)))
     finally:
         for envs in (gym_sync, sync, workers):
@@ -99,10 +100,10 @@ def test_workers_send_back_only_the_entries_asked_for():
         obs, _, _, truncated, info = got
         assert truncated.all() and set(obs) == {"features", "nrb"}
         names = {k.lstrip("_") for k in info}
-        assert names == {*vector.HOMING_INFO, "final_obs", "final_info"}
-        assert {k.lstrip("_") for k in info["final_info"]} == set(vector.HOMING_INFO)
+        assert names == {*homing.HOMING_INFO, "final_obs", "final_info"}
+        assert {k.lstrip("_") for k in info["final_info"]} == set(homing.HOMING_INFO)
         assert all(set(o) == {"features", "nrb"} for o in info["final_obs"])
-        for key in vector.HOMING_INFO:
+        for key in homing.HOMING_INFO:
             assert_same(full[4][key], info[key])
             assert_same(full[4]["final_info"][key], info["final_info"][key])
     finally:
@@ -128,13 +129,13 @@ def read_rows(run_dir):
 def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch):
     calls = {"step": 0, "step_async": 0}
     for method in calls:
-        original = getattr(vector.WorkerVectorEnv, method)
+        original = getattr(WorkerVectorEnv, method)
 
         def counted(self, *args, _original=original, _method=method):
             calls[_method] += 1
             return _original(self, *args)
 
-        monkeypatch.setattr(vector.WorkerVectorEnv, method, counted)
+        monkeypatch.setattr(WorkerVectorEnv, method, counted)
     outs, sent_ahead = {}, {}
     for name, overrides in {
         "sync": ["vector=sync"],

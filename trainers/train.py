@@ -24,18 +24,22 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing import transforms
 from torch_homing.config import ConfigError, register_configs, validate
 from torch_homing.loss import DivergenceError, TDConjLoss, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
+from torch_homing.trainers import homing as homing_hooks
 from torch_homing.trainers import study, vector
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
     config_fingerprint,
+    get_states,
     load_checkpoint,
     resume_folder,
     save_checkpoint,
+    set_states,
 )
 from torch_homing.trainers.evaluate import evaluate
 from torch_homing.trainers.launch import (
@@ -120,7 +124,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     pipelined = cfg.pipeline and vector.can_step_async(envs)
     n_actions = int(envs.single_action_space.n)
     # φ(s): the env's own features, or a transform of its raw observation (env.features)
-    phi = vector.feature_transform(cfg.env, envs.single_observation_space, device)
+    phi = transforms.from_config(cfg.env, envs.single_observation_space, device)
     space = envs.single_observation_space
     n_features = (
         phi.n_features if phi is not None else int(np.prod(vector.observation(space, fkey).shape))
@@ -171,7 +175,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         loss.load_state_dict(ckpt["loss"])
         policy.set_rng_state(ckpt["policy_rng"])
         torch.set_rng_state(ckpt["torch_rng"])
-        vector.set_states(envs, ckpt["env_states"])
+        set_states(envs, ckpt["env_states"])
         feats = ckpt["features"].to(device=device, dtype=dtype)
         action, explored = ckpt["action"].to(device), ckpt["explored"].to(device)
         completed = np.asarray(ckpt["completed"], dtype=np.int64)
@@ -199,7 +203,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             "fingerprint": fp, "config": OmegaConf.to_container(cfg, resolve=True),
             "q": q.state_dict(), "loss": loss.state_dict(),
             "policy_rng": policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
-            "env_states": vector.get_states(envs), "features": feats.cpu(),
+            "env_states": get_states(envs), "features": feats.cpu(),
             "action": action.cpu(), "explored": explored.cpu(), "completed": completed.tolist(),
             "diverged_at": diverged_at.tolist(), "total_steps": total_steps,
             "wall_time": wall_before + now - t0,
@@ -271,7 +275,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             q.observe_features(feats, active_t)
 
             # -- measure: sums per run, read where an episode ends ----------------------------
-            step_info = vector.step_info(info, done) if homing else {}
+            step_info = homing_hooks.step_info(info, done) if homing else {}
             acc.add_env(reward, active, step_info)
             acc.add_learner(torch.stack([
                 weight * step.td_error.abs() * loss.applied_trace_l1(), explored,
@@ -286,7 +290,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             ended = done & active
             if ended.any():
                 now = time.perf_counter()
-                sigma2 = vector.sigma2(envs) if homing else [math.nan] * runs
+                sigma2 = homing_hooks.sigma2(envs) if homing else [math.nan] * runs
                 for r, measures in acc.rows(np.flatnonzero(ended), now).items():
                     ep = int(completed[r]) + 1
                     row = {"run": r, "episode": ep, "success": int(terminated[r]),
