@@ -168,12 +168,23 @@ class StudyConfig:
 
 
 @dataclass
+class FinalConfig:
+    """The final comparison (``+experiment=final``, SPEC §6): every algorithm at the best α₀ its
+    parameter study found (``torch_homing.trainers.final``), on fresh seeds."""
+
+    best: str | None = None  # the study report's study_best.csv (its best_alpha0 per algorithm)
+    # per-domain scales of +experiment=final, chosen by env.name
+    domains: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
 class TrainConfig:
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     study: StudyConfig = field(default_factory=StudyConfig)
+    final: FinalConfig = field(default_factory=FinalConfig)
 
     episodes: Annotated[int, AT_LEAST_ONE] = 500  # EP
     runs: Annotated[int, AT_LEAST_ONE] = 10  # independent agents trained side by side

@@ -91,7 +91,9 @@ def resume_hydra_subdir(resume: str | None, output_dir: str | None) -> str | Non
 
 
 def register_resolvers() -> None:
-    """The resolvers conf/config.yaml's ``hydra:`` section uses."""
+    """The resolvers conf/config.yaml's ``hydra:`` section uses (and the final comparison's)."""
+    from torch_homing.trainers import final  # noqa: F401  (registers final_alpha0)
+
     for name, fn in (("resume_run_dir", resume_run_dir),
                      ("resume_hydra_subdir", resume_hydra_subdir)):  # fmt: skip
         if not OmegaConf.has_resolver(name):
@@ -102,9 +104,13 @@ def check_before_run(config: DictConfig) -> None:
     """Every check that needs no env: ranges and choices, and a resume's checkpoint and settings.
 
     Raises:
-        ConfigError: a value out of its range or choices.
+        ConfigError: a value out of its range or choices, or a final comparison's α₀ not in
+            its study's table.
         CheckpointError: no checkpoint where ``resume`` points, or one saved with other settings.
     """
+    from torch_homing.trainers.final import check_final
+
+    check_final(config)  # a final comparison's α₀ from its study's table (before validate reads it)
     validate(config)
     task_keys = [k for k in config if k != "hydra"]
     task = OmegaConf.to_container(OmegaConf.masked_copy(config, task_keys), resolve=True)

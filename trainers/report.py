@@ -28,7 +28,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from torch_homing.trainers import study_report
+from torch_homing.trainers import final_report, study_report
 from torch_homing.trainers.figures import (
     fig5_learning,
     fig6_internals,
@@ -152,6 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if study_report.is_study(args.run_dirs):  # +experiment=param_study jobs: the α study
             path = study_report.write_study_report(args.run_dirs, args.out, args.confidence)
+        elif final_report.is_final(args.run_dirs):  # +experiment=final: each at its best α₀
+            path = final_report.write_final_report(args.run_dirs, args.out, args.confidence)
         else:
             path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
     except ReportError as err:

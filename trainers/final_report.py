@@ -1,0 +1,514 @@
+"""The final comparison's report (``homing-report`` of a ``+experiment=final`` sweep, SPEC §6).
+
+Input: job folders of ``homing-train -m +experiment=final``, each one algorithm at the best α₀
+its parameter study found (its ``alpha0`` column; the choice in ``final_alpha.json``). The run
+is the unit: per run, a measure's mean over episodes 1..N, and per algorithm the mean over runs
+with a Student-t interval; success shares with Wilson intervals (:mod:`.stats`); for the homing
+world the after-learning success from the training start, from random starts and kidnapped
+(each run's own θ, :mod:`.measures`).
+
+The answer: the best TD-conj (over forms, readings and traces) against the best TD(λ), the
+paper-faithful hs (accumulating traces, ``reading=paper``) against the best TD(λ), and that hs
+against its TD(0.5) control (same trace kind), each by Welch and Mann–Whitney with SPEC §6's
+verdict ("holds" only at p < 0.05). "Best" is chosen on these (fresh-seed) data by the mean of
+the first measure; the α₀ were chosen on the study's seeds.
+
+Outputs in the report folder: ``final.md``, ``final.csv`` (every algorithm's cells),
+``final_answer.csv`` (the answer's rows) and ``final.png`` (performance over episodes 1..N).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from torch_homing.trainers import final, plots, stats
+from torch_homing.trainers.measures import MEASURES, STARTS, has_start, samples_of, summarise
+from torch_homing.trainers.runs import Job, ReportError, expand_run_dirs, load_runs, reading_name
+from torch_homing.trainers.study_report import per_run_means, study_label
+
+plt = plots.plt
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A during-learning measure of the final: each run's mean over episodes 1..N."""
+
+    key: str
+    title: str
+    higher: bool  # whether higher is better
+    share: bool = False  # a share in [0, 1]: Wilson, not Student t
+
+    @property
+    def arrow(self) -> str:
+        return "↑" if self.higher else "↓"
+
+
+STEPS = Quantity("steps", "steps per episode", False)
+RETURN = Quantity("return", "return per episode", True)
+SUCCESS = Quantity("success", "success share of episodes", True, share=True)
+
+#: after learning, the share of episodes home within the last success limit, per evaluation
+_AFTER = next(m for m in MEASURES if m.key == "eval_success_1")
+AFTER = {start: replace(_AFTER, start=start) for start in STARTS}
+
+
+def curve_quantities(homing: bool) -> tuple[Quantity, ...]:
+    """The performance over episodes 1..N: steps for classic control, return and steps for the
+    homing world; the first decides "best"."""
+    return (RETURN, STEPS) if homing else (STEPS,)
+
+
+# -- which folders ---------------------------------------------------------------------------------
+
+
+def is_final_dir(path: Path) -> bool:
+    """Whether a job folder's ``alpha0`` came from a study's table (``+experiment=final``)."""
+    config = Path(path) / ".hydra" / "config.yaml"
+    if not config.is_file():
+        return False
+    return final.is_final(OmegaConf.load(config))
+
+
+def is_final(paths: Sequence[str | Path]) -> bool:
+    """Whether every job folder the arguments name is a final-comparison job."""
+    try:
+        dirs = expand_run_dirs(paths)
+    except ReportError:  # (the comparison report gives the clear error)
+        return False
+    return bool(dirs) and all(is_final_dir(d) for d in dirs)
+
+
+# -- one algorithm ---------------------------------------------------------------------------------
+
+
+def is_homing(job: Job) -> bool:
+    return bool(job.cfg.env.get("homing", True))
+
+
+def finished(job: Job) -> bool:
+    return job.results.get("status") == "finished"
+
+
+def trace_of(job: Job) -> str:
+    return str(job.cfg.algo.get("trace", "accumulating"))
+
+
+def episodes_n(jobs: list[Job]) -> int:
+    """N: the episodes every job was asked for (the shortest, if they differ)."""
+    return min(int(j.cfg.episodes) for j in jobs)
+
+
+def per_run(job: Job, quantity: Quantity, n: int) -> np.ndarray:
+    """Per run, its mean over episodes 1..n (NaN for a run that did not get there)."""
+    return per_run_means(job, quantity.key, n)[0]
+
+
+def interval(values: np.ndarray, quantity: Quantity, confidence: float) -> stats.MeanCI:
+    if quantity.share:
+        return stats.proportion_ci(values, confidence)
+    return stats.mean_ci(values, confidence)
+
+
+def choice(job: Job) -> dict[str, Any]:
+    """The study row that gave this job its α₀: its record, else the table it names (if it is
+    still there), else nothing."""
+    row = final.record(job.path)
+    if row:
+        return row
+    try:
+        return final.best_row(job.cfg.final.best, job.cfg.algo)
+    except (ValueError, AttributeError):
+        return {}
+
+
+def job_alpha0(job: Job) -> float:
+    alphas = sorted({float(a) for r in job.rows if math.isfinite(a := r.get("alpha0", math.nan))})
+    if len(alphas) != 1:
+        raise ReportError(f"{job.path}: a final job learns with one α₀, its runs had {alphas}")
+    return alphas[0]
+
+
+def summary_rows(jobs: list[Job], n: int, confidence: float) -> list[dict[str, Any]]:
+    """Per algorithm: α₀, the performance over episodes 1..n and success ± CI, and (homing)
+    the after-learning success from each evaluation it has."""
+    homing = any(is_homing(j) for j in jobs)
+    quantities = (*curve_quantities(homing), SUCCESS)
+    starts = [s for s in STARTS if has_start(jobs, s)]
+    rows = []
+    for job in jobs:
+        picked = choice(job)
+        row: dict[str, Any] = {
+            "algorithm": job.label, "trace": trace_of(job), "folder": job.path.name,
+            "status": job.results.get("status", "no results.json"), "alpha0": job_alpha0(job),
+            "edge": picked.get("edge", ""), "runs": job.runs, "job": job,
+        }  # fmt: skip
+        for q in quantities:
+            row[q.key] = interval(per_run(job, q, n), q, confidence)
+        for s in starts:
+            row[AFTER[s].column] = summarise(job, AFTER[s], 1, confidence)
+        rows.append(row)
+    return rows
+
+
+# -- the answer ------------------------------------------------------------------------------------
+
+
+def _mean(job: Job, quantity: Quantity, n: int) -> float:
+    x = per_run(job, quantity, n)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if len(x) else math.nan
+
+
+def best_of(jobs: list[Job], quantity: Quantity, n: int) -> Job | None:
+    """The finished job with the best mean of ``quantity`` over runs (on these data)."""
+    ok = [j for j in jobs if finished(j) and math.isfinite(_mean(j, quantity, n))]
+    if not ok:
+        return None
+    sign = 1.0 if quantity.higher else -1.0
+    return max(ok, key=lambda j: sign * _mean(j, quantity, n))
+
+
+def paper_hs(jobs: list[Job]) -> Job | None:
+    """The paper's own TD-conj: hs, clipped λ, accumulating traces, ``reading=paper``."""
+    mine = [j for j in jobs if j.form == "hs" and str(j.cfg.algo.get("bounds", "clip")) == "clip"
+            and trace_of(j) == "accumulating" and reading_name(j.cfg.algo) == "paper"]  # fmt: skip
+    return mine[0] if mine else None
+
+
+def control_of(jobs: list[Job], hs: Job | None) -> Job | None:
+    """TD(0.5), the control for hs's mean λ, with hs's trace kind and the whole-θ update."""
+    if hs is None:
+        return None
+    mine = [j for j in jobs if j.is_lambda and j.lam == 0.5 and trace_of(j) == trace_of(hs)
+            and reading_name(j.cfg.algo) == "gradient"]  # fmt: skip
+    return mine[0] if mine else None
+
+
+def comparisons(jobs: list[Job], n: int) -> list[tuple[str, Job | None, Job | None]]:
+    """(what is compared, A, B): the claim is "A is better than B"."""
+    first = curve_quantities(any(is_homing(j) for j in jobs))[0]
+    conj = [j for j in jobs if not j.is_lambda]
+    lambdas = [j for j in jobs if j.is_lambda]
+    best_lambda = best_of(lambdas, first, n)
+    hs = paper_hs(jobs)
+    return [
+        ("best TD-conj vs best TD(λ)", best_of(conj, first, n), best_lambda),
+        ("paper-faithful hs vs best TD(λ)", hs, best_lambda),
+        ("hs vs its TD(0.5) control", hs, control_of(jobs, hs)),
+    ]
+
+
+def compare(a: Job, b: Job, n: int, confidence: float) -> list[dict[str, Any]]:
+    """Per answer measure: both means ± CI, A − B, Welch and Mann–Whitney, and the verdict on
+    "A is better" (from Welch's p, SPEC §6)."""
+    homing = is_homing(a) or is_homing(b)
+    out = []
+    for q in curve_quantities(homing):
+        x, y = per_run(a, q, n), per_run(b, q, n)
+        out.append(_test(q.title + f", episodes 1–{n}", q.arrow, q.higher, x, y,
+                         interval(x, q, confidence), interval(y, q, confidence)))  # fmt: skip
+    for s in STARTS:
+        if not has_start([a, b], s):
+            continue
+        m = AFTER[s]
+        x, y = samples_of(a, m, 1), samples_of(b, m, 1)
+        title = f"after: home ≤ {a.success_steps[-1]} steps, {STARTS[s]}"
+        out.append(_test(title, m.arrow, True, x, y, summarise(a, m, 1, confidence),
+                         summarise(b, m, 1, confidence)))  # fmt: skip
+    return out
+
+
+def _test(title: str, arrow: str, higher: bool, x: np.ndarray, y: np.ndarray,
+          ci_a: stats.MeanCI, ci_b: stats.MeanCI) -> dict[str, Any]:  # fmt: skip
+    welch, mwu = stats.welch_t_test(x, y), stats.mann_whitney_u(x, y)
+    diff = ci_a.mean - ci_b.mean
+    better = diff > 0 if higher else diff < 0
+    return {"measure": title, "arrow": arrow, "a": ci_a, "b": ci_b, "difference": diff,
+            "welch": welch, "mwu": mwu,
+            "verdict": stats.verdict(welch.p_value, better)}  # fmt: skip
+
+
+def answer(jobs: list[Job], n: int, confidence: float) -> list[dict[str, Any]]:
+    """The answer's rows: every comparison of :func:`comparisons` and measure of
+    :func:`compare`; a comparison whose A or B is not in the sweep gets one row saying so."""
+    rows = []
+    for what, a, b in comparisons(jobs, n):
+        if a is None or b is None:
+            rows.append({"comparison": what, "a": a, "b": b, "test": None})
+            continue
+        for test in compare(a, b, n, confidence):
+            rows.append({"comparison": what, "a": a, "b": b, "test": test})
+    return rows
+
+
+# -- the figure ------------------------------------------------------------------------------------
+
+
+def _base(job: Job) -> str:
+    """One colour per form and λ, the same for both readings (the paper's reading is dashed)."""
+    return study_label(job).removesuffix(" [paper]").removesuffix(" [gradient]")
+
+
+def episode_curve(job: Job, quantity: Quantity, n: int, confidence: float) -> np.ndarray:
+    """``[3, n]``: per episode 1..n, the mean over runs and its Student-t interval."""
+    data = plots.by_episode(job.rows, quantity.key, job.runs)[:, :n]
+    cis = [stats.mean_ci(data[:, e], confidence) for e in range(data.shape[1])]
+    return np.array([[c.mean, c.low, c.high] for c in cis]).T
+
+
+def draw(rows: list[dict[str, Any]], n: int, confidence: float) -> Any:
+    jobs = [r["job"] for r in rows]
+    homing = any(is_homing(j) for j in jobs)
+    quantities = curve_quantities(homing)
+    traces = list(dict.fromkeys(trace_of(j) for j in jobs))
+    bases = list(dict.fromkeys(_base(j) for j in jobs))
+    cmap = plt.get_cmap("tab10" if len(bases) <= 10 else "tab20")
+    window = max(1, n // 50)  # long runs: a running mean, or 500 noisy points hide the curves
+    height = max(3.8, 0.17 * len(rows) + 1.2) * len(quantities)  # room for every label
+    fig, axes = plt.subplots(len(quantities), len(traces) + 1, squeeze=False,
+                             figsize=(5 * len(traces) + 6, height))  # fmt: skip
+    for i, q in enumerate(quantities):
+        for k, trace in enumerate(traces):
+            ax = axes[i, k]
+            for job in (j for j in jobs if trace_of(j) == trace):
+                curve = episode_curve(job, q, n, confidence)
+                mean, low, high = (plots.smooth(c, window) for c in curve)
+                x = np.arange(1, len(mean) + 1)
+                colour = cmap(bases.index(_base(job)) % cmap.N)
+                ls = "--" if reading_name(job.cfg.algo) == "paper" and not job.is_lambda else "-"
+                ax.plot(x, mean, ls, lw=1.2, color=colour, label=study_label(job))
+                finite = np.isfinite(low) & np.isfinite(high)
+                ax.fill_between(x[finite], low[finite], high[finite], color=colour, alpha=0.12)
+            ax.set_title(f"{trace} traces" if i == 0 else "")
+            ax.set_xlabel("episode")
+            ax.set_ylabel(q.title + (f" (running mean of {window})" if window > 1 else ""))
+            ax.grid(True, alpha=0.3)
+            if i == 0:
+                ax.legend(fontsize=6)
+        ax = axes[i, -1]  # every algorithm's mean over episodes 1..n, best at the top
+        mine = sorted(rows, key=lambda r: r[q.key].mean if math.isfinite(r[q.key].mean)
+                      else math.inf, reverse=not q.higher)  # fmt: skip
+        for y, r in enumerate(mine):
+            ci, colour = r[q.key], cmap(bases.index(_base(r["job"])) % cmap.N)
+            if math.isfinite(ci.mean):
+                err = [[ci.mean - ci.low], [ci.high - ci.mean]] if math.isfinite(ci.low) else None
+                ax.errorbar([ci.mean], [y], xerr=err, fmt="o", color=colour, capsize=3, ms=4)
+        ax.set_yticks(range(len(mine)), [f"{r['algorithm']}  α₀={r['alpha0']:g}" for r in mine],
+                      fontsize=6)  # fmt: skip
+        ax.set_xlabel(f"{q.title}, mean over episodes 1–{n}")
+        ax.grid(True, axis="x", alpha=0.3)
+    fig.suptitle(f"Final comparison: each algorithm at its own best α₀, mean over runs ± "
+                 f"{100 * confidence:g} % Student-t CI (dashed: the paper's reading)")  # fmt: skip
+    fig.tight_layout()
+    return fig
+
+
+# -- the text --------------------------------------------------------------------------------------
+
+
+def _md(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _p(p: float) -> str:
+    return "–" if not math.isfinite(p) else (f"{p:.3f}" if p >= 0.001 else f"{p:.1e}")
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}" if math.isfinite(x) else "–"
+
+
+def study_seeds(jobs: list[Job]) -> tuple[str, set[int]]:
+    """The study's seeds line from its ``study_best.md`` (beside the CSV), and its seeds."""
+    for job in jobs:
+        src = choice(job).get("study_best")
+        md = Path(src).with_name("study_best.md") if src else None
+        if md is not None and md.is_file():
+            for line in md.read_text().splitlines():
+                if line.startswith("- seeds:"):
+                    return line.removeprefix("- seeds:").strip(), {
+                        int(s) for s in re.findall(r"seed=(\d+)", line)
+                    }
+    return "not recorded beside the study's table", set()
+
+
+def provenance(jobs: list[Job]) -> list[str]:
+    """The command, the commits, the seeds, and where the α₀ came from."""
+    parents = {j.path.parent for j in jobs}
+    sweep = parents.pop() / "multirun.yaml" if len(parents) == 1 else None
+    if sweep is not None and sweep.is_file():
+        task = OmegaConf.load(sweep).hydra.overrides.task
+        command = "homing-train -m " + " ".join(str(x) for x in task)
+    else:
+        overrides = jobs[0].path / ".hydra" / "overrides.yaml"
+        one = " ".join(OmegaConf.load(overrides)) if overrides.is_file() else "?"
+        command = f"homing-train {one} (one job's overrides)"
+    commits = sorted({str(j.results.get("commit", "not recorded")) for j in jobs})
+    seeds = sorted({(int(j.cfg.seed), j.runs) for j in jobs})
+    sources = sorted({str(choice(j).get("study_best", j.cfg.final.get("best"))) for j in jobs})
+    study_line, study = study_seeds(jobs)
+    lines = [
+        f"- command: `{command}`",
+        f"- jobs: {len(jobs)} in `{jobs[0].path.parent}`",
+        f"- commit: {', '.join(f'`{c}`' for c in commits)}"
+        + (" (they differ between jobs!)" if len(commits) > 1 else ""),
+        "- seeds: "
+        + "; ".join(f"seed={s} (env seeds {s * 10_007}..{s * 10_007 + r - 1})" for s, r in seeds),
+        f"- α₀ of each algorithm: its best on the study seeds ({study_line}), from "
+        + ", ".join(f"`{s}`" for s in sources),
+    ]
+    reused = {s for s, _ in seeds} & study
+    if reused:
+        lines.append(f"- **the final reuses the study's seed {sorted(reused)}: not fresh seeds**")
+    return lines
+
+
+def _ci(ci: stats.MeanCI) -> str:
+    return ci.format() if isinstance(ci, stats.MeanCI) else "–"
+
+
+def summary_lines(rows: list[dict[str, Any]], n: int, c: str) -> list[str]:
+    jobs = [r["job"] for r in rows]
+    homing = any(is_homing(j) for j in jobs)
+    quantities = (*curve_quantities(homing), SUCCESS)
+    starts = [s for s in STARTS if has_start(jobs, s)]
+    k = jobs[0].success_steps[-1]
+    head = ["algorithm", "α₀", "runs", *(f"{q.arrow} {q.title}, 1–{n} ± {c} CI" for q in
+            quantities), *(f"↑ after: home ≤ {k} steps, {STARTS[s]}" for s in starts),
+            "note"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for r in rows:
+        note = []
+        if r["edge"]:
+            note.append(f"**α₀ at the {r['edge']}**")
+        if r["status"] != "finished":
+            note.append(f"**{r['status']}**")
+        cells = [_md(r["algorithm"]), f"{r['alpha0']:g}", str(r["runs"]),
+                 *(_ci(r[q.key]) for q in quantities), *(_ci(r[AFTER[s].column]) for s in starts),
+                 "; ".join(note)]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def answer_lines(rows: list[dict[str, Any]], c: str) -> list[str]:
+    head = ["comparison (A vs B)", "measure", f"A ± {c} CI", f"B ± {c} CI", "A − B",
+            "Welch p", "Mann–Whitney p", 'verdict on "A is better"']  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    shown = set()
+    for r in rows:
+        a, b = r["a"], r["b"]
+        what = (f"{r['comparison']}: **{_md(a.label) if a else '–'}** vs "
+                f"**{_md(b.label) if b else '–'}**")  # fmt: skip
+        if r["comparison"] in shown:  # its further measures: the comparison is named once
+            what = ""
+        shown.add(r["comparison"])
+        t = r["test"]
+        if t is None:
+            missing = " and ".join(x for x, j in (("A", a), ("B", b)) if j is None)
+            lines.append(f"| {what} | {missing} not in this sweep | | | | | | not tested |")
+            continue
+        lines.append(f"| {what} | {t['arrow']} {_md(t['measure'])} | {t['a'].format()} | "
+                     f"{t['b'].format()} | {_g(t['difference'])} | {_p(t['welch'].p_value)} | "
+                     f"{_p(t['mwu'].p_value)} | {t['verdict']} |")  # fmt: skip
+    return lines
+
+
+def write_csvs(rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: Path) -> None:
+    keys = [k for k, v in rows[0].items() if isinstance(v, stats.MeanCI)]
+    with open(out / "final.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["algorithm", "trace", "folder", "status", "alpha0", "edge", "runs",
+                    *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")]])  # fmt: skip
+        for r in rows:
+            w.writerow([r["algorithm"], r["trace"], r["folder"], r["status"], r["alpha0"],
+                        r["edge"], r["runs"],
+                        *[x for k in keys
+                          for x in (r[k].mean, r[k].low, r[k].high, r[k].n)]])  # fmt: skip
+    with open(out / "final_answer.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["comparison", "a", "b", "measure", "a_mean", "a_low", "a_high", "a_n",
+                    "b_mean", "b_low", "b_high", "b_n", "difference", "welch_t", "welch_p",
+                    "mann_whitney_u", "mann_whitney_p", "verdict"])  # fmt: skip
+        for r in answers:
+            t = r["test"]
+            names = [r["a"].label if r["a"] else "", r["b"].label if r["b"] else ""]
+            if t is None:
+                w.writerow([r["comparison"], *names, *[""] * 14, "not tested"])
+                continue
+            w.writerow([r["comparison"], *names, t["measure"],
+                        t["a"].mean, t["a"].low, t["a"].high, t["a"].n,
+                        t["b"].mean, t["b"].low, t["b"].high, t["b"].n, t["difference"],
+                        t["welch"].statistic, t["welch"].p_value, t["mwu"].statistic,
+                        t["mwu"].p_value, t["verdict"]])  # fmt: skip
+
+
+#: under the answer table: how "best" was chosen and what the verdicts mean
+ANSWER_NOTE = (
+    "The α₀ of every algorithm was chosen on the study seeds; this comparison runs on fresh "
+    'seeds (above). "Best" is chosen on these final data, by the mean of the first measure '
+    "({first}) over runs, among the finished jobs: the best TD-conj over its forms, readings "
+    "and trace kinds, the best TD(λ) over λ and trace kinds. The paper-faithful hs is TD-conj "
+    "hs with accumulating traces and `reading=paper`; its control is TD(0.5) with the same "
+    "traces. Two-sided Welch t-test and Mann–Whitney U over runs (the run is the unit; after "
+    "learning, each run's share of its evaluation episodes, θ its own). Verdict (SPEC §6, from "
+    "Welch's p): **holds** only at p < 0.05, **reversed** where A is significantly worse, "
+    "**not significant** otherwise — with few runs a p above 0.05 is no evidence of equality."
+)
+
+
+def markdown(rows, answers, jobs, n, confidence, figure: str) -> str:
+    c = f"{100 * confidence:g} %"
+    first = curve_quantities(any(is_homing(j) for j in jobs))[0]
+    lines = ["# The final comparison: each algorithm at its own best α₀, on fresh seeds", "",
+             *provenance(jobs), ""]  # fmt: skip
+    edges = [r for r in rows if r["edge"]]
+    if edges:
+        lines += ["**Warning:** the best α₀ of " + ", ".join(
+            f"{r['algorithm']} ({r['alpha0']:g}, the {r['edge']})" for r in edges)
+            + " lies at the edge of its study grid: its optimum was not bracketed, so it may "
+            "run here at a step size that is not its best (extend its grid and rerun the "
+            "study).", ""]  # fmt: skip
+    unfinished = [r for r in rows if r["status"] != "finished"]
+    if unfinished:
+        names = "; ".join(f"{r['algorithm']} ({r['status']})" for r in unfinished)
+        lines += [f"**Not finished:** {names}. They take no part in choosing the best.", ""]
+    lines += ["## The answer", "", *answer_lines(answers, c), "",
+              ANSWER_NOTE.format(first=first.title), "",
+              "## Every algorithm", "", f"![final]({figure})", "",
+              f"Mean over runs of each run's mean over episodes 1–{n}, ± {c} Student-t CI over "
+              "runs; success shares (of episodes during learning; after learning, of each run's "
+              "evaluation episodes) with Wilson intervals over runs, which stay inside [0, 1]. "
+              "`final.csv` holds every cell's mean, interval and n.", "",
+              *summary_lines(rows, n, c), ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def write_final_report(
+    paths: Sequence[str | Path], out: str | Path | None = None, confidence: float = 0.95
+) -> Path:
+    """Draw ``final.png`` and write ``final.md``, ``final.csv`` and ``final_answer.csv``;
+    returns the path of ``final.md``."""
+    if not 0 < confidence < 1:
+        raise ReportError(f"--confidence must lie in (0, 1), got {confidence}")
+    jobs = load_runs(paths)
+    n = episodes_n(jobs)
+    out = Path(out) if out else jobs[0].path.parent / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    rows = summary_rows(jobs, n, confidence)
+    answers = answer(jobs, n, confidence)
+    fig = draw(rows, n, confidence)
+    fig.savefig(out / "final.png", dpi=110)
+    plt.close(fig)
+    write_csvs(rows, answers, out)
+    path = out / "final.md"
+    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png"))
+    return path
