@@ -426,10 +426,13 @@ def write_csvs(rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: P
     keys = [k for k, v in rows[0].items() if isinstance(v, stats.MeanCI)]
     with open(out / "final.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["algorithm", "trace", "folder", "status", "alpha0", "edge", "runs",
+        w.writerow(["algorithm", "trace", "folder", "status", "seed", "commit", "alpha0", "edge",
+                    "runs",
                     *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")]])  # fmt: skip
         for r in rows:
-            w.writerow([r["algorithm"], r["trace"], r["folder"], r["status"], r["alpha0"],
+            job = r["job"]
+            w.writerow([r["algorithm"], r["trace"], r["folder"], r["status"], int(job.cfg.seed),
+                        job.results.get("commit", "not recorded"), r["alpha0"],
                         r["edge"], r["runs"],
                         *[x for k in keys
                           for x in (r[k].mean, r[k].low, r[k].high, r[k].n)]])  # fmt: skip
@@ -437,18 +440,20 @@ def write_csvs(rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: P
         w = csv.writer(f)
         w.writerow(["comparison", "a", "b", "measure", "a_mean", "a_low", "a_high", "a_n",
                     "b_mean", "b_low", "b_high", "b_n", "difference", "welch_t", "welch_p",
-                    "mann_whitney_u", "mann_whitney_p", "verdict"])  # fmt: skip
+                    "mann_whitney_u", "mann_whitney_p", "verdict", "seeds", "commits"])  # fmt: skip
         for r in answers:
-            t = r["test"]
+            t, both = r["test"], [j for j in (r["a"], r["b"]) if j is not None]
             names = [r["a"].label if r["a"] else "", r["b"].label if r["b"] else ""]
+            commits = {str(j.results.get("commit", "?")) for j in both}
+            made = [" ".join(sorted({str(j.cfg.seed) for j in both})), " ".join(sorted(commits))]
             if t is None:
-                w.writerow([r["comparison"], *names, *[""] * 14, "not tested"])
+                w.writerow([r["comparison"], *names, *[""] * 14, "not tested", *made])
                 continue
             w.writerow([r["comparison"], *names, t["measure"],
                         t["a"].mean, t["a"].low, t["a"].high, t["a"].n,
                         t["b"].mean, t["b"].low, t["b"].high, t["b"].n, t["difference"],
                         t["welch"].statistic, t["welch"].p_value, t["mwu"].statistic,
-                        t["mwu"].p_value, t["verdict"]])  # fmt: skip
+                        t["mwu"].p_value, t["verdict"], *made])  # fmt: skip
 
 
 #: under the answer table: how "best" was chosen and what the verdicts mean

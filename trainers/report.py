@@ -15,6 +15,9 @@ run timings), ``fig8_returns.png`` (the fitted return curves of every algorithm)
 the random-start and kidnapped evaluations). Statistics: :mod:`.stats`; verdicts in SPEC §6's
 words ("holds" only at p < 0.05).
 
+Job folders of ``+experiment=param_study`` get the α-study report instead
+(:mod:`.study_report`), those of ``+experiment=final`` the final comparison (:mod:`.final_report`).
+
 This module is the command and its order of work; the parts: :mod:`.runs` (loading the job
 folders), :mod:`.measures` (what is compared, and its intervals), :mod:`.figures` (Fig. 5–9),
 :mod:`.tables` (``table.csv`` and ``report.md``).
