@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_module
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from torch_homing.config import register_configs
+from torch_homing.trainers.adapters import PlainAdapter
 from torch_homing.trainers.metrics import RunLogger, make_backend
 from torch_homing.trainers.train import train
 
@@ -100,7 +101,8 @@ def test_wandb_offline_run(tmp_path, monkeypatch):
     assert list(run.glob("run-*.wandb"))
     assert list((run / "files" / "media" / "images" / "plots").glob("learning_curves_*.png"))
     # what went in (wandb ships no reader of its offline records): the live run's summary
-    logger = RunLogger(tmp_path / "unit", 1, "wandb", homing=False, offline=True)
+    logger = RunLogger(tmp_path / "unit", 1, "wandb", columns=PlainAdapter.episode_columns,
+                       offline=True)  # fmt: skip
     row = {"run": 0, "episode": 1, "return": -7.0, "steps": 7, "success": 1}
     logger.log_episode({**row, **{c: 0.0 for c in logger.columns if c not in row}})
     results = {"evaluation": {"train_start": {"mean_steps": 5.0}}, "steps_per_second": 9.0}

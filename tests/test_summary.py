@@ -55,7 +55,7 @@ def test_summary_when_nothing_homed_and_for_a_stopped_run(tmp_path):
     stopped = summary_lines({"status": "interrupted", "completed": [3, 4]}, tmp_path)
     assert stopped[0].startswith("Training interrupted after [3, 4] episodes per run")
     assert f"resume={tmp_path}" in stopped[0]
-    goal = summary_lines({"evaluation": none_home}, tmp_path, homing=False)[0]
+    goal = summary_lines({"evaluation": none_home}, tmp_path, goal="the goal")[0]
     assert goal.startswith("Reached the goal in 0 %")
 
 

@@ -2,9 +2,9 @@
 
 No learning, the Gibbs part removed (ε-greedy only, ε = the last training ε unless set),
 θ = the mean of the runs' final θ. Measures: mean steps, and the share of episodes that reach
-home within 175 and 185 steps — from the training start and, for the homing env, from random
-starts and kidnapped (SPEC §6: from the training start, moved to a random free pose at step
-``eval.kidnap_step``; an episode that is home by then is never moved).
+home within 175 and 185 steps — from the training start and from the env adapter's other starts
+(the homing env's random starts and kidnapped ones; SPEC §6: from the training start, moved to a
+random free pose at step ``eval.kidnap_step``; an episode that is home by then is never moved).
 """
 
 from __future__ import annotations
@@ -16,15 +16,15 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from torch_homing import transforms
 from torch_homing.config import EvalTheta
 from torch_homing.conj import check_choice
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
-from torch_homing.trainers import homing as homing_hooks
 from torch_homing.trainers import vector
+from torch_homing.trainers.adapters import EnvAdapter, EvalMeasures
 
 
 def check_theta(theta: str) -> None:
@@ -39,15 +39,6 @@ def check_kidnap_step(step: int | None) -> None:
             f"eval.kidnap_step must be a step number >= 1 (or null: no kidnapped evaluation), "
             f"got {step!r}"
         )
-
-
-def _kidnapped(info: dict, done: np.ndarray) -> np.ndarray:
-    """Per env, whether this step moved it (from ``final_info`` where an episode ended)."""
-    moved = np.asarray(info.get("kidnapped", np.zeros(len(done))), dtype=bool).copy()
-    final = info.get("final_info", {})
-    if done.any() and "kidnapped" in final:
-        moved[done] = np.asarray(final["kidnapped"], dtype=bool)[done]
-    return moved
 
 
 def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
@@ -67,10 +58,11 @@ def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
 
 def run_episodes(
     envs, q: LinearQNetwork, epsilon: float, episodes: int, features_key: str, seed: int,
-    success_steps: list[int], homing: bool, transform=None,
+    success_steps: list[int], measures: EvalMeasures, transform=None,
 ) -> tuple[dict[str, float], list[dict[str, Any]]]:  # fmt: skip
     """Play ``episodes`` episodes split evenly over the envs (no bias towards short episodes).
 
+    ``measures`` sums the env's own columns (the env adapter's ``eval_measures``);
     ``transform`` (a ``torch_homing.transforms`` module) makes φ from the raw observation.
     """
     n = envs.num_envs
@@ -79,8 +71,7 @@ def run_episodes(
     policy = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=seed, device=q.weight.device)
     eps = torch.full((n,), epsilon, dtype=q.weight.dtype, device=q.weight.device)
     obs, _ = envs.reset(seed=[seed + i for i in range(n)])
-    steps, ret, pos2 = np.zeros(n), np.zeros(n), np.zeros(n)
-    moved = np.zeros(n, dtype=bool)  # kidnapped in this episode
+    steps, ret = np.zeros(n), np.zeros(n)
     rows: list[dict[str, Any]] = []
     while (finished < quota).any():
         with torch.no_grad():
@@ -92,24 +83,21 @@ def run_episodes(
         counting = finished < quota
         steps += counting
         ret += reward * counting
-        if homing:
-            pos2 += homing_hooks.step_info(info, done)["positional_error"] ** 2 * counting
-            moved |= _kidnapped(info, done)
+        measures.add(info, done, counting)
         for i in np.flatnonzero(done & counting):
-            rows.append(
-                {
-                    "env": int(i),
-                    "steps": int(steps[i]),
-                    "return": float(ret[i]),
-                    "success": int(terminated[i]),
-                    "positional_rms": float(np.sqrt(pos2[i] / steps[i])) if homing else None,
-                    "kidnapped": int(moved[i]),
-                }
-            )
+            rows.append({"env": int(i), "steps": int(steps[i]), "return": float(ret[i]),
+                         "success": int(terminated[i]), **measures.row(i, steps[i])})  # fmt: skip
             finished[i] += 1
         if (done & counting & (finished >= quota)).any():  # an env has just played its quota:
             vector.pause(envs, finished >= quota)  # it stops
-        steps[done], ret[done], pos2[done], moved[done] = 0, 0, 0, False
+        steps[done], ret[done] = 0, 0
+        measures.clear(done)
+    return {**_summary(rows, epsilon, success_steps), **measures.summary(rows)}, rows
+
+
+def _summary(rows: list[dict[str, Any]], epsilon: float, success_steps: list[int]
+             ) -> dict[str, float]:  # fmt: skip
+    """Mean steps and return, the success rate, and the share home within each step count."""
     success = np.array([r["success"] for r in rows])
     n_steps = np.array([r["steps"] for r in rows])
     summary = {"episodes": len(rows), "epsilon": epsilon, "mean_steps": float(n_steps.mean()),
@@ -120,15 +108,14 @@ def run_episodes(
                else None}  # fmt: skip
     for k in success_steps:
         summary[f"success_within_{k}"] = float((success & (n_steps <= k)).mean())
-    if homing:
-        summary["positional_rms"] = float(np.mean([r["positional_rms"] for r in rows]))
-        summary["kidnapped_share"] = float(np.mean([r["kidnapped"] for r in rows]))
-    return summary, rows
+    return summary
 
 
-def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> dict[str, Any]:
-    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``); write ``eval.json``,
-    ``eval_episodes.csv`` and TensorBoard scalars."""
+def evaluate(
+    cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device, adapter: EnvAdapter
+) -> dict[str, Any]:
+    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``) from each of the
+    env adapter's starts; write ``eval.json``, ``eval_episodes.csv`` and the logger's scalars."""
     ev = cfg.eval
     if ev.episodes <= 0:
         return {}
@@ -137,60 +124,38 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
         n0 = cfg.n0_epsilon * cfg.episodes
         epsilon = float(decay_schedule(cfg.epsilon0, n0, cfg.episodes))
     check_theta(ev.theta)
-    kidnap_step = ev.get("kidnap_step")
-    check_kidnap_step(kidnap_step)
+    check_kidnap_step(ev.get("kidnap_step"))
     if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ
         copies = max(1, min(cfg.runs, ev.episodes))
         q_eval = mean_network(q, copies)
     else:  # each run's own θ (its episodes are the rows whose env is that run)
         copies, q_eval = cfg.runs, q
-    homing = cfg.env.homing
-    feature_state = None
-    if homing and ev.theta == "mean":  # the mean θ goes with the mean σ̂²
-        feature_state = homing_hooks.mean_feature_state(train_envs)
-    elif homing:  # each run's θ with its own feature map
-        feature_state = [dict(s) for s in train_envs.call("feature_state")]
-    frozen = {"sigma2_freeze_after": 0} if homing else {}  # no learning: σ̂² stays fixed too
-    settings = {"train_start": frozen}
-    if homing and ev.random_starts and cfg.env.eval_kwargs:
-        settings["random_start"] = {
-            **frozen,
-            **OmegaConf.to_container(cfg.env.eval_kwargs, resolve=True),
-        }
-    if homing and kidnap_step is not None:  # from the training start, moved mid-episode
-        settings["kidnapped"] = {**frozen, "kidnap_step": int(kidnap_step)}
-    keys = vector.loop_keys(cfg.env)
-    if homing:  # the evaluation also reads whether an env was moved
-        keys["info_keys"] = (*keys["info_keys"], "kidnapped")
+    feature_state = adapter.eval_feature_state(train_envs, ev.theta)
     transform = transforms.from_config(cfg.env, train_envs.single_observation_space, device)
     results: dict[str, Any] = {}
     all_rows = []
-    for name, overrides in settings.items():
-        envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers, **keys,
+    for name, overrides in adapter.eval_starts(ev).items():
+        envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers, **adapter.eval_keys(),
                            **overrides)  # fmt: skip
         try:
             if feature_state is not None:
-                homing_hooks.freeze_features(envs, feature_state)
-            summary, rows = run_episodes(
-                envs,
-                q_eval,
-                epsilon,
-                ev.episodes,
-                cfg.env.features_key,
-                cfg.seed + 99_991,
-                list(ev.success_steps),
-                homing,
-                transform,
-            )
+                adapter.load_eval_state(envs, feature_state)
+            summary, rows = run_episodes(envs, q_eval, epsilon, ev.episodes,
+                                         cfg.env.features_key, cfg.seed + 99_991,
+                                         list(ev.success_steps), adapter.eval_measures(copies),
+                                         transform)  # fmt: skip
         finally:
             envs.close()
         results[name] = summary
         all_rows += [{"start": name, **r} for r in rows]
         logger.log_scalars(f"eval/{name}", {k: v for k, v in summary.items() if v is not None})
-    run_dir = Path(logger.run_dir)
+    _write(Path(logger.run_dir), results, all_rows)
+    return results
+
+
+def _write(run_dir: Path, results: dict[str, Any], rows: list[dict[str, Any]]) -> None:
     (run_dir / "eval.json").write_text(json.dumps(results, indent=2))
     with open(run_dir / "eval_episodes.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(all_rows[0]))
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(all_rows)
-    return results
+        writer.writerows(rows)

@@ -5,13 +5,17 @@ from __future__ import annotations
 import csv
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, get_args
+from typing import TYPE_CHECKING, Any, get_args
 
 import numpy as np
 import torch
 
 from torch_homing.config import LoggerBackend
+
+if TYPE_CHECKING:
+    from torch_homing.conj import ConjStep
 
 EPISODE_COLUMNS = [
     "run",
@@ -63,8 +67,22 @@ class EpisodeAccumulator:
         """One step's ``[4, runs]`` learner measures (in :attr:`LEARNER` order), where active."""
         self.learner.addcmul_(measures, active)
 
+    def add_step(
+        self, step: ConjStep, weight: torch.Tensor, trace_l1: torch.Tensor,
+        explored: torch.Tensor, reward: np.ndarray, info: dict[str, np.ndarray],
+        active: np.ndarray, active_t: torch.Tensor,
+    ) -> None:  # fmt: skip
+        """One step's outputs, summed where a run is active: the learner's (its
+        :class:`~torch_homing.conj.ConjStep`, the weight and the trace's L1 norm θ moved by,
+        whether the action explored) and the env's (reward, the env adapter's step measures).
+        ``active_t`` is ``active`` as the learner's float64 tensor."""
+        self.add_env(reward, active, info)
+        self.add_learner(torch.stack([
+            weight * step.td_error.abs() * trace_l1, explored,
+            step.lam, step.out_of_bounds | step.degenerate]), active_t)  # fmt: skip
+
     def add_env(self, reward: np.ndarray, active: np.ndarray, info: dict[str, np.ndarray]) -> None:
-        """One step's env measures (``info``: the homing env's step_info, or empty)."""
+        """One step's env measures (``info``: the env adapter's step_info, maybe empty)."""
         self.ret += reward * active
         self.steps += active
         if info:
@@ -115,6 +133,28 @@ class EpisodeAccumulator:
                 "lambda_out_of_bounds_share": learned["oob"][r] / steps,
             }
         return out
+
+
+def append_samples(
+    samples: dict[str, list[dict[str, float]]], runs: list[int], episode: np.ndarray,
+    steps: np.ndarray, alpha: np.ndarray, eps: np.ndarray, step: ConjStep,
+    action: torch.Tensor, explored: torch.Tensor, reward: np.ndarray, info: dict,
+) -> None:  # fmt: skip
+    """Append this step of each sampled run to its sample episode (:data:`SAMPLE_COLUMNS`);
+    ``episode`` is each run's episode being played, ``info`` the env adapter's sample_info."""
+    values = {k: getattr(step, k).tolist() for k in ("td_error", "lam", "lam_raw")}
+    action, explored = action.tolist(), explored.tolist()
+    for r in runs:
+        pose = info["pose"][r] if "pose" in info else (math.nan,) * 3
+        samples.setdefault(f"{r}:{episode[r]}", []).append({
+            "t": int(steps[r]), "alpha": float(alpha[r]), "epsilon": float(eps[r]),
+            "td_error": values["td_error"][r], "lambda": values["lam"][r],
+            "lambda_raw": values["lam_raw"][r], "action": action[r],
+            "explored": int(explored[r]), "reward": float(reward[r]),
+            "reactive": int(info["reactive"][r]) if "reactive" in info else 0,
+            "nrb": float(info["nrb"][r]) if "nrb" in info else math.nan,
+            "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]),
+        })  # fmt: skip
 
 
 LOGGER_BACKENDS: tuple[str, ...] = get_args(LoggerBackend)
@@ -226,7 +266,7 @@ class RunLogger:
         backend: str | bool = "tensorboard",
         write_csv: bool = True,
         rows: list[dict[str, Any]] | None = None,
-        homing: bool = True,
+        columns: Sequence[str] = EPISODE_COLUMNS,
         *,
         project: str = "torch-homing",
         offline: bool = False,
@@ -234,16 +274,13 @@ class RunLogger:
     ) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.runs, self.homing = runs, homing
+        self.runs = runs
         if isinstance(backend, bool):  # the old tensorboard=True/False
             backend = "tensorboard" if backend else "none"
         self.backend = backend
         kept = list(rows or [])
         self.rows: list[dict[str, Any]] = []
-        self.columns = [
-            c for c in EPISODE_COLUMNS
-            if homing or c not in ("positional_rms", "vectorial_rms", "reactive_share", "sigma2")
-        ]  # fmt: skip
+        self.columns = list(columns)  # the env adapter's episode_columns
         self.csv_path = self.run_dir / "episodes.csv" if write_csv else None
         if self.csv_path is not None:  # (re)written from the rows kept so far: a resume drops
             with open(self.csv_path, "w", newline="") as f:  # rows past the checkpoint

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -99,8 +100,10 @@ def trajectories(run_dir: Path, route: np.ndarray | None, bounds) -> plt.Figure 
     return fig
 
 
-def write_training_plots(run_dir: Path, logger, envs=None) -> list[Path]:
-    """Write ``plots/learning_curves.png`` (and ``plots/trajectories.png`` for the homing env)."""
+def write_training_plots(run_dir: Path, logger, arena: tuple[np.ndarray, Any] | None = None
+                         ) -> list[Path]:  # fmt: skip
+    """Write ``plots/learning_curves.png``, and ``plots/trajectories.png`` where the env has an
+    ``arena`` (its optimal route and walls: the env adapter's ``arena``)."""
     run_dir = Path(run_dir)
     out = run_dir / "plots"
     out.mkdir(exist_ok=True)
@@ -110,9 +113,8 @@ def write_training_plots(run_dir: Path, logger, envs=None) -> list[Path]:
     logger.add_figure("plots/learning_curves", fig)
     plt.close(fig)
     written.append(out / "learning_curves.png")
-    if envs is not None:
-        route = np.asarray(envs.call("route")[0])
-        bounds = envs.call("arena_bounds")[0]
+    if arena is not None:
+        route, bounds = arena
         fig = trajectories(run_dir, route, bounds)
         if fig is not None:
             fig.savefig(out / "trajectories.png", dpi=110)

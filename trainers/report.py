@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from torch_homing.trainers import study_report
+from torch_homing.trainers.adapters import adapter_for
 from torch_homing.trainers.figures import (
     fig5_learning,
     fig6_internals,
@@ -100,8 +101,8 @@ def write_report(
         f"Fig. 6: {lead.label}'s α, ε and exploration share per episode; δ_t and λ_t of a "
         "sample episode.",
     )
-    homing = bool(lead.cfg.env.get("homing", True))
-    if homing:
+    has_pose = adapter_for(lead.cfg.env).has_pose
+    if has_pose:
         figure(
             "fig7_trajectories",
             lambda: fig7_trajectories(lead),
@@ -127,7 +128,7 @@ def write_report(
     write_table_csv(table, out / "table.csv")
     best = best_lambda(jobs, first)
     tests = significance(lead, best, first) if best is not None and best is not lead else []
-    md = markdown_report(jobs, lead, best, table, tests, figures, out, first, confidence, homing)
+    md = markdown_report(jobs, lead, best, table, tests, figures, out, first, confidence, has_pose)
     (out / "report.md").write_text(md)
     return out / "report.md"
 

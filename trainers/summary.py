@@ -18,10 +18,9 @@ def _share(rate: float) -> str:
     return f"{100 * rate:.0f} %"
 
 
-def _evaluation_line(evaluation: dict[str, Any], homing: bool) -> str:
+def _evaluation_line(evaluation: dict[str, Any], goal: str) -> str:
     """``Reached home in 90 % of 10 evaluation episodes from the training start (median 197
     steps), in 70 % from random starts (median 240 steps).``"""
-    goal = "Reached home" if homing else "Reached the goal"
     parts = []
     for i, (name, ev) in enumerate(evaluation.items()):
         where = START_NAMES.get(name, f"from {name.replace('_', ' ')}")
@@ -31,7 +30,7 @@ def _evaluation_line(evaluation: dict[str, Any], homing: bool) -> str:
         share = _share(ev["success_rate"])
         of = f" of {ev['episodes']} evaluation episodes" if i == 0 else ""
         parts.append(f"{share}{of} {where} ({steps})")
-    return f"{goal} in " + ", in ".join(parts) + "."
+    return f"Reached {goal} in " + ", in ".join(parts) + "."
 
 
 def _curve(run_dir: Path, block: int = 10) -> str | None:
@@ -69,8 +68,9 @@ def _tensorboard() -> str:
     return f"{_shown(Path(sys.executable))} -m tensorboard.main"
 
 
-def summary_lines(results: dict[str, Any], run_dir: Path, homing: bool = True) -> list[str]:
-    """The closing summary of a training run, as lines of plain text.
+def summary_lines(results: dict[str, Any], run_dir: Path, goal: str = "home") -> list[str]:
+    """The closing summary of a training run, as lines of plain text; ``goal`` is what an
+    episode that terminates reached (the env adapter's ``goal``).
 
     Example:
         >>> results = {"status": "finished", "completed": [100, 100], "evaluation": {
@@ -88,7 +88,7 @@ def summary_lines(results: dict[str, Any], run_dir: Path, homing: bool = True) -
                      f"resume={_shown(run_dir)}.")  # fmt: skip
     evaluation = results.get("evaluation") or {}
     if evaluation:
-        lines.append(_evaluation_line(evaluation, homing))
+        lines.append(_evaluation_line(evaluation, goal))
     elif status == "finished":
         lines.append("No after-learning evaluation (eval.episodes=0).")
     curve = _curve(run_dir)
@@ -105,9 +105,9 @@ def summary_lines(results: dict[str, Any], run_dir: Path, homing: bool = True) -
     return lines
 
 
-def print_summary(results: dict[str, Any], run_dir: Path, homing: bool = True) -> list[str]:
+def print_summary(results: dict[str, Any], run_dir: Path, goal: str = "home") -> list[str]:
     """Print the summary to stdout and keep it as ``summary.txt`` in the run folder."""
-    lines = summary_lines(results, run_dir, homing)
+    lines = summary_lines(results, run_dir, goal)
     text = "\n".join(lines)
     print(text, flush=True)
     if Path(run_dir).is_dir():

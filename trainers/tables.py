@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from torch_homing.trainers import plots, stats
+from torch_homing.trainers.adapters import adapter_for
 from torch_homing.trainers.measures import (
     MEASURES,
     OTHER_STARTS,
@@ -121,7 +122,7 @@ def _settings(job: Job) -> str:
     if c.get("feature_centering", False):
         parts.append("centred features")
     parts.append(f"eval θ={c.eval.get('theta', 'mean')}")
-    if c.env.get("homing", True) and c.eval.get("kidnap_step") is not None:
+    if adapter_for(c.env).can_kidnap and c.eval.get("kidnap_step") is not None:
         parts.append(f"kidnapped at step {c.eval.kidnap_step}")
     return ", ".join(parts)
 
@@ -257,7 +258,7 @@ def _run_set_section(jobs: list[Job]) -> list[str]:
 def markdown_report(
     jobs: list[Job], lead: Job, best: Job | None, table: list[dict[str, Any]],
     tests: list[dict[str, Any]], figures: dict[str, tuple[Path, str]], out: Path, first: int,
-    confidence: float, homing: bool,
+    confidence: float, has_pose: bool,
 ) -> str:  # fmt: skip
     """The text of ``report.md``: the jobs, the figures, the table, the tests, each run set."""
     lines = ["# TD-conj against TD(λ): the paper's sections 5–6 for this world", ""]
@@ -265,7 +266,7 @@ def markdown_report(
     lines += ["## Figures", ""]
     for name, (path, caption) in figures.items():
         lines += [f"![{name}]({path.relative_to(out)})", "", caption, ""]
-    if not homing:
+    if not has_pose:
         lines += ["No Fig. 7 (a–c): this env has no GPS pose.", ""]
     lines += _table_lines(jobs, table, first, f"{100 * confidence:g} %")
     lines += _tests_lines(lead, best, tests, first, confidence)

@@ -2,15 +2,17 @@
 
 One Hydra app for every algorithm: ``homing-train algo=td_conj_fr``,
 ``homing-train algo=sarsa_lambda algo.lam=0.8 runs=10 episodes=500``. ``runs`` independent agents
-learn side by side as one batch (own parameters, traces, episode counters and envs). The loop
-below reads top to bottom: act, step, learn, log, checkpoint.
+learn side by side as one batch (own parameters, traces, episode counters and envs).
+:func:`train` reads top to bottom: build, start or resume, loop, evaluate; :meth:`Loop.step`
+too: act, step, learn, log, then :meth:`Loop.checkpoint_or_stop`. Everything a checkpoint
+holds is one :class:`~torch_homing.trainers.state.TrainState`; the env's own measures come from
+its adapter (:mod:`~torch_homing.trainers.adapters`).
 """
 
 from __future__ import annotations
 
 import functools
 import logging
-import math
 import signal
 import sys
 import time
@@ -24,22 +26,16 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from torch_homing import transforms
 from torch_homing.config import ConfigError, register_configs, validate
-from torch_homing.loss import DivergenceError, TDConjLoss, reading_parts
-from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
-from torch_homing.qnet import LinearQNetwork
-from torch_homing.trainers import homing as homing_hooks
+from torch_homing.loss import DivergenceError
 from torch_homing.trainers import study, vector
+from torch_homing.trainers.adapters import EnvAdapter, adapter_for
+from torch_homing.trainers.agent import Agent, EpisodeValues, Schedule
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
     config_fingerprint,
-    get_states,
-    load_checkpoint,
     resume_folder,
-    save_checkpoint,
-    set_states,
 )
 from torch_homing.trainers.evaluate import evaluate
 from torch_homing.trainers.launch import (
@@ -49,7 +45,8 @@ from torch_homing.trainers.launch import (
     schema_defaults,
     source_commit,
 )
-from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger
+from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger, append_samples
+from torch_homing.trainers.state import TrainState
 from torch_homing.trainers.summary import print_summary
 
 log = logging.getLogger("torch_homing.train")
@@ -96,282 +93,268 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Train ``cfg.runs`` agents for ``cfg.episodes`` episodes each, evaluate, return results."""
     run_dir = Path(run_dir)
     validate(cfg)  # every range and choice, now, not after hours of training
-    resume = cfg.resume
-    if resume == "auto":  # a sweep restarted in its own folder: each job goes on where it was
-        if status := finished_status(run_dir):
-            log.info("resume=auto: %s already %s; nothing to do", run_dir, status)
-            return _read_json(run_dir / "results.json")
-        resume = run_dir if (run_dir / CHECKPOINT_NAME).is_file() else None
-    elif resume is not None and _other_folder(resume, run_dir):
-        log.warning("resume=%s continues in another folder, %s: the history logged before the "
-                    "checkpoint (TensorBoard events, samples) stays in %s", resume, run_dir,
-                    resume_folder(resume))  # fmt: skip
+    if cfg.resume == "auto" and (status := finished_status(run_dir)):
+        log.info("resume=auto: %s already %s; nothing to do", run_dir, status)
+        return _read_json(run_dir / "results.json")
+    resume = _resume_source(cfg.resume, run_dir)
     device = resolve_device(cfg.device)
-    dtype = getattr(torch, cfg.dtype)
-    runs, episodes = cfg.runs, cfg.episodes
-    parts = reading_parts(cfg.algo.get("reading", "gradient"), cfg.algo.get("lambda_from"),
-                          cfg.algo.get("update_rows"))  # fmt: skip
     torch.manual_seed(cfg.seed)
     # Per-step tensors are tiny: extra intra-op threads only spin against the renderer and
     # other jobs (2 processes on 2 cores ran 6x slower with torch's default threads).
     torch.set_num_threads(cfg.torch_threads)
-    homing, fkey = cfg.env.homing, cfg.env.features_key
 
-    # -- the world, the learner, the policy -------------------------------------------------
-    envs = vector.make(cfg.env, runs, cfg.vector, cfg.vector_workers, **vector.loop_keys(cfg.env))
-    # with worker processes the envs take a' and step while the learner updates (Sarsa's a'
-    # comes from the pre-update θ, so the results are the same as one after the other)
-    pipelined = cfg.pipeline and vector.can_step_async(envs)
-    n_actions = int(envs.single_action_space.n)
-    # φ(s): the env's own features, or a transform of its raw observation (env.features)
-    phi = transforms.from_config(cfg.env, envs.single_observation_space, device)
-    space = envs.single_observation_space
-    n_features = (
-        phi.n_features if phi is not None else int(np.prod(vector.observation(space, fkey).shape))
-    )
-    q = LinearQNetwork(n_features, n_actions, runs, bias=cfg.bias, dtype=dtype, device=device,
-                       center=cfg.feature_centering,
-                       center_bias=cfg.centering_bias)  # fmt: skip
-    # θ moves by step_weight × the step: each run's α_ep is its step_weight (alpha=1.0)
-    loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
-                      bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
-                      alpha=1.0, reading=cfg.algo.get("reading", "gradient"),
-                      lambda_from=parts[0], update_rows=parts[1])  # fmt: skip
-    policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
+    # -- the world, the learner, the policy, the state of the loop (fresh or resumed) --------
+    adapter = adapter_for(cfg.env)  # the env's own measures, hooks and evaluations
+    envs = vector.make(cfg.env, cfg.runs, cfg.vector, cfg.vector_workers, **adapter.loop_keys())
+    agent = Agent.build(cfg, envs, device)
+    schedule = Schedule.from_config(cfg)
+    state = _start(cfg, agent, envs, schedule, resume)
+    lc = cfg.logger
+    logger = RunLogger(run_dir, cfg.runs, lc.backend, lc.csv, state.rows, adapter.episode_columns,
+                       project=lc.project, offline=lc.offline,
+                       tracking_uri=lc.tracking_uri)  # fmt: skip
+    state.rows = logger.rows  # the logger appends each finished episode's row
+    state.started = time.perf_counter()
 
-    # α_ep and ε_ep of every episode number (from 1), looked up per run; α₀ is per run (a study)
-    numbers = torch.arange(1, episodes + 2)
-    alpha0 = study.run_alpha0(cfg)
-    alpha_table = study.alpha_table(cfg)  # [EP + 1, runs]
-    epsilon_table = decay_schedule(cfg.epsilon0, cfg.n0_epsilon * episodes, numbers).numpy()
-
-    def alpha_of(ep: np.ndarray) -> np.ndarray:  # ep: the episode being played, from 1
-        return alpha_table[np.minimum(ep, episodes + 1) - 1, np.arange(runs)]
-
-    def epsilon_of(ep: np.ndarray) -> np.ndarray:
-        return epsilon_table[np.minimum(ep, episodes + 1) - 1]
-
-    def features(array: np.ndarray) -> torch.Tensor:
-        x = torch.as_tensor(array, device=device)
-        return (phi.features(x) if phi is not None else x).to(dtype).reshape(runs, n_features)
-
-    def act(u: torch.Tensor, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        with torch.no_grad():
-            return policy(q.values(u), torch.as_tensor(eps, device=device, dtype=dtype))
-
-    # -- state of the loop: fresh, or from a checkpoint --------------------------------------
-    fp = fingerprint(cfg, n_features, n_actions)
-    completed = np.zeros(runs, dtype=np.int64)  # episodes finished, per run
-    diverged_at = np.zeros(runs, dtype=np.int64)  # a study's run stopped in this episode (0: not)
-    acc = EpisodeAccumulator(runs, device)
-    total_steps, wall_before = 0, 0.0
-    samples: dict[str, list[dict[str, float]]] = {}
-    rows: list[dict[str, Any]] = []
-    obs, _ = envs.reset(seed=study.run_seeds(cfg))
-    feats = features(vector.observation(obs, fkey))
-    if resume:
-        ckpt = load_checkpoint(resume, fp, schema_defaults())
-        q.load_state_dict(ckpt["q"])
-        loss.load_state_dict(ckpt["loss"])
-        policy.set_rng_state(ckpt["policy_rng"])
-        torch.set_rng_state(ckpt["torch_rng"])
-        set_states(envs, ckpt["env_states"])
-        feats = ckpt["features"].to(device=device, dtype=dtype)
-        action, explored = ckpt["action"].to(device), ckpt["explored"].to(device)
-        completed = np.asarray(ckpt["completed"], dtype=np.int64)
-        diverged_at = np.asarray(ckpt.get("diverged_at", diverged_at), dtype=np.int64)
-        total_steps, wall_before = ckpt["total_steps"], ckpt["wall_time"]
-        samples, rows = ckpt["samples"], ckpt["rows"]
-        acc.load_state(ckpt["accumulator"], time.perf_counter(), ckpt["episode_elapsed"])
-        log.info("resumed from %s at %s episodes per run", resume, completed.tolist())
-        if (completed >= episodes).any():
-            vector.pause(envs, completed >= episodes)
-    else:
-        acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
-        action, explored = act(q.net_input(feats), epsilon_of(completed + 1))
-    logger = RunLogger(run_dir, runs, cfg.logger.backend, cfg.logger.csv, rows, homing,
-                       project=cfg.logger.project, offline=cfg.logger.offline,
-                       tracking_uri=cfg.logger.tracking_uri)  # fmt: skip
-    sample_eps = {e if e > 0 else (episodes if e == -1 else max(1, episodes // 2))
-                  for e in cfg.logger.sample_episodes}  # fmt: skip
-    sample_runs = {r for r in cfg.logger.sample_runs if r < runs}
-    t0 = time.perf_counter()
-
-    def checkpoint() -> Path:
-        now = time.perf_counter()
-        return save_checkpoint(run_dir / CHECKPOINT_NAME, {
-            "fingerprint": fp, "config": OmegaConf.to_container(cfg, resolve=True),
-            "q": q.state_dict(), "loss": loss.state_dict(),
-            "policy_rng": policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
-            "env_states": get_states(envs), "features": feats.cpu(),
-            "action": action.cpu(), "explored": explored.cpu(), "completed": completed.tolist(),
-            "diverged_at": diverged_at.tolist(), "total_steps": total_steps,
-            "wall_time": wall_before + now - t0,
-            "samples": samples, "rows": logger.rows, "accumulator": acc.state(),
-            "episode_elapsed": (now - acc.start_time).tolist(),
-        })  # fmt: skip
-
-    stop = {"signal": None}
-
-    def on_signal(signum, _frame):
-        stop["signal"] = signal.Signals(signum).name
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    progress = _progress(cfg, runs * episodes, int(completed.sum()))
-    next_checkpoint = _next_multiple(completed.min(), cfg.checkpoint_every)
-    status = "finished"
-    checkpoint_every, stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
-    in_study = study.is_study(cfg)
-    in_flight = False  # the envs are already stepping with `action` (sent before learning)
-    u = q.net_input(feats)  # Q's input for s: φ (centred) and the bias input
-    stale = True  # the per-run α_ep, ε_ep and active runs change only where an episode ends
+    # -- the loop: act, step, learn, log, checkpoint -----------------------------------------
     try:
-        while (completed < episodes).any():
-            if stale:
-                stale, active = False, completed < episodes
-                alpha, eps = alpha_of(completed + 1), epsilon_of(completed + 1)
-                weight = torch.as_tensor(alpha * active, device=device, dtype=dtype)
-                eps_t = torch.as_tensor(eps, device=device, dtype=dtype)
-                active_t = torch.as_tensor(active, device=device, dtype=torch.float64)
-
-            # -- act in the world; s' is the final observation where an episode ended ---------
-            if in_flight:
-                obs, reward, terminated, truncated, info = envs.step_wait()
-            else:
-                obs, reward, terminated, truncated, info = envs.step(action.cpu().numpy())
-            done = terminated | truncated
-            next_feats = features(vector.final_observation(obs, info, done, fkey))
-            u_next = q.net_input(next_feats)
-            with torch.no_grad():
-                next_values = q.values(u_next)
-                if not torch.isfinite(next_values).all():
-                    bad = (~torch.isfinite(next_values)).any(-1).nonzero().flatten().tolist()
-                    raise DivergenceError(f"θ became non-finite for runs {bad}")
-                next_action, next_explored = policy(next_values, eps_t)
-            # a' is the next action unless an episode ended (its run starts afresh below, from
-            # the updated θ): then send it now, and learn while the envs step
-            in_flight = pipelined and not done.any() and stop["signal"] is None
-            if in_flight:
-                envs.step_async(next_action.cpu().numpy())
-
-            # -- learn: one TD-conj step per run, θ in place (a frozen run has weight 0) ------
-            step = loss.step_(
-                u, action, torch.as_tensor(reward, device=device, dtype=dtype),
-                torch.as_tensor(terminated, device=device), torch.as_tensor(done, device=device),
-                next_values, next_action, weight,
-            )  # fmt: skip
-            if in_study:  # a diverging α is a result of the study: its run stops, the rest go on
-                gone = study.diverged_runs(q.theta, cfg.study.divergence_bound) & active
-                if gone.any():
-                    study.freeze_runs(q, loss, gone)
-                    diverged_at[gone], completed[gone] = completed[gone] + 1, episodes
-                    active = completed < episodes
-                    stale = True  # the stopped runs' weight is 0 from the next step on
-                    if not in_flight:  # (else its env is paused when the next run finishes)
-                        vector.pause(envs, ~active)
-                    log.warning("runs %s diverged (alpha0 %s): stopped", np.flatnonzero(gone)
-                                .tolist(), alpha0[gone].tolist())  # fmt: skip
-            total_steps += 1
-            q.observe_features(feats, active_t)
-
-            # -- measure: sums per run, read where an episode ends ----------------------------
-            step_info = homing_hooks.step_info(info, done) if homing else {}
-            acc.add_env(reward, active, step_info)
-            acc.add_learner(torch.stack([
-                weight * step.td_error.abs() * loss.applied_trace_l1(), explored,
-                step.lam, step.out_of_bounds | step.degenerate]), active_t)  # fmt: skip
-            if sampling := [r for r in sample_runs if active[r] and completed[r] + 1 in sample_eps]:
-                if homing:
-                    step_info["nrb"] = vector.final_observation(obs, info, done, "nrb").reshape(-1)
-                _sample(samples, sampling, completed, acc.steps, alpha, eps, step, action,
-                        explored, reward, step_info)  # fmt: skip
-
-            # -- episode ends: log the row, start the next episode with its own ε -------------
-            ended = done & active
-            if ended.any():
-                now = time.perf_counter()
-                sigma2 = homing_hooks.sigma2(envs) if homing else [math.nan] * runs
-                for r, measures in acc.rows(np.flatnonzero(ended), now).items():
-                    ep = int(completed[r]) + 1
-                    row = {"run": r, "episode": ep, "success": int(terminated[r]),
-                           "alpha": float(alpha[r]), "alpha0": float(alpha0[r]),
-                           "epsilon": float(eps[r]),
-                           "sigma2": float(sigma2[r]), "total_steps": total_steps,
-                           **measures}  # fmt: skip
-                    logger.log_episode(row)
-                    if f"{r}:{ep}" in samples:
-                        logger.log_sample_episode(r, ep, samples.pop(f"{r}:{ep}"))
-                    progress.update(1)
-                    progress.set_postfix(
-                        run=r,
-                        ret=f"{row['return']:.1f}",
-                        steps=row["steps"],
-                        sps=f"{total_steps / max(now - t0, 1e-9):.0f}",
-                    )
-                completed[ended] += 1
-                stale = True  # α_ep, ε_ep and the active runs change
-                acc.reset(ended, now)
-                q.end_episode(torch.as_tensor(ended, device=device))
-                if (completed[ended] >= episodes).any():  # a run is done: its env stops
-                    vector.pause(envs, completed >= episodes)  # (the evaluation's reset wakes it)
-            if done.any():  # the reset observation where an episode ended
-                feats = features(vector.observation(obs, fkey))
-                u = q.net_input(feats)
-                fresh_action, fresh_explored = act(
-                    u, epsilon_of(np.minimum(completed + 1, episodes))
-                )
-                done_t = torch.as_tensor(done, device=device)
-                action = torch.where(done_t, fresh_action, next_action)
-                explored = torch.where(done_t, fresh_explored, next_explored)
-            else:
-                feats, u = next_feats, u_next
-                action, explored = next_action, next_explored
-
-            # -- checkpoint, stop -------------------------------------------------------------
-            if checkpoint_every and completed.min() >= next_checkpoint:
-                checkpoint()
-                next_checkpoint = _next_multiple(completed.min(), checkpoint_every)
-            if stop["signal"] is not None and not in_flight:  # else stop after the next step
-                raise TrainingStopped(stop["signal"])
-            if stop_after is not None and completed.min() >= stop_after:
-                raise TrainingStopped(f"stop_after_episodes={stop_after}")
-    except TrainingStopped as why:
-        path = checkpoint()
-        status = "interrupted"
-        log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path, run_dir)
-    except DivergenceError as err:
-        status = "diverged"
-        log.error("DivergenceError: %s. %s", err, _divergence_advice(cfg, run_dir, completed))
+        status = Loop(cfg, agent, envs, state, schedule, logger, adapter, run_dir).run()
+    except DivergenceError:
+        logger.close()
+        envs.close()
         raise
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        progress.close()
-        if status != "finished":
-            logger.close()
-            envs.close()
+    path = run_dir / CHECKPOINT_NAME
+    if status == "finished":
+        state.save(path)
+    results = _results(cfg, state, status, path)
 
-    path = run_dir / CHECKPOINT_NAME if status == "interrupted" else checkpoint()
-    wall = wall_before + time.perf_counter() - t0
-    results = {"status": status, "total_steps": total_steps, "wall_time": wall,
-               "steps_per_second": total_steps / max(wall, 1e-9),  # over every session
-               "checkpoint": str(path), "completed": completed.tolist(),
-               "commit": source_commit(),
-               **({"diverged_at": diverged_at.tolist()} if in_study else {})}  # fmt: skip
-    if status == "interrupted":
-        _write_json(run_dir / "results.json", results)
-        return results
-    results["evaluation"] = evaluate(cfg, q, envs, logger, device)
-    if cfg.logger.plots:
-        from torch_homing.trainers.plots import write_training_plots
+    # -- after learning: evaluation, plots, the logger's summary -----------------------------
+    if status == "finished":
+        results["evaluation"] = evaluate(cfg, agent.q, envs, logger, device, adapter)
+        if cfg.logger.plots:
+            from torch_homing.trainers.plots import write_training_plots
 
-        write_training_plots(run_dir, logger, envs if homing else None)
-    logger.log_scalars("train", {"wall_time": wall, "total_steps": total_steps})
-    logger.log_hparams(cfg, results)
+            write_training_plots(run_dir, logger, adapter.arena(envs))
+        logger.log_scalars("train", {"wall_time": results["wall_time"],
+                                     "total_steps": state.total_steps})  # fmt: skip
+        logger.log_hparams(cfg, results)
     logger.close()
     envs.close()
     _write_json(run_dir / "results.json", results)
     return results
+
+
+def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> TrainState:
+    """A fresh state at the envs' first observations, or the one saved at ``resume``."""
+    runs = cfg.runs
+    obs, _ = envs.reset(seed=study.run_seeds(cfg))
+    state = TrainState(
+        agent.q, agent.loss, agent.policy, envs, EpisodeAccumulator(runs, agent.device),
+        fingerprint(cfg, agent.n_features, agent.n_actions),
+        OmegaConf.to_container(cfg, resolve=True),
+        features=agent.features(vector.observation(obs, cfg.env.features_key)),
+        completed=np.zeros(runs, dtype=np.int64),  # episodes finished, per run
+        diverged_at=np.zeros(runs, dtype=np.int64),  # a study's run stopped in this episode
+    )  # fmt: skip
+    if resume:
+        state.load(resume, schema_defaults())
+        log.info("resumed from %s at %s episodes per run", resume, state.completed.tolist())
+        if (state.completed >= cfg.episodes).any():
+            vector.pause(envs, state.completed >= cfg.episodes)
+    else:
+        state.acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
+        u = agent.q.net_input(state.features)
+        state.action, state.explored = agent.act(u, schedule.epsilon(state.completed + 1))
+    return state
+
+
+class Loop:
+    """One session of the training loop over a :class:`TrainState`.
+
+    :meth:`step` is one step of every run: act in the world, learn, measure, log the episodes
+    that ended; :meth:`checkpoint_or_stop` follows each step. With worker processes the envs
+    take a′ and step while the learner updates (Sarsa's a′ comes from the pre-update θ, so the
+    results are the same as one after the other).
+    """
+
+    def __init__(self, cfg: DictConfig, agent: Agent, envs, state: TrainState,
+                 schedule: Schedule, logger: RunLogger, adapter: EnvAdapter,
+                 run_dir: Path) -> None:  # fmt: skip
+        self.cfg, self.agent, self.envs, self.state = cfg, agent, envs, state
+        self.schedule, self.logger, self.adapter, self.run_dir = schedule, logger, adapter, run_dir
+        self.episodes, self.fkey = cfg.episodes, cfg.env.features_key
+        self.pipelined = cfg.pipeline and vector.can_step_async(envs)
+        self.in_study = study.is_study(cfg)
+        self.sample_eps = {e if e > 0 else (cfg.episodes if e == -1 else max(1, cfg.episodes // 2))
+                           for e in cfg.logger.sample_episodes}  # fmt: skip
+        self.sample_runs = {r for r in cfg.logger.sample_runs if r < cfg.runs}
+        self.progress = _progress(cfg, cfg.runs * cfg.episodes, int(state.completed.sum()))
+        self.next_checkpoint = _next_multiple(state.completed.min(), cfg.checkpoint_every)
+        self.in_flight = False  # the envs are already stepping with state.action
+        self.u = agent.q.net_input(state.features)  # Q's input for s: φ (centred), bias input
+        self.values: EpisodeValues | None = None  # None: an episode ended, look them up again
+        self.signal: str | None = None
+
+    def run(self) -> str:
+        """Step until every run has played its episodes (``finished``) or a signal or
+        ``stop_after_episodes`` stops it (``interrupted``, the state saved)."""
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            while self.state.running(self.episodes):
+                self.step()
+                self.checkpoint_or_stop()
+        except TrainingStopped as why:
+            path = self.state.save(self.run_dir / CHECKPOINT_NAME)
+            log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path,
+                        self.run_dir)  # fmt: skip
+            return "interrupted"
+        except DivergenceError as err:
+            advice = _divergence_advice(self.cfg, self.run_dir, self.state.completed)
+            log.error("DivergenceError: %s. %s", err, advice)
+            raise
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+            self.progress.close()
+        return "finished"
+
+    def step(self) -> None:
+        s, agent = self.state, self.agent
+        if self.values is None:
+            self.values = self.schedule.at(s.completed, agent.device, agent.dtype)
+        ep = self.values
+
+        # -- act in the world; s' is the final observation where an episode ended -------------
+        if self.in_flight:
+            obs, reward, terminated, truncated, info = self.envs.step_wait()
+        else:
+            obs, reward, terminated, truncated, info = self.envs.step(s.action.cpu().numpy())
+        done = terminated | truncated
+        next_feats = agent.features(vector.final_observation(obs, info, done, self.fkey))
+        u_next, next_values, next_action, next_explored = agent.look_ahead(next_feats, ep.eps_t)
+        # a' is the next action unless an episode ended (its run starts afresh below, from the
+        # updated θ): then send it now, and learn while the envs step
+        self.in_flight = self.pipelined and not done.any() and self.signal is None
+        if self.in_flight:
+            self.envs.step_async(next_action.cpu().numpy())
+
+        # -- learn: one TD-conj step per run, θ in place (a frozen run has weight 0) ----------
+        step = agent.learn(self.u, s.action, reward, terminated, done, next_values, next_action,
+                           ep.weight)  # fmt: skip
+        active = self._stop_diverged(ep.active) if self.in_study else ep.active
+        s.total_steps += 1
+        agent.q.observe_features(s.features, ep.active_t)
+
+        # -- measure: sums per run, read where an episode ends --------------------------------
+        measures = self.adapter.step_info(info, done)
+        s.acc.add_step(step, ep.weight, agent.loss.applied_trace_l1(), s.explored, reward,
+                       measures, active, ep.active_t)  # fmt: skip
+        episode = s.completed + 1
+        if sampling := [r for r in self.sample_runs if active[r] and episode[r] in self.sample_eps]:
+            append_samples(s.samples, sampling, episode, s.acc.steps, ep.alpha, ep.eps, step,
+                           s.action, s.explored, reward,
+                           self.adapter.sample_info(obs, info, done, measures))  # fmt: skip
+
+        # -- episode ends: log the rows; s ← s', a ← a' (a fresh a where an episode ended) ----
+        ended = done & active
+        if ended.any():
+            self._end_episodes(ended, terminated, ep)
+        self._advance(obs, done, next_feats, u_next, next_action, next_explored)
+
+    def _stop_diverged(self, active: np.ndarray) -> np.ndarray:
+        """A diverging α is a result of the study: its run stops, the rest go on."""
+        s, q = self.state, self.agent.q
+        gone = study.diverged_runs(q.theta, self.cfg.study.divergence_bound) & active
+        if not gone.any():
+            return active
+        study.freeze_runs(q, self.agent.loss, gone)
+        s.diverged_at[gone], s.completed[gone] = s.completed[gone] + 1, self.episodes
+        active = s.completed < self.episodes
+        self.values = None  # the stopped runs' weight is 0 from the next step on
+        if not self.in_flight:  # (else its env is paused when the next run finishes)
+            vector.pause(self.envs, ~active)
+        log.warning("runs %s diverged (alpha0 %s): stopped", np.flatnonzero(gone).tolist(),
+                    self.schedule.alpha0[gone].tolist())  # fmt: skip
+        return active
+
+    def _end_episodes(self, ended: np.ndarray, terminated: np.ndarray, ep: EpisodeValues) -> None:
+        """Log each ended episode's row (and its sample episode); the runs' next episodes
+        start with their own α_ep and ε_ep, and a finished run's env stops."""
+        s, now = self.state, time.perf_counter()
+        extra = self.adapter.episode_info(self.envs)  # the homing env: each run's σ̂²
+        for r, measures in s.acc.rows(np.flatnonzero(ended), now).items():
+            episode = int(s.completed[r]) + 1
+            row = {"run": r, "episode": episode, "success": int(terminated[r]),
+                   "alpha": float(ep.alpha[r]), "alpha0": float(self.schedule.alpha0[r]),
+                   "epsilon": float(ep.eps[r]), **{k: float(v[r]) for k, v in extra.items()},
+                   "total_steps": s.total_steps, **measures}  # fmt: skip
+            self.logger.log_episode(row)
+            if f"{r}:{episode}" in s.samples:
+                self.logger.log_sample_episode(r, episode, s.samples.pop(f"{r}:{episode}"))
+            self.progress.update(1)
+            self.progress.set_postfix(
+                run=r,
+                ret=f"{row['return']:.1f}",
+                steps=row["steps"],
+                sps=f"{s.total_steps / max(now - s.started, 1e-9):.0f}",
+            )
+        s.completed[ended] += 1
+        self.values = None  # α_ep, ε_ep and the active runs change
+        s.acc.reset(ended, now)
+        self.agent.q.end_episode(torch.as_tensor(ended, device=self.agent.device))
+        if (s.completed[ended] >= self.episodes).any():  # a run is done: its env stops
+            vector.pause(self.envs, s.completed >= self.episodes)  # (evaluation's reset wakes it)
+
+    def _advance(self, obs, done, next_feats, u_next, next_action, next_explored) -> None:
+        """s ← s′ and a ← a′; where an episode ended, its reset observation and a fresh action
+        from the updated θ with the next episode's ε."""
+        s, agent = self.state, self.agent
+        if not done.any():
+            s.features, self.u = next_feats, u_next
+            s.action, s.explored = next_action, next_explored
+            return
+        s.features = agent.features(vector.observation(obs, self.fkey))
+        self.u = agent.q.net_input(s.features)
+        eps = self.schedule.epsilon(np.minimum(s.completed + 1, self.episodes))
+        fresh_action, fresh_explored = agent.act(self.u, eps)
+        done_t = torch.as_tensor(done, device=agent.device)
+        s.action = torch.where(done_t, fresh_action, next_action)
+        s.explored = torch.where(done_t, fresh_explored, next_explored)
+
+    def checkpoint_or_stop(self) -> None:
+        """Save every ``checkpoint_every`` episodes (of the slowest run); stop on a signal or at
+        ``stop_after_episodes``."""
+        s, every, stop_after = self.state, self.cfg.checkpoint_every, self.cfg.stop_after_episodes
+        if every and s.completed.min() >= self.next_checkpoint:
+            s.save(self.run_dir / CHECKPOINT_NAME)
+            self.next_checkpoint = _next_multiple(s.completed.min(), every)
+        if self.signal is not None and not self.in_flight:  # else stop after the next step
+            raise TrainingStopped(self.signal)
+        if stop_after is not None and s.completed.min() >= stop_after:
+            raise TrainingStopped(f"stop_after_episodes={stop_after}")
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.signal = signal.Signals(signum).name
+
+
+def _resume_source(resume: str | None, run_dir: Path) -> str | Path | None:
+    """The checkpoint ``resume=`` names: ``auto`` is the run's own folder where it holds one."""
+    if resume == "auto":  # a sweep restarted in its own folder: each job goes on where it was
+        return run_dir if (run_dir / CHECKPOINT_NAME).is_file() else None
+    if resume is not None and _other_folder(resume, run_dir):
+        log.warning("resume=%s continues in another folder, %s: the history logged before the "
+                    "checkpoint (TensorBoard events, samples) stays in %s", resume, run_dir,
+                    resume_folder(resume))  # fmt: skip
+    return resume
+
+
+def _results(cfg: DictConfig, state: TrainState, status: str, path: Path) -> dict[str, Any]:
+    wall = state.wall_time(time.perf_counter())
+    return {"status": status, "total_steps": state.total_steps, "wall_time": wall,
+            "steps_per_second": state.total_steps / max(wall, 1e-9),  # over every session
+            "checkpoint": str(path), "completed": state.completed.tolist(),
+            "commit": source_commit(), **({"diverged_at": state.diverged_at.tolist()}
+                                          if study.is_study(cfg) else {})}  # fmt: skip
 
 
 def _other_folder(resume: str, run_dir: Path) -> bool:
@@ -393,23 +376,6 @@ def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray) ->
         f"{kept}. Start a new run (without resume=) with a smaller alpha0 than "
         f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or check the rewards' scale"
     )
-
-
-def _sample(samples, runs, completed, steps, alpha, eps, step, action, explored, reward, info):
-    """Append this step of each sampled run to its sample episode (SAMPLE_COLUMNS)."""
-    values = {k: getattr(step, k).tolist() for k in ("td_error", "lam", "lam_raw")}
-    action, explored = action.tolist(), explored.tolist()
-    for r in runs:
-        pose = info["pose"][r] if "pose" in info else (math.nan,) * 3
-        samples.setdefault(f"{r}:{completed[r] + 1}", []).append({
-            "t": int(steps[r]), "alpha": float(alpha[r]), "epsilon": float(eps[r]),
-            "td_error": values["td_error"][r], "lambda": values["lam"][r],
-            "lambda_raw": values["lam_raw"][r], "action": action[r],
-            "explored": int(explored[r]), "reward": float(reward[r]),
-            "reactive": int(info["reactive"][r]) if "reactive" in info else 0,
-            "nrb": float(info["nrb"][r]) if "nrb" in info else math.nan,
-            "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]),
-        })  # fmt: skip
 
 
 def _next_multiple(value: int, every: int) -> int:
@@ -464,7 +430,7 @@ def main(cfg: DictConfig) -> float | None:
             return None  # one diverging or stopped job of a sweep must not stop the others
         raise SystemExit(ExitCode.DIVERGED if status == "diverged" else ExitCode.INTERRUPTED)
     ev = results.get("evaluation") or {}
-    print_summary(results, run_dir, cfg.env.homing)  # the numbers are in results.json
+    print_summary(results, run_dir, adapter_for(cfg.env).goal)  # numbers: results.json
     return ev.get("train_start", {}).get("mean_steps")
 
 

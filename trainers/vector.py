@@ -23,7 +23,6 @@ import torch
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
 from omegaconf import DictConfig, OmegaConf
 
-from torch_homing.trainers.homing import HOMING_INFO
 from torch_homing.trainers.workers import WorkerVectorEnv, default_workers
 
 CLASSIC_EXTRA = ("steps_beyond_terminated", "last_u")  # classic-control attributes besides state
@@ -210,10 +209,10 @@ def _make_native(env_id: str, runs: int, kwargs: dict[str, Any]) -> VectorEnv:
 
 def loop_keys(env_cfg: DictConfig) -> dict[str, tuple[str, ...]]:
     """``obs_keys`` and ``info_keys`` of :func:`make`: what the trainer and the evaluation read
-    (φ's entry, the homing env's NRB and measures; no image)."""
-    if env_cfg.homing:
-        return {"obs_keys": (env_cfg.features_key, "nrb"), "info_keys": HOMING_INFO}
-    return {"obs_keys": (env_cfg.features_key,), "info_keys": ()}
+    (φ's entry and the env adapter's entries; no image)."""
+    from torch_homing.trainers.adapters import adapter_for
+
+    return adapter_for(env_cfg).loop_keys()
 
 
 def can_step_async(envs: VectorEnv) -> bool:
