@@ -18,6 +18,7 @@ register_configs()
 POLE = [
     "env=cartpole", "runs=2", "episodes=6", "eval.episodes=0", "progress=false",
     "checkpoint_every=0", "logger.plots=false", "vector=sync", "logger.sample_episodes=[3,4]",
+    "logger.sample_runs=[0,1]",
 ]  # fmt: skip
 # the layout every checkpoint since format version 1 has: old files load, new ones stay readable
 LAYOUT = [
@@ -45,7 +46,7 @@ def assert_same(a, b, path=""):
     elif isinstance(a, torch.Tensor):
         assert a.dtype == b.dtype and torch.equal(a, b), path
     else:
-        assert type(a) is type(b) and a == b, (path, a, b)
+        assert type(a) is type(b) and (a == b or a != a and b != b), (path, a, b)  # NaN: NaN
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +72,7 @@ def test_the_checkpoint_keeps_its_layout(stopped):
 def test_what_a_state_saves_it_loads_back_whole(stopped, tmp_path):
     """Load a checkpoint into a fresh state and save it again: every entry but the clocks is
     the same, so nothing a checkpoint holds is left out of :meth:`TrainState.load`."""
-    cfg = config()
+    cfg = config("stop_after_episodes=3")
     envs = vector.make(cfg.env, cfg.runs, cfg.vector, **adapter_for(cfg.env).loop_keys())
     try:
         torch.manual_seed(123)  # another torch stream than the saved one: load must restore it
@@ -83,6 +84,8 @@ def test_what_a_state_saves_it_loads_back_whole(stopped, tmp_path):
     saved = torch.load(stopped / "checkpoint.pt", weights_only=True)
     again = torch.load(tmp_path / "again.pt", weights_only=True)
     assert list(again) == LAYOUT
+    for ckpt in (saved, again):  # the clock of each episode's start: this process's
+        ckpt["accumulator"].pop("start_time")
     for key in LAYOUT:
         if key not in CLOCKS:
             assert_same(saved[key], again[key], key)
