@@ -30,9 +30,7 @@ if ENV_ID not in gymnasium.registry:
     gymnasium.register(
         id=ENV_ID,
         entry_point="torch_homing.envs.khepera_homing_v0:KheperaHomingEnv",
-        # The step limit is the env's own ``max_episode_steps`` argument (default 1000), so it is
-        # also there without gym.make; gym.make(..., max_episode_steps=N) adds a TimeLimit on top.
-        max_episode_steps=None,
+        max_episode_steps=1000,  # Gymnasium's TimeLimit; the env itself never truncates
     )
 
 # id: (Gymnasium's env, the batched twin, Gymnasium's step limit)

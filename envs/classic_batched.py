@@ -38,6 +38,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from torch_homing.conj import check_choice
+
 __all__ = ["BatchedClassicEnv", "Backend"]
 
 Backend = Literal["auto", "numpy", "torch"]
@@ -86,10 +88,8 @@ class BatchedClassicEnv(VectorEnv):
                 "Gymnasium env (vector=sync) to watch an episode"
             )
         self.device = torch.device(device)
-        if backend == "auto":
+        if check_choice("backend", backend, Backend) == "auto":
             backend = "numpy" if self.device.type == "cpu" else "torch"
-        if backend not in ("numpy", "torch"):
-            raise ValueError(f"backend must be auto, numpy or torch, got {backend!r}")
         if backend == "numpy" and self.device.type != "cpu":
             raise ValueError(f"backend=numpy runs on the CPU only, not device={device}")
         self.backend = backend

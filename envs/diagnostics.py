@@ -165,14 +165,14 @@ def sigma2_after_random_episodes(
     n_episodes: int = 5, max_steps: int = 1000, seed: int = 0, **env_kwargs: Any
 ) -> list[float]:
     """σ̂² after each of ``n_episodes`` uniform-random-policy episodes from the training start."""
-    env = _make_env(max_episode_steps=max_steps, **env_kwargs)
+    env = _make_env(**env_kwargs)
     rng = np.random.default_rng(seed)
     values = []
     env.reset(seed=seed)
     for _ in range(n_episodes):
-        while True:
-            _, _, term, trunc, _ = env.step(int(rng.integers(3)))
-            if term or trunc:
+        for _ in range(max_steps):  # home, or the time limit
+            _, _, term, _, _ = env.step(int(rng.integers(3)))
+            if term:
                 break
         env.reset()
         values.append(float(env.features.sigma2))
@@ -181,20 +181,12 @@ def sigma2_after_random_episodes(
 
 
 def _grid_poses(env: Any, spacing: float, yaw_step_deg: float) -> np.ndarray:
-    from torch_homing.envs.khepera_homing_v0 import _ROBOT_RADIUS, _is_free
-
     (x0, x1), (y0, y1) = geo.ARENA_BOUNDS
-    m = _ROBOT_RADIUS + 0.005
+    m = geo.ROBOT_RADIUS + 0.005
     xs = np.arange(x0 + m, x1 - m + 1e-9, spacing)
     ys = np.arange(y0 + m, y1 - m + 1e-9, spacing)
     yaws = np.radians(np.arange(-180, 180, yaw_step_deg))
-    out = [
-        (x, y, a)
-        for x in xs
-        for y in ys
-        if _is_free(env._obstacles, x, y, _ROBOT_RADIUS + 0.005)
-        for a in yaws
-    ]
+    out = [(x, y, a) for x in xs for y in ys if geo.is_free(env.obstacles, x, y, m) for a in yaws]
     return np.array(out)
 
 
@@ -354,7 +346,7 @@ class RouteDriver:
 
 def drive_route(max_steps: int = 400, **env_kwargs: Any) -> dict[str, Any]:
     """Drive the optimal route from the training start; steps to termination and to home."""
-    env = _make_env(max_episode_steps=max_steps, **env_kwargs)
+    env = _make_env(**env_kwargs)
     driver = RouteDriver(env)
     _, info = env.reset(seed=0)
     hx, hy, _ = env.home_pose()
@@ -362,11 +354,11 @@ def drive_route(max_steps: int = 400, **env_kwargs: Any) -> dict[str, Any]:
     poses = [info["pose"]]
     out: dict[str, Any] = {"terminated": False}
     for t in range(1, max_steps + 1):
-        _, _, term, trunc, info = env.step(driver(info["pose"]))
+        _, _, term, _, info = env.step(driver(info["pose"]))
         poses.append(info["pose"])
         if steps_home is None and math.hypot(info["pose"][0] - hx, info["pose"][1] - hy) < 0.01:
             steps_home = t
-        if term or trunc:
+        if term or t == max_steps:  # home, or the time limit
             out.update(terminated=term, steps=t, final_pose=[float(v) for v in info["pose"]])
             break
     out["steps_to_within_1cm_of_home"] = steps_home
@@ -393,7 +385,7 @@ def _view(out: str, pose: Sequence[float] | None, **env_kwargs: Any) -> None:
     if pose is not None:
         env.reset(options={"pose": (pose[0], pose[1], math.radians(pose[2]))})
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].imshow(env._eye.render(env.data))
+    ax[0].imshow(env.camera.render(env.data))
     ax[0].set_title("camera")
     ax[1].imshow(env.render())
     ax[1].set_title("room from above")

@@ -1,7 +1,8 @@
-"""Planar geometry of the homing world: poses, the designated optimal route, route errors.
+"""Planar geometry of the homing world: poses, free floor, the stored views, the designated
+optimal route and the route errors.
 
 Kept free of MuJoCo so the measurement code (SPEC §4: positional and vectorial error against the
-optimal route) can be tested and reused by plotting code on its own.
+optimal route) and the pose sampling of the diagnostics can be tested and reused on their own.
 """
 
 from __future__ import annotations
@@ -16,6 +17,11 @@ __all__ = [
     "HOME_POSE",
     "TV_SCREEN_XY",
     "ROUTE_ARC_RADIUS",
+    "ROBOT_RADIUS",
+    "Obstacle",
+    "is_free",
+    "default_view_angles",
+    "stored_view_poses",
     "optimal_route",
     "nearest_on_polyline",
     "positional_error",
@@ -34,11 +40,49 @@ HOME_POSE = (0.30, 0.20, math.pi / 2)
 TV_SCREEN_XY = (0.30, 0.4575)
 #: Radius of the route's two turns (the robot's turning radius with the default wheel speeds).
 ROUTE_ARC_RADIUS = 0.10
+#: The robot's footprint radius (m), as in the MJCF.
+ROBOT_RADIUS = 0.035
+
+#: A furniture footprint in the floor plane: ("box", centre, half sizes) or ("disc", centre, [r]).
+Obstacle = tuple[str, np.ndarray, np.ndarray]
 
 
 def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     """Angle wrapped to [-pi, pi)."""
     return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+
+
+def is_free(obstacles: list[Obstacle], x: float, y: float, clear: float) -> bool:
+    """Whether (x, y) is at least ``clear`` m from every footprint in ``obstacles``."""
+    p = np.array([x, y])
+    for kind, c, s in obstacles:
+        if kind == "box":
+            d = np.maximum(np.abs(p - c) - s, 0.0)
+            if math.hypot(*d) < clear:
+                return False
+        elif math.hypot(*(p - c)) < clear + s[0]:
+            return False
+    return True
+
+
+def default_view_angles(m: int) -> tuple[float, ...]:
+    """m angles (deg) evenly spread over [-20, 20] (0 alone for m = 1)."""
+    if m == 1:
+        return (0.0,)
+    return tuple(float(a) for a in np.linspace(-20.0, 20.0, m))
+
+
+def stored_view_poses(view_angles: tuple[float, ...]) -> list[tuple[float, float, float]]:
+    """Poses of the stored home views: one distance from the TV screen (home's), at
+    ``view_angles`` (deg) about it."""
+    tx, ty = TV_SCREEN_XY
+    hx, hy, hyaw = HOME_POSE
+    dist = math.hypot(tx - hx, ty - hy)
+    poses = []
+    for a in view_angles:
+        yaw = hyaw + math.radians(a)
+        poses.append((tx - dist * math.cos(yaw), ty - dist * math.sin(yaw), yaw))
+    return poses
 
 
 def optimal_route(points_per_arc: int = 24) -> np.ndarray:

@@ -3,20 +3,25 @@
 from __future__ import annotations
 
 import math
-from importlib import resources
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from torch_homing.conj import check_choice
 from torch_homing.envs import geometry as geo
-from torch_homing.features import HistogramRBF, n_bins_for
+from torch_homing.envs import khepera_world as world
+from torch_homing.features import HistogramRBF, NrbReduce
 from torch_homing.rendering import CameraRenderer, import_mujoco
 
 mujoco = import_mujoco()
 
 __all__ = ["KheperaHomingEnv", "DEFAULT_PSI_UPPER", "DEFAULT_PSI_LOWER", "PAPER_PSI"]
+
+Start = Literal["train", "random"]
+RenderMode = Literal["rgb_array"]
+RenderCamera = Literal["top", "eye"]
 
 #: Calibrated for this world with the default camera, b = 3, m = 3, ``nrb_reduce="max"``
 #: (docs/env.md, ``python -m torch_homing.envs.diagnostics calibrate``).
@@ -24,14 +29,6 @@ DEFAULT_PSI_UPPER = 0.997
 DEFAULT_PSI_LOWER = 0.95
 #: The paper's thresholds (section 5.1), one keyword away.
 PAPER_PSI = (0.96, 0.94)
-
-ACTION_NAMES = ("Left_Forward", "Right_Forward", "Go_Forward")
-_WHEEL_RADIUS = 0.01  # m, as in the MJCF
-_WHEEL_BASE = 0.053  # m, distance between the wheels
-_ROBOT_RADIUS = 0.035
-# IR sensors in MJCF order, angle from the heading (deg): l90 l45 l10 r10 r45 r90 r170 l170.
-_IR_NAMES = ("ir_l90", "ir_l45", "ir_l10", "ir_r10", "ir_r45", "ir_r90", "ir_r170", "ir_l170")
-_IR_RANGE = 0.10  # m; readings beyond it (or no hit) read as the range
 
 
 class KheperaHomingEnv(gym.Env):
@@ -78,12 +75,14 @@ class KheperaHomingEnv(gym.Env):
     ## Seeding
     σ̂² (the RBF width) adapts at each *unseeded* reset that ends an episode.  A *seeded* reset
     ``reset(seed=s)`` puts σ̂² and its statistics back to the state the env was made with (or
-    the last one given to :meth:`load_feature_state`), so the same seed gives the same episode,
+    the last one set as :attr:`feature_state`), so the same seed gives the same episode,
     as Gymnasium's ``check_env`` requires.  Seed the first reset only to let σ̂² adapt.
 
     ## Episode End
     * Termination: :math:`NRB_t \ge \psi_{upper}` (home); ``info["is_success"]``.
-    * Truncation: ``max_episode_steps`` steps (a time limit, not terminal: bootstrap).
+    * Truncation: Gymnasium's ``TimeLimit``, 1000 steps (about 6x the good path) as registered,
+      ``gym.make(..., max_episode_steps=N)`` for another (a time limit, not terminal: bootstrap).
+      The env itself never truncates.
 
     ## Info
     ``pose`` (x, y, yaw; measurement only), ``reactive`` (the IR layer overrode the action),
@@ -102,7 +101,6 @@ class KheperaHomingEnv(gym.Env):
     | nrb_reduce           | "max"        | "max" of per-view NRB, or "mean" (eq. 48)     |
     | psi_upper            | 0.997        | termination threshold (paper: 0.96)           |
     | psi_lower            | 0.95         | home-at-perspective threshold (paper: 0.94)   |
-    | max_episode_steps    | 1000         | truncation limit (about 6x the good path)     |
     | start                | "train"      | "train" (fixed pose) or "random"              |
     | kidnap_step          | None         | at this step, move to a random free pose      |
     | reactive             | True         | IR obstacle avoidance overrides the policy    |
@@ -130,11 +128,10 @@ class KheperaHomingEnv(gym.Env):
         bin_size: int = 3,
         n_views: int = 3,
         view_angles: tuple[float, ...] | None = None,
-        nrb_reduce: str = "max",
+        nrb_reduce: NrbReduce = "max",
         psi_upper: float = DEFAULT_PSI_UPPER,
         psi_lower: float = DEFAULT_PSI_LOWER,
-        max_episode_steps: int | None = 1000,
-        start: str = "train",
+        start: Start = "train",
         kidnap_step: int | None = None,
         reactive: bool = True,
         ir_front: float = 0.04,
@@ -145,94 +142,61 @@ class KheperaHomingEnv(gym.Env):
         frame_skip: int = 5,
         forward_speed: float = 0.075,
         turn_rate: float = 43.0,
-        render_mode: str | None = None,
+        render_mode: RenderMode | None = None,
         render_width: int = 460,
         render_height: int = 400,
-        render_camera: str = "top",
+        render_camera: RenderCamera = "top",
         xml_file: str | None = None,
         observe_pose: bool = False,
     ) -> None:
-        if start not in ("train", "random"):
-            raise ValueError(f"start must be 'train' or 'random', got {start!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        check_choice("start", start, Start)
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, RenderMode)
+        check_choice("render_camera", render_camera, RenderCamera)
         if psi_lower > psi_upper:
             raise ValueError("psi_lower must be <= psi_upper")
-        if view_angles is None:
-            view_angles = _default_view_angles(n_views)
+        view_angles = geo.default_view_angles(n_views) if view_angles is None else view_angles
         if len(view_angles) != n_views:
             raise ValueError(f"view_angles has {len(view_angles)} entries, n_views is {n_views}")
         self.camera_width, self.camera_height = int(camera_width), int(camera_height)
         self.n_views = int(n_views)
         self.view_angles = tuple(float(a) for a in view_angles)
         self.psi_upper, self.psi_lower = float(psi_upper), float(psi_lower)
-        self.max_episode_steps = max_episode_steps
-        self.start = start
-        self.kidnap_step = kidnap_step
+        self.start, self.kidnap_step = start, kidnap_step
         self.reactive = bool(reactive)
         self.ir_front, self.ir_diag, self.ir_side = float(ir_front), float(ir_diag), float(ir_side)
         self.control_period, self.frame_skip = float(control_period), int(frame_skip)
         self.forward_speed, self.turn_rate = float(forward_speed), float(turn_rate)
-        self.render_mode = render_mode
+        self.render_mode, self.render_camera = render_mode, render_camera
         self.render_width, self.render_height = int(render_width), int(render_height)
-        self.render_camera = render_camera
         self.observe_pose = bool(observe_pose)
 
-        # ---- model: the MJCF edited through MjSpec (buffer size, timestep) before compiling
-        if xml_file is None:
-            xml_file = str(resources.files("torch_homing.envs") / "assets" / "khepera_homing.xml")
-        spec = mujoco.MjSpec.from_file(xml_file)
-        off_w, off_h = self.camera_width, self.camera_height
-        if render_mode is not None:
-            off_w, off_h = max(off_w, self.render_width), max(off_h, self.render_height)
-        spec.visual.global_.offwidth = off_w
-        spec.visual.global_.offheight = off_h
-        spec.option.timestep = self.control_period / self.frame_skip
-        self.model = spec.compile()
-        self.data = mujoco.MjData(self.model)
-        self._ir_adr = np.array(
-            [self.model.sensor_adr[self.model.sensor(n).id] for n in _IR_NAMES], dtype=np.intp
-        )
-        self._wheel_cmd = self._wheel_table()
-        self._obstacles = _static_obstacles(self.model)
-
-        self._eye = CameraRenderer(self.model, "eye", self.camera_width, self.camera_height)
+        w, h = self.camera_width, self.camera_height
+        if render_mode is not None:  # one offscreen buffer serves both cameras
+            w, h = max(w, self.render_width), max(h, self.render_height)
+        timestep = self.control_period / self.frame_skip
+        self.model, self.data = world.compile_world(xml_file, (w, h), timestep)
+        self._ir_adr = world.ir_addresses(self.model)
+        self._wheel_cmd = world.wheel_commands(self.forward_speed, self.turn_rate)
+        self.obstacles = world.static_obstacles(self.model)
+        self.camera = CameraRenderer(self.model, "eye", self.camera_width, self.camera_height)
         self._viewer: CameraRenderer | None = None
 
-        # ---- home: m snapshots taken now, at reset-of-world time
-        self._view_poses = self.stored_view_poses()
-        views = np.stack([self._snapshot(p) for p in self._view_poses])
-        self.features = HistogramRBF(
-            views, bin_size=bin_size, nrb_reduce=nrb_reduce, freeze_after=sigma2_freeze_after
-        )
-        self.stored_views = views
+        # home: m snapshots taken now, when the world is built
+        self.stored_views = np.stack([self._snapshot(p) for p in self.stored_view_poses()])
+        self.features = HistogramRBF(self.stored_views, bin_size=bin_size, nrb_reduce=nrb_reduce,
+                                     freeze_after=sigma2_freeze_after)  # fmt: skip
         # what a seeded reset restores σ̂² and its statistics to: the initial state, or the last
-        # one loaded (load_feature_state), so reset(seed=s) reproduces exactly
+        # one set (feature_state), so reset(seed=s) reproduces exactly
         self._seed_features = self.features.feature_state()
-        self._route = geo.optimal_route()
-        self._route_errors = geo.RouteErrors(self._route)
+        self._route_errors = geo.RouteErrors(geo.optimal_route())
 
-        n = self.features.n_features
-        assert n == 3 * n_bins_for(bin_size) * self.n_views
         self.action_space = spaces.Discrete(3)
-        self.observation_space = spaces.Dict(
-            {
-                "image": spaces.Box(
-                    0, 255, (self.camera_height, self.camera_width, 3), dtype=np.uint8
-                ),
-                "features": spaces.Box(0.0, 1.0, (n,), dtype=np.float32),
-                "nrb": spaces.Box(0.0, 1.0, (1,), dtype=np.float32),
-                **(
-                    {"pose": spaces.Box(-np.pi, np.pi, (3,), dtype=np.float32)}
-                    if self.observe_pose
-                    else {}
-                ),
-            }
+        self.observation_space = world.observation_space(
+            self.camera_height, self.camera_width, self.features.n_features, self.observe_pose
         )
-        self._t = 0
-        self._stepped = False
-        self._nrb_prev = 0.0
-        self._prev_xy = np.zeros(2)
+        self._t, self._stepped = 0, False  # steps this episode (for kidnap_step), any at all
+        self._nrb_prev, self._prev_xy = 0.0, np.zeros(2)
         self._mujoco_reset_pose(geo.START_POSE)
         self._ir = self.ir_ranges()
 
@@ -298,16 +262,11 @@ class KheperaHomingEnv(gym.Env):
         if nrb >= self.psi_lower and nrb_prev >= self.psi_lower:
             reward += (nrb - nrb_prev) + nrb
         terminated = bool(nrb >= self.psi_upper)
-        truncated = bool(
-            not terminated
-            and self.max_episode_steps is not None
-            and self._t >= self.max_episode_steps
-        )
         info = self._info(per_view, nrb, reactive=reactive, action=executed, terminated=terminated)
         info["kidnapped"] = np.bool_(kidnapped)
         self._nrb_prev = nrb
         self._prev_xy = self.data.qpos[:2].copy()
-        return obs, float(reward), terminated, truncated, info
+        return obs, float(reward), terminated, False, info  # the time limit: TimeLimit's
 
     def render(self) -> np.ndarray | None:
         """The room from above (``render_camera="top"``) or the robot's view, enlarged."""
@@ -325,37 +284,33 @@ class KheperaHomingEnv(gym.Env):
         if getattr(self, "_viewer", None) is not None:
             self._viewer.close()
             self._viewer = None
-        if getattr(self, "_eye", None) is not None:
-            self._eye.close()
+        if getattr(self, "camera", None) is not None:
+            self.camera.close()
 
     # --------------------------------------------------------------- trainer-facing helpers
+    @property
     def feature_state(self) -> dict[str, float | int]:
-        """σ̂², its running Δh² statistics and the episode count (for checkpoints)."""
+        """σ̂², its running Δh² statistics and the episode count (checkpoints, evaluation).
+
+        Settable, so a vector env reads them with ``call("feature_state")`` and gives every
+        sub-env the same (``set_attr("feature_state", state)``) or each its own (a list); a
+        later seeded reset restores the state set.
+        """
         return self.features.feature_state()
 
-    def load_feature_state(self, state: dict[str, float | int]) -> None:
-        """Restore :meth:`feature_state`; a later seeded reset restores this state too."""
+    @feature_state.setter
+    def feature_state(self, state: dict[str, float | int]) -> None:
         self.features.load_feature_state(state)
         self._seed_features = self.features.feature_state()
-
-    @property
-    def features_state(self) -> dict[str, float | int]:
-        """:meth:`feature_state` as a settable attribute, so a vector env can give each sub-env
-        its own with ``set_attr("features_state", states)``."""
-        return self.feature_state()
-
-    @features_state.setter
-    def features_state(self, state: dict[str, float | int]) -> None:
-        self.load_feature_state(state)
 
     @property
     def sim_state(self) -> dict[str, Any]:
         """Everything the next step depends on, mid-episode included (for exact resume).
 
-        Physics (MuJoCo's full integration state), the step counter, NRB_{t-1}, the last
-        position, the env's RNG, the feature statistics and the state a seeded reset restores
-        them to. Settable, so a vector env can restore every sub-env with
-        ``set_attr("sim_state", states)``.
+        Physics (MuJoCo's full integration state), the step counter of ``kidnap_step`` (the
+        time limit's count is the ``TimeLimit``'s), NRB_{t-1}, the last position, the env's RNG,
+        the feature statistics and the state a seeded reset restores them to. Settable, so a
+        vector env can restore every sub-env with ``set_attr("sim_state", states)``.
         """
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         physics = np.empty(mujoco.mj_stateSize(self.model, spec))
@@ -367,7 +322,7 @@ class KheperaHomingEnv(gym.Env):
             "nrb_prev": float(self._nrb_prev),
             "prev_xy": self._prev_xy.copy(),
             "rng": self.np_random.bit_generator.state,
-            "features": self.feature_state(),
+            "features": self.feature_state,
             "seed_features": dict(self._seed_features),
         }
 
@@ -386,13 +341,13 @@ class KheperaHomingEnv(gym.Env):
         self._nrb_prev = float(state["nrb_prev"])
         self._prev_xy = np.asarray(state["prev_xy"], dtype=np.float64).copy()
         self.np_random.bit_generator.state = state["rng"]
-        self.load_feature_state(state["features"])
+        self.feature_state = state["features"]
         if "seed_features" in state:  # (absent from checkpoints made before it existed)
             self._seed_features = dict(state["seed_features"])
 
     def route(self) -> np.ndarray:
         """The designated optimal route, a ``[k, 2]`` polyline from the training start to home."""
-        return self._route.copy()
+        return self._route_errors.route.copy()
 
     def arena_bounds(self) -> np.ndarray:
         """``[[x_min, x_max], [y_min, y_max]]`` of the room's interior (m)."""
@@ -404,14 +359,7 @@ class KheperaHomingEnv(gym.Env):
 
     def stored_view_poses(self) -> list[tuple[float, float, float]]:
         """Poses of the m snapshots: one distance from the TV screen, at ``view_angles``."""
-        tx, ty = geo.TV_SCREEN_XY
-        hx, hy, hyaw = geo.HOME_POSE
-        dist = math.hypot(tx - hx, ty - hy)
-        poses = []
-        for a in self.view_angles:
-            yaw = hyaw + math.radians(a)
-            poses.append((tx - dist * math.cos(yaw), ty - dist * math.sin(yaw), yaw))
-        return poses
+        return geo.stored_view_poses(self.view_angles)
 
     def pose(self) -> np.ndarray:
         """True (x, y, yaw) of the robot, for measurement only."""
@@ -434,24 +382,12 @@ class KheperaHomingEnv(gym.Env):
     def ir_ranges(self) -> np.ndarray:
         """The 8 IR ranges (m), capped at the sensor range, in MJCF order."""
         r = self.data.sensordata[self._ir_adr]
-        return np.where((r < 0) | (r > _IR_RANGE), _IR_RANGE, r)
+        return np.where((r < 0) | (r > world.IR_RANGE), world.IR_RANGE, r)
 
     def reactive_action(self, ir: np.ndarray) -> int | None:
-        """The IR layer: None (let the policy act) or 3/4, spin left/right away from the obstacle.
-
-        It takes over when something is closer than ``ir_front`` ahead (±10°), ``ir_diag`` at ±45°
-        or ``ir_side`` at ±90°, and turns in place towards the freer side.
-        """
-        l90, l45, l10, r10, r45, r90 = ir[:6]
-        if not (
-            min(l10, r10) < self.ir_front
-            or min(l45, r45) < self.ir_diag
-            or min(l90, r90) < self.ir_side
-        ):
-            return None
-        left = (_IR_RANGE - l90) + (_IR_RANGE - l45) + (_IR_RANGE - l10)
-        right = (_IR_RANGE - r90) + (_IR_RANGE - r45) + (_IR_RANGE - r10)
-        return 4 if left > right else 3
+        """The IR layer's override of the policy at these 8 ranges (``ir_front``, ``ir_diag``,
+        ``ir_side``): None, or 3/4, spin left/right (:func:`.khepera_world.ir_override`)."""
+        return world.ir_override(ir, self.ir_front, self.ir_diag, self.ir_side)
 
     def random_free_pose(self, max_tries: int = 200) -> tuple[float, float, float]:
         """A uniformly drawn pose clear of walls and furniture and not already at home.
@@ -460,13 +396,13 @@ class KheperaHomingEnv(gym.Env):
         poses whose view is at home-at-perspective (NRB >= ψ_lower) are redrawn.
         """
         (x0, x1), (y0, y1) = geo.ARENA_BOUNDS
-        clear = _ROBOT_RADIUS + 0.03
+        clear = geo.ROBOT_RADIUS + 0.03
         saved = self.data.qpos.copy(), self.data.qvel.copy()
         for _ in range(max_tries):
             x = float(self.np_random.uniform(x0 + clear, x1 - clear))
             y = float(self.np_random.uniform(y0 + clear, y1 - clear))
             yaw = float(self.np_random.uniform(-math.pi, math.pi))
-            if not _is_free(self._obstacles, x, y, clear):
+            if not geo.is_free(self.obstacles, x, y, clear):
                 continue
             nrb, _ = self.nrb_at((x, y, yaw))
             if nrb < self.psi_lower:
@@ -476,28 +412,6 @@ class KheperaHomingEnv(gym.Env):
         raise RuntimeError("no free random pose found")
 
     # ----------------------------------------------------------------------------- internals
-    def _wheel_table(self) -> np.ndarray:
-        """Per action: wheel speeds (rad/s) of the differential drive -> servo (v m/s, w rad/s)."""
-        v = self.forward_speed
-        dv = math.radians(self.turn_rate) * _WHEEL_BASE / 2
-        spin = 2 * dv  # the IR layer turns in place at twice the actions' turn rate
-        wheels = (
-            np.array(
-                [
-                    [v - dv, v + dv],  # Left_Forward
-                    [v + dv, v - dv],  # Right_Forward
-                    [v, v],  # Go_Forward
-                    [-spin, spin],  # IR layer: spin left
-                    [spin, -spin],  # IR layer: spin right
-                ]
-            )
-            / _WHEEL_RADIUS
-        )
-        self.wheel_speeds = wheels  # rad/s, (left, right), for reference
-        lin = _WHEEL_RADIUS * (wheels[:, 0] + wheels[:, 1]) / 2
-        ang = _WHEEL_RADIUS * (wheels[:, 1] - wheels[:, 0]) / _WHEEL_BASE
-        return np.stack([lin, ang], axis=1)
-
     def _mujoco_reset_pose(self, pose: tuple[float, float, float]) -> None:
         x, y, yaw = pose
         mujoco.mj_resetData(self.model, self.data)
@@ -506,10 +420,10 @@ class KheperaHomingEnv(gym.Env):
 
     def _snapshot(self, pose: tuple[float, float, float]) -> np.ndarray:
         self._mujoco_reset_pose(pose)
-        return self._eye.render(self.data)
+        return self.camera.render(self.data)
 
     def _observe(self, accumulate: bool) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
-        raw = self._eye.render_raw(self.data)  # bottom-up rows; histograms do not care
+        raw = self.camera.render_raw(self.data)  # bottom-up rows; histograms do not care
         feats, per_view = self.features.step_numpy(raw, accumulate=accumulate)
         nrb = self.features.nrb_from_per_view(per_view, feats)
         image = np.empty_like(raw)
@@ -540,41 +454,3 @@ class KheperaHomingEnv(gym.Env):
             "ir": self._ir.astype(np.float32),
             "kidnapped": np.bool_(False),
         }
-
-
-def _default_view_angles(m: int) -> tuple[float, ...]:
-    """m angles evenly spread over [-20, 20] deg (0 alone for m = 1)."""
-    if m == 1:
-        return (0.0,)
-    return tuple(float(a) for a in np.linspace(-20.0, 20.0, m))
-
-
-def _static_obstacles(model: Any) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Footprints of the collidable furniture: ("box", centre, half sizes) or ("disc", c, r)."""
-    out = []
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] != 0 or model.geom_contype[g] == 0:
-            continue
-        gtype = model.geom_type[g]
-        if gtype == mujoco.mjtGeom.mjGEOM_PLANE:
-            continue
-        centre = model.geom_pos[g][:2].copy()
-        if gtype == mujoco.mjtGeom.mjGEOM_BOX:
-            out.append(("box", centre, model.geom_size[g][:2].copy()))
-        else:
-            out.append(("disc", centre, np.array([model.geom_rbound[g]])))
-    return out
-
-
-def _is_free(
-    obstacles: list[tuple[str, np.ndarray, np.ndarray]], x: float, y: float, clear: float
-) -> bool:
-    p = np.array([x, y])
-    for kind, c, s in obstacles:
-        if kind == "box":
-            d = np.maximum(np.abs(p - c) - s, 0.0)
-            if math.hypot(*d) < clear:
-                return False
-        elif math.hypot(*(p - c)) < clear + s[0]:
-            return False
-    return True

@@ -78,9 +78,9 @@ def test_reward_cases():
 
 def test_termination_at_home():
     e = KheperaHomingEnv(**SMALL)
-    st = e.feature_state()
+    st = e.feature_state
     st["sigma2"] = OPERATING_SIGMA2
-    e.load_feature_state(st)
+    e.feature_state = st
     hx, hy, hyaw = e.home_pose()
     e.reset(options={"pose": (hx, hy - 0.0075, hyaw)})  # one Go_Forward step short of home
     obs, r, term, trunc, info = e.step(2)
@@ -95,11 +95,16 @@ def test_termination_at_home():
 
 
 def test_truncation_is_not_termination():
-    e = KheperaHomingEnv(**SMALL, max_episode_steps=4)
+    assert gym.spec("torch_homing/KheperaHoming-v0").max_episode_steps == 1000
+    e = gym.make("torch_homing/KheperaHoming-v0", max_episode_steps=4, **SMALL)
     e.reset(seed=0)
     flags = [e.step(2)[2:4] for _ in range(4)]
-    assert flags == [(False, False)] * 3 + [(False, True)]
+    assert flags == [(False, False)] * 3 + [(False, True)]  # the TimeLimit's truncation
     e.close()
+    bare = KheperaHomingEnv(**SMALL)  # the env itself counts no time limit
+    bare.reset(seed=0)
+    assert not any(bare.step(2)[3] for _ in range(5))
+    bare.close()
 
 
 def test_reactive_layer_overrides_near_walls():
@@ -182,20 +187,20 @@ def test_kidnapping_moves_the_robot():
 
 
 def test_sigma2_updates_at_reset_after_an_episode_and_freezes():
-    e = KheperaHomingEnv(**SMALL, max_episode_steps=5)
+    e = KheperaHomingEnv(**SMALL)
     s0 = float(e.features.sigma2)
     e.reset(seed=0)
     e.reset(seed=0)  # no step: no episode, no update
-    assert float(e.features.sigma2) == s0 and e.feature_state()["episodes"] == 0
+    assert float(e.features.sigma2) == s0 and e.feature_state["episodes"] == 0
     for _ in range(5):
         e.step(2)
     e.reset()
-    st = e.feature_state()
+    st = e.feature_state
     # the last seeded reset's view + 5 steps made σ̂² (a seeded reset starts the statistics
     # afresh); the new reset view is already counted for the next one
     assert st["episodes"] == 1 and st["dh2_count"] == 7
     assert st["sigma2"] != s0 and st["sigma2"] > 0
-    f = KheperaHomingEnv(**SMALL, max_episode_steps=5, sigma2_freeze_after=0)
+    f = KheperaHomingEnv(**SMALL, sigma2_freeze_after=0)
     f.reset(seed=0)
     for _ in range(5):
         f.step(2)
@@ -210,7 +215,7 @@ def test_vector_env_calls():
     venv.reset(seed=0)
     states = venv.call("feature_state")
     assert len(states) == 2 and all("sigma2" in s for s in states)
-    venv.call("load_feature_state", {**states[0], "sigma2": 1e-3})
+    venv.set_attr("feature_state", {**states[0], "sigma2": 1e-3})  # one state for all
     assert all(s["sigma2"] == 1e-3 for s in venv.call("feature_state"))
     routes = venv.call("route")
     assert routes[0].shape[1] == 2 and np.allclose(routes[0][0], geo.START_POSE[:2])
@@ -221,8 +226,8 @@ def test_vector_env_calls():
 def test_a_seeded_reset_reproduces_after_sigma2_adapted():
     from gymnasium.utils.env_checker import data_equivalence
 
-    e = KheperaHomingEnv(**SMALL, max_episode_steps=4)
-    initial = e.feature_state()
+    e = KheperaHomingEnv(**SMALL)
+    initial = e.feature_state
 
     def episode(seed):
         first = e.reset(seed=seed)[0]
@@ -230,18 +235,18 @@ def test_a_seeded_reset_reproduces_after_sigma2_adapted():
 
     a = episode(3)
     e.reset()  # unseeded: the episode updates σ̂²
-    adapted = e.feature_state()
+    adapted = e.feature_state
     assert adapted["sigma2"] != initial["sigma2"] and adapted["episodes"] == 1
     e.step(2)
     assert data_equivalence(episode(3), a)  # back to the initial σ̂², the same episode
-    e.load_feature_state(adapted)  # a loaded state is what later seeded resets restore
+    e.feature_state = adapted  # a state set is what later seeded resets restore
     b = episode(3)
-    assert e.feature_state()["sigma2"] == adapted["sigma2"]
+    assert e.feature_state["sigma2"] == adapted["sigma2"]
     assert not data_equivalence(b, a) and data_equivalence(episode(3), b)
-    f = KheperaHomingEnv(**SMALL, max_episode_steps=4)
+    f = KheperaHomingEnv(**SMALL)
     f.sim_state = e.sim_state  # the restore target travels with the env state (resume)
     f.reset()
-    assert f.feature_state()["episodes"] == adapted["episodes"] + 1
+    assert f.feature_state["episodes"] == adapted["episodes"] + 1
     assert data_equivalence(f.reset(seed=3)[0], b[0])
     e.close()
     f.close()

@@ -46,9 +46,9 @@ def test_a_seeded_torchrl_env_reproduces_after_sigma2_adapted():
         return env.rollout(3, auto_reset=False, tensordict=env.reset())
 
     first = seeded_rollout()
-    sigma2 = env._env.unwrapped.feature_state()["sigma2"]
+    sigma2 = env._env.unwrapped.feature_state["sigma2"]
     env.rollout(5, break_when_any_done=False)  # unseeded resets after episodes: σ̂² adapts
-    assert env._env.unwrapped.feature_state()["sigma2"] != sigma2
+    assert env._env.unwrapped.feature_state["sigma2"] != sigma2
     again = seeded_rollout()
     assert (first == again).all()
     env.close()

@@ -42,7 +42,4 @@ def freeze_features(
 ) -> None:
     """Load ``state`` into every env, or ``state[i]`` into env i (a list: each run's own σ̂²);
     envs made with ``sigma2_freeze_after=0`` then keep it."""
-    if isinstance(state, list):
-        envs.set_attr("features_state", state)
-    else:
-        envs.call("load_feature_state", state)
+    envs.set_attr("feature_state", state)

@@ -29,18 +29,38 @@ from torch_homing.trainers.workers import WorkerVectorEnv, default_workers
 CLASSIC_EXTRA = ("steps_beyond_terminated", "last_u")  # classic-control attributes besides state
 
 
+def _time_limits(env: gym.Env) -> list[gym.Wrapper]:
+    """The ``TimeLimit`` wrappers (anything counting ``_elapsed_steps``) around ``env``."""
+    found = []
+    while isinstance(env, gym.Wrapper):
+        if hasattr(env, "_elapsed_steps"):
+            found.append(env)
+        env = env.env
+    return found
+
+
+class TimeLimitState(gym.Wrapper):
+    """An env's own ``sim_state`` with every ``TimeLimit``'s step count added, so a resumed run
+    truncates the interrupted episodes at the same step."""
+
+    @property
+    def sim_state(self) -> dict[str, Any]:
+        steps = [w._elapsed_steps for w in _time_limits(self.env)]
+        return {"env": self.env.unwrapped.sim_state, "elapsed_steps": steps}
+
+    @sim_state.setter
+    def sim_state(self, value: dict[str, Any]) -> None:
+        if "env" not in value:  # a checkpoint from when the homing env counted its own limit
+            value = {"env": value, "elapsed_steps": [value["t"]] * len(_time_limits(self.env))}
+        self.env.unwrapped.sim_state = value["env"]
+        for wrapper, steps in zip(_time_limits(self.env), value["elapsed_steps"], strict=True):
+            wrapper._elapsed_steps = steps
+
+
 class ClassicState(gym.Wrapper):
     """Gives an env without ``sim_state`` one, from its ``unwrapped.state`` (Gymnasium's
     classic-control envs), its ``np_random`` and every ``TimeLimit``'s step count, so a resumed
     run continues the interrupted episodes exactly. ``None`` where the env has no ``state``."""
-
-    def _time_limits(self) -> list[gym.Wrapper]:
-        found, env = [], self.env
-        while isinstance(env, gym.Wrapper):
-            if hasattr(env, "_elapsed_steps"):
-                found.append(env)
-            env = env.env
-        return found
 
     @property
     def sim_state(self) -> dict[str, Any] | None:
@@ -51,7 +71,7 @@ class ClassicState(gym.Wrapper):
             "state": None if u.state is None else np.array(u.state, dtype=np.float64),
             "np_random": u.np_random.bit_generator.state,
             "extra": {k: getattr(u, k) for k in CLASSIC_EXTRA if hasattr(u, k)},
-            "elapsed_steps": [w._elapsed_steps for w in self._time_limits()],
+            "elapsed_steps": [w._elapsed_steps for w in _time_limits(self.env)],
         }
 
     @sim_state.setter
@@ -67,7 +87,7 @@ class ClassicState(gym.Wrapper):
         u.np_random.bit_generator.state = value["np_random"]
         for k, v in value["extra"].items():
             setattr(u, k, v)
-        for wrapper, steps in zip(self._time_limits(), value["elapsed_steps"], strict=True):
+        for wrapper, steps in zip(_time_limits(self.env), value["elapsed_steps"], strict=True):
             wrapper._elapsed_steps = steps
 
 
@@ -151,17 +171,11 @@ def make(
     _check_kwargs(env_cfg.id, kwargs)
 
     spec = gym.spec(env_cfg.id)
-    creator = gym.envs.registration.load_env_creator(spec.entry_point)
-    native_limit = "max_episode_steps" in inspect.signature(creator).parameters
 
-    if native_limit and limit is not None:
-        kwargs["max_episode_steps"] = limit
-
-    def factory():
-        if native_limit:  # the env counts its own steps (and keeps them in its sim_state);
-            return Pausable(creator(**{**spec.kwargs, **kwargs}))  # gym.make would eat the arg
+    def factory():  # the time limit: the TimeLimit gym.make adds (None: the registered one)
         env = gym.make(env_cfg.id, disable_env_checker=True, max_episode_steps=limit, **kwargs)
-        return Pausable(env if hasattr(env.unwrapped, "sim_state") else ClassicState(env))
+        own_state = hasattr(env.unwrapped, "sim_state")
+        return Pausable(TimeLimitState(env) if own_state else ClassicState(env))
 
     if mode not in VECTOR_KINDS:
         raise ValueError(f"vector must be one of {', '.join(VECTOR_KINDS)}, got {mode!r}")
