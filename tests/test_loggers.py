@@ -127,5 +127,5 @@ def test_mlflow_file_store_run(tmp_path):
 
 
 def test_an_unknown_backend_is_named(tmp_path):
-    with pytest.raises(ValueError, match="logger.backend must be one of"):
+    with pytest.raises(ValueError, match="logger.backend=.*must be one of"):
         RunLogger(tmp_path, 1, "tensorbord")

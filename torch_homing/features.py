@@ -16,14 +16,16 @@ for one image (the env's hot path) that gives the same numbers.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
 
-__all__ = ["HistogramRBF", "n_bins_for"]
+from torch_homing.conj import check_choice
 
-NRB_REDUCTIONS = ("max", "mean")
+__all__ = ["HistogramRBF", "NrbReduce", "n_bins_for"]
+
+NrbReduce = Literal["max", "mean"]  # over the views: the largest per-view NRB | eq. 48
 
 
 _FLOAT32_TINY = float(np.finfo(np.float32).tiny)
@@ -69,7 +71,7 @@ class HistogramRBF(torch.nn.Module):
         self,
         stored_views: torch.Tensor | np.ndarray,
         bin_size: int = 3,
-        nrb_reduce: str = "max",
+        nrb_reduce: NrbReduce = "max",
         freeze_after: int | None = None,
         sigma2_floor: float = 1e-8,
         out_dtype: torch.dtype = torch.float32,
@@ -80,8 +82,7 @@ class HistogramRBF(torch.nn.Module):
             raise ValueError(
                 f"stored_views must be uint8 [m, H, W, 3], got {views.dtype} {tuple(views.shape)}"
             )
-        if nrb_reduce not in NRB_REDUCTIONS:
-            raise ValueError(f"nrb_reduce must be one of {NRB_REDUCTIONS}, got {nrb_reduce!r}")
+        check_choice("nrb_reduce", nrb_reduce, NrbReduce)
         if freeze_after is not None and freeze_after < 0:
             raise ValueError("freeze_after must be None or >= 0")
         self.bin_size = int(bin_size)

@@ -30,7 +30,7 @@ from torchrl.envs import Transform
 
 from torch_homing.config import EnvConfig, FeatureKind
 from torch_homing.conj import check_choice
-from torch_homing.features import HistogramRBF, _flush_subnormal
+from torch_homing.features import HistogramRBF, NrbReduce, _flush_subnormal
 
 __all__ = ["FeatureTransform", "GaussianRBF", "HistogramRBFTransform", "TileCoding", "from_config"]
 
@@ -336,7 +336,7 @@ class HistogramRBFTransform(FeatureTransform):
         self,
         stored_views: Tensor | np.ndarray | HistogramRBF,
         bin_size: int = 3,
-        nrb_reduce: str = "max",
+        nrb_reduce: NrbReduce = "max",
         freeze_after: int | None = None,
         in_keys: Sequence[NestedKey] | None = None,
         out_keys: Sequence[NestedKey] | None = None,

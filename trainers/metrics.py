@@ -6,12 +6,13 @@ import csv
 import math
 import os
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any
 
 import numpy as np
 import torch
 
 from torch_homing.config import LoggerBackend
+from torch_homing.conj import check_choice
 
 EPISODE_COLUMNS = [
     "run",
@@ -117,12 +118,11 @@ class EpisodeAccumulator:
         return out
 
 
-LOGGER_BACKENDS: tuple[str, ...] = get_args(LoggerBackend)
 SAMPLE_TAGS = ("alpha", "epsilon", "td_error", "lambda")  # per-step scalars of sample episodes
 
 
 def make_backend(
-    backend: str,
+    backend: LoggerBackend,
     run_dir: Path,
     project: str = "torch-homing",
     offline: bool = False,
@@ -135,10 +135,7 @@ def make_backend(
     mlflow: an experiment ``project`` at ``tracking_uri`` (None: a file store ``<run_dir>/mlruns``;
     a database such as ``sqlite:///mlflow.db`` is mlflow 3's recommended store).
     """
-    if backend not in LOGGER_BACKENDS:
-        raise ValueError(
-            f"logger.backend must be one of {', '.join(LOGGER_BACKENDS)}, got {backend!r}"
-        )
+    check_choice("logger.backend", backend, LoggerBackend)
     if backend == "none":
         return None
     from torchrl.record import loggers
@@ -223,7 +220,7 @@ class RunLogger:
         self,
         run_dir: Path,
         runs: int,
-        backend: str | bool = "tensorboard",
+        backend: LoggerBackend | bool = "tensorboard",
         write_csv: bool = True,
         rows: list[dict[str, Any]] | None = None,
         homing: bool = True,
