@@ -268,7 +268,16 @@ def ratios(r: dict, cores: int) -> dict:
 
 
 def print_report(r: dict, cores: int) -> None:
-    m, env = r["machine"], r["render_env"]
+    """The results as text: the machine, throughputs, the learner, the ratios, the projection."""
+    _print_machine(r)
+    _print_throughput(r, cores)
+    _print_learner(r)
+    _print_ratios(r)
+    _print_projection(r, cores)
+
+
+def _print_machine(r: dict) -> None:
+    m = r["machine"]
     if r["mode"] == "quick":
         print("\n--quick: a smoke run; too few steps for the numbers below to mean much")
     print(f"\ntorch-homing benchmarks · {r['date']} · {m['host']} · {m['cores']} cores · "
@@ -283,6 +292,10 @@ def print_report(r: dict, cores: int) -> None:
         f"load average at start {la0[0]:.2f} {la0[1]:.2f} {la0[2]:.2f}, at end {la1[0]:.2f} "
         f"{la1[1]:.2f} {la1[2]:.2f}" + ("   << other jobs were running" if la0[0] > 0.5 else "")
     )
+
+
+def _print_throughput(r: dict, cores: int) -> None:
+    env = r["render_env"]
     print(f"\n{'':44}{'1 process':>12}{f'{cores} processes':>14}")
     rows = (
         (f"bare render of the arena, {env['camera']} frames/s", env["bare_render_fps"]),
@@ -302,6 +315,9 @@ def print_report(r: dict, cores: int) -> None:
         print(f"{'':30}{t['runs']:>5}{kind:>11}{t['env_steps_per_s']:>10,.0f}"
               f"{t['train_steps_per_s']:>8,.0f}{t['ratio']:>10.2f}{sync:>18,.0f}"
               f"{t['train_steps_per_s'] / sync:>11.2f}")  # fmt: skip
+
+
+def _print_learner(r: dict) -> None:
     for dev, lrn in r["learner"].items():
         if lrn.get("skipped"):
             continue
@@ -329,6 +345,9 @@ def print_report(r: dict, cores: int) -> None:
             m = d["median"][label]
             print(f"  {label:>7} {m['agent_steps_per_s']:8,.0f} agent-steps/s "
                   f"{m['cores_used']:6.2f} cores")  # fmt: skip
+
+
+def _print_ratios(r: dict) -> None:
     print("\nratios (this run)                          value   target")
     rat = r["ratios"]
     for key, val in rat.items():
@@ -345,6 +364,9 @@ def print_report(r: dict, cores: int) -> None:
         else:
             tgt = f">= {TARGETS['env_to_bare']:.2f}"
         print(f"  {key:40}{val:7.3f}   {tgt}")
+
+
+def _print_projection(r: dict, cores: int) -> None:
     p = r["projection"]
     s = p["sweep"]
     print(
@@ -374,6 +396,31 @@ def time_split(r: dict, cores: int) -> dict:
     return {"render": render, "env other": env_other, "learner": learner,
             "rest of the loop": total - render - env_other - learner,
             "total": total}  # fmt: skip
+
+
+def _measure_cuda(r: dict, repeats: int, no_cuda: bool) -> None:
+    """The learner and the batched features on CUDA into ``r``, or why they were skipped."""
+    if torch.cuda.is_available() and not no_cuda:
+        r["cuda"] = {"device": torch.cuda.get_device_name(0)}
+        r["learner"]["cuda"] = learner(repeats, "cuda")
+        for runs in (1, 32):
+            per = features(repeats, runs, "cuda") / runs
+            r["features_s_per_image"][f"cuda (torch, {runs} images per call)"] = per
+    else:
+        why = ("--no-cuda" if no_cuda else
+               f"torch.cuda.is_available() is False (torch {torch.__version__})")  # fmt: skip
+        r["cuda"] = {"skipped": True, "reason": why}
+        r["learner"]["cuda"] = {"skipped": True, "reason": why}
+
+
+def episode_mixes(episodes_csvs: list[Path]) -> dict[str, float]:
+    """Mean steps per episode to project the sweep with: a learned policy's (lower bound), as
+    logged in ``episodes_csvs``, every episode truncated (upper bound)."""
+    mixes = {"learned policy (lower bound)": STEPS_LEARNED}
+    for name, mean in episode_steps(episodes_csvs).items():
+        mixes[f"as logged in {name.split('_alpha')[0]}"] = mean
+    mixes["every episode truncated (upper bound)"] = STEPS_TRUNCATED
+    return mixes
 
 
 def main() -> None:
@@ -409,17 +456,7 @@ def main() -> None:
     print("[3/5] learner alone ...", flush=True)
     r["learner"] = {"cpu": learner(size["repeats"], "cpu")}
     r["features_s_per_image"] = {"cpu (numpy, the env's path)": features(size["repeats"], 1, "cpu")}
-    if torch.cuda.is_available() and not args.no_cuda:
-        r["cuda"] = {"device": torch.cuda.get_device_name(0)}
-        r["learner"]["cuda"] = learner(size["repeats"], "cuda")
-        for runs in (1, 32):
-            per = features(size["repeats"], runs, "cuda") / runs
-            r["features_s_per_image"][f"cuda (torch, {runs} images per call)"] = per
-    else:
-        why = ("--no-cuda" if args.no_cuda else
-               f"torch.cuda.is_available() is False (torch {torch.__version__})")  # fmt: skip
-        r["cuda"] = {"skipped": True, "reason": why}
-        r["learner"]["cuda"] = {"skipped": True, "reason": why}
+    _measure_cuda(r, size["repeats"], args.no_cuda)
     print(f"[4/5] paper-sweep throughput: {cores} concurrent runs=10 jobs ...", flush=True)
     # the sweep's own settings (+experiment=paper), at its runs=10; and with worker envs
     rate = sweep_rate(cores, size["sweep"], "+experiment=paper")
@@ -428,10 +465,7 @@ def main() -> None:
         r["sweep_rates"]["vector=workers"] = sweep_rate(
             cores, size["sweep"], "+experiment=paper", "vector=workers"
         )
-    mixes = {"learned policy (lower bound)": STEPS_LEARNED}
-    for name, mean in episode_steps([Path(c) for c in args.episodes_csv]).items():
-        mixes[f"as logged in {name.split('_alpha')[0]}"] = mean
-    mixes["every episode truncated (upper bound)"] = STEPS_TRUNCATED
+    mixes = episode_mixes([Path(c) for c in args.episodes_csv])
     bare_all = r["render_env"]["bare_render_fps"].get(str(cores), 0.0) or (
         cores * r["render_env"]["bare_render_fps"]["1"]
     )

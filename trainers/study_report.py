@@ -257,6 +257,15 @@ def _provenance(runs: list[Job]) -> list[str]:
     ]
 
 
+POINT_COLUMNS = ["algorithm", "trace", "alpha0", "measure", "mean", "low", "high", "runs",
+                 "diverged"]  # fmt: skip
+BEST_COLUMNS = [
+    "algorithm", "trace", "best_alpha0", "edge", "return", "return_low", "return_high", "steps",
+    "steps_low", "steps_high", "success", "success_low", "success_high", "runs",
+    "diverged_alphas", "alphas",
+]  # fmt: skip
+
+
 def write_study_report(
     paths: Sequence[str | Path],
     out: str | Path | None = None,
@@ -274,46 +283,24 @@ def write_study_report(
     plt.close(fig)
     with open(out / "study_points.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(
-            ["algorithm", "trace", "alpha0", "measure", "mean", "low", "high", "runs", "diverged"]
-        )
+        w.writerow(POINT_COLUMNS)
         for p in points:
-            w.writerow(
-                [
-                    p.algorithm,
-                    p.trace,
-                    f"{p.alpha0:g}",
-                    p.measure,
-                    p.ci.mean,
-                    p.ci.low,
-                    p.ci.high,
-                    p.ci.n,
-                    p.diverged,
-                ]
-            )
+            w.writerow([p.algorithm, p.trace, f"{p.alpha0:g}", p.measure, p.ci.mean, p.ci.low,
+                        p.ci.high, p.ci.n, p.diverged])  # fmt: skip
     table = best_alphas(points)
-    columns = [
-        "algorithm",
-        "trace",
-        "best_alpha0",
-        "edge",
-        "return",
-        "return_low",
-        "return_high",
-        "steps",
-        "steps_low",
-        "steps_high",
-        "success",
-        "success_low",
-        "success_high",
-        "runs",
-        "diverged_alphas",
-        "alphas",
-    ]
     with open(out / "study_best.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns, restval="")
+        w = csv.DictWriter(f, fieldnames=BEST_COLUMNS, restval="")
         w.writeheader()
         w.writerows(table)
+    path = out / "study_best.md"
+    path.write_text(best_markdown(table, runs, n_label, confidence))
+    return path
+
+
+def best_markdown(
+    table: list[dict[str, Any]], runs: list[Job], n_label: str, confidence: float
+) -> str:
+    """``study_best.md``: the figure, each algorithm's best α₀ with its CIs, the provenance."""
     c = f"{100 * confidence:g} %"
     lines = [
         f"# Parameter study: each algorithm's best α₀ (episodes 1–{n_label})",
@@ -341,6 +328,4 @@ def write_study_report(
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "A best α₀ at the edge of its grid is not bracketed: extend the grid.", ""]
     lines += [*_provenance(runs), ""]
-    path = out / "study_best.md"
-    path.write_text("\n".join(lines))
-    return path
+    return "\n".join(lines)
