@@ -19,19 +19,25 @@ import multiprocessing as mp
 import time
 
 import numpy as np
+from gymnasium.wrappers import TimeLimit
 
 import torch_homing.envs  # noqa: F401  (headless GL set-up)
 from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv, mujoco
 
 
-def random_path(env: KheperaHomingEnv, steps: int, seed: int) -> tuple[np.ndarray, list]:
+def make_env(width: int, height: int) -> TimeLimit:
+    """The env with its registered 1000-step time limit."""
+    return TimeLimit(KheperaHomingEnv(camera_width=width, camera_height=height), 1000)
+
+
+def random_path(env: TimeLimit, steps: int, seed: int) -> tuple[np.ndarray, list]:
     """Random actions, and the poses (qpos) of their first 1000 steps, for the render loops."""
     actions = np.random.default_rng(seed).integers(0, 3, steps)
     env.reset(seed=seed)
     qpos = []
     for a in actions[: min(steps, 1000)]:  # also the warm-up
         env.step(int(a))
-        qpos.append(env.data.qpos.copy())
+        qpos.append(env.unwrapped.data.qpos.copy())
     return actions, [qpos[i % len(qpos)] for i in range(steps)]
 
 
@@ -46,7 +52,7 @@ class Clock:
         self.wall, self.cpu = time.perf_counter() - self.wall, time.process_time() - self.cpu
 
 
-def env_time(env: KheperaHomingEnv, actions: np.ndarray, seed: int | None) -> Clock:
+def env_time(env: TimeLimit, actions: np.ndarray, seed: int | None) -> Clock:
     """Env steps along ``actions``, resetting where an episode ends; the time they took.
 
     ``seed``: reset the env with it first (None: go on from where the last call stopped).
@@ -61,8 +67,9 @@ def env_time(env: KheperaHomingEnv, actions: np.ndarray, seed: int | None) -> Cl
     return clock
 
 
-def render_time(env: KheperaHomingEnv, poses: list, renderer=None) -> Clock:
+def render_time(env: TimeLimit, poses: list, renderer=None) -> Clock:
     """The env's camera renderer (or a ``mujoco.Renderer``) at ``poses``; the time it took."""
+    env = env.unwrapped
     data = mujoco.MjData(env.model)
     with Clock() as clock:
         for q in poses:
@@ -70,7 +77,7 @@ def render_time(env: KheperaHomingEnv, poses: list, renderer=None) -> Clock:
             mujoco.mj_kinematics(env.model, data)
             mujoco.mj_camlight(env.model, data)
             if renderer is None:
-                env._eye.render_raw(data)
+                env.camera.render_raw(data)
             else:
                 renderer.update_scene(data, "eye")
                 renderer.render()
@@ -81,9 +88,9 @@ def bench(steps: int, width: int, height: int, seed: int = 0, block: int = 250) 
     """The three loops in this process, taking turns in blocks of ``block`` steps (so a
     machine that speeds up or slows down, as a shared one does, changes all three alike);
     frames or steps per second of wall time, and (``*_cpu``) of this process's CPU time."""
-    env = KheperaHomingEnv(camera_width=width, camera_height=height, max_episode_steps=1000)
+    env = make_env(width, height)
     actions, poses = random_path(env, steps, seed)
-    ref = mujoco.Renderer(env.model, height, width)
+    ref = mujoco.Renderer(env.unwrapped.model, height, width)
     total = {"env": [0.0, 0.0], "bare": [0.0, 0.0], "ref": [0.0, 0.0]}
     for start in range(0, steps, block):
         part = slice(start, start + block)
@@ -110,7 +117,7 @@ def bench(steps: int, width: int, height: int, seed: int = 0, block: int = 250) 
 
 
 def _process(kind: str, steps: int, width: int, height: int, seed: int, barrier, queue) -> None:
-    env = KheperaHomingEnv(camera_width=width, camera_height=height, max_episode_steps=1000)
+    env = make_env(width, height)
     actions, poses = random_path(env, steps, seed)
     barrier.wait()
     t0 = time.monotonic()

@@ -25,7 +25,7 @@ def main() -> None:
     p.add_argument("--psi-upper", type=float, default=None)
     args = p.parse_args()
     kwargs = {} if args.psi_upper is None else {"psi_upper": args.psi_upper}
-    env = KheperaHomingEnv(max_episode_steps=600, sigma2_freeze_after=2, **kwargs)
+    env = KheperaHomingEnv(sigma2_freeze_after=2, **kwargs)
     driver, rng = RouteDriver(env), np.random.default_rng(0)
     X, Y = [], []
     env.reset(seed=0)
@@ -37,8 +37,8 @@ def main() -> None:
             X.append(obs["features"].astype(np.float64))
             Y.append(expert)
             a = expert if rng.random() > 0.3 else int(rng.integers(3))
-            obs, _, terminated, truncated, info = env.step(a)
-            if terminated or truncated:
+            obs, _, terminated, _, info = env.step(a)
+            if terminated:  # else the loop's step limit
                 break
     X, Y = np.array(X), np.array(Y)
     W, *_ = np.linalg.lstsq(X, np.eye(3)[Y], rcond=1e-10)
@@ -55,8 +55,8 @@ def main() -> None:
             for t in range(600):  # noqa: B007  (t is the episode length below)
                 greedy = int(np.argmax(obs["features"].astype(np.float64) @ W))
                 a = greedy if rng.random() > 0.05 else int(rng.integers(3))
-                obs, _, terminated, truncated, _ = env.step(a)
-                if terminated or truncated:
+                obs, _, terminated, _, _ = env.step(a)
+                if terminated:  # else the loop's step limit
                     break
             results.append(f"{t + 1}{'*' if terminated else ''}")
         print(f"greedy linear policy from {kind} starts (steps, * = home): {' '.join(results)}")

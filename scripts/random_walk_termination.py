@@ -22,7 +22,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--freeze-sigma2", action="store_true", help="keep σ̂² at the stored views'")
     args = p.parse_args()
-    env = KheperaHomingEnv(psi_upper=1.01, psi_lower=1.0, max_episode_steps=args.steps,
+    env = KheperaHomingEnv(psi_upper=1.01, psi_lower=1.0,
                            sigma2_freeze_after=0 if args.freeze_sigma2 else None)  # fmt: skip
     rng = np.random.default_rng(0)
     first: dict[float, list[int]] = {p: [] for p in PSIS}
@@ -31,13 +31,11 @@ def main() -> None:
         env.reset()
         hit: dict[float, int | None] = dict.fromkeys(PSIS)
         for t in range(args.steps):
-            obs, _, _, truncated, _ = env.step(int(rng.integers(3)))
+            obs, _, _, _, _ = env.step(int(rng.integers(3)))
             nrb = float(obs["nrb"][0])
             for psi in PSIS:
                 if hit[psi] is None and nrb >= psi:
                     hit[psi] = t + 1
-            if truncated:
-                break
         for psi in PSIS:
             if hit[psi] is not None:
                 first[psi].append(hit[psi])

@@ -23,7 +23,7 @@ from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
 def record(episodes: int, psi_upper: float, seed: int = 0):
     """Views, returns-to-go and episode ends of the random-policy episodes that reached home."""
     env = KheperaHomingEnv(psi_upper=psi_upper, psi_lower=min(0.94, psi_upper),
-                           max_episode_steps=1000, sigma2_freeze_after=2)  # fmt: skip
+                           sigma2_freeze_after=2)  # fmt: skip
     rng = np.random.default_rng(seed)
     views, returns, ends = [], [], []
     env.reset(seed=seed)
@@ -32,9 +32,9 @@ def record(episodes: int, psi_upper: float, seed: int = 0):
         feats, rewards, terminated = [], [], False
         for _ in range(1000):
             feats.append(obs["features"].astype(np.float64))
-            obs, reward, terminated, truncated, _ = env.step(int(rng.integers(3)))
+            obs, reward, terminated, _, _ = env.step(int(rng.integers(3)))
             rewards.append(reward)
-            if terminated or truncated:
+            if terminated:  # else the loop's step limit
                 break
         if terminated:
             views += feats
