@@ -73,7 +73,7 @@ def check_choice(name: str, value: Any, choices: Any, what: str | None = None) -
     return value
 
 
-def check_trace_kind(kind: str) -> str:
+def check_trace_kind(kind: str) -> TraceKind:
     """``kind`` if it names a trace kind, else a ValueError listing the choices."""
     return check_choice("trace", kind, TraceKind, "trace kind")
 
@@ -194,7 +194,7 @@ def trace_update(
     grad: Tensor,
     gamma_lambda: Tensor,
     first: Tensor,
-    kind: str = "accumulating",
+    kind: TraceKind = "accumulating",
     alpha: Tensor | float | None = None,
 ) -> Tensor:
     """e_t from e_{t-1}, g_t and γλ_t, for one trace kind; e_t = g_t on an episode's first step.
@@ -225,7 +225,7 @@ def trace_update(
 
 
 def step_coefficients(
-    kind: str, delta: Tensor, q: Tensor | None = None, q_old: Tensor | None = None
+    kind: TraceKind, delta: Tensor, q: Tensor | None = None, q_old: Tensor | None = None
 ) -> tuple[Tensor, Tensor]:
     """``(c_e, c_g)``, per run, such that the parameter step is Δθ = α (c_e e_t + c_g g_t).
 
@@ -291,7 +291,7 @@ def conj_trace_step(
     grad_prev: Tensor,
     trace_prev: Tensor,
     first: Tensor,
-    kind: str = "accumulating",
+    kind: TraceKind = "accumulating",
     alpha: Tensor | float | None = None,
     project: Callable[[Tensor], Tensor] | None = None,
 ) -> ConjStep:
@@ -336,9 +336,9 @@ def linear_conj_step_(
     action_prev: Tensor,
     trace: Tensor,
     first: Tensor,
-    kind: str = "accumulating",
+    kind: TraceKind = "accumulating",
     alpha: Tensor | float | None = None,
-    lambda_from: str = "gradient",
+    lambda_from: LambdaFrom = "gradient",
     rows: Tensor | None = None,
 ) -> ConjStep:
     """:func:`conj_trace_step` for a per-action linear Q, updating ``trace`` in place.

@@ -56,15 +56,17 @@ class DivergenceError(FloatingPointError):
 
 
 #: SPEC §1's two readings of eq. 54 as ``(lambda_from, update_rows)``.
-READINGS: dict[str, tuple[str, str]] = {
+READINGS: dict[Reading, tuple[LambdaFrom, UpdateRows]] = {
     "gradient": ("gradient", "all"),
     "paper": ("state", "taken"),
 }
 
 
 def reading_parts(
-    reading: str = "gradient", lambda_from: str | None = None, update_rows: str | None = None
-) -> tuple[str, str]:
+    reading: Reading = "gradient",
+    lambda_from: LambdaFrom | None = None,
+    update_rows: UpdateRows | None = None,
+) -> tuple[LambdaFrom, UpdateRows]:
     """``(lambda_from, update_rows)`` of a reading, with the parts given as expert overrides.
 
     ``gradient`` is the base whose parts may be changed one at a time (a mixed reading);
