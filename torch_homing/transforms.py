@@ -32,7 +32,14 @@ from torch_homing.config import EnvConfig, FeatureKind
 from torch_homing.conj import check_choice
 from torch_homing.features import HistogramRBF, NrbReduce, _flush_subnormal
 
-__all__ = ["FeatureTransform", "GaussianRBF", "HistogramRBFTransform", "TileCoding", "from_config"]
+__all__ = [
+    "BoxFeatureTransform",
+    "FeatureTransform",
+    "GaussianRBF",
+    "HistogramRBFTransform",
+    "TileCoding",
+    "from_config",
+]
 
 UNBOUNDED_FIX = (
     "an unbounded observation space needs explicit low/high (e.g. CartPole's velocities)"
@@ -111,7 +118,30 @@ class FeatureTransform(Transform):
         return observation_spec
 
 
-class TileCoding(FeatureTransform):
+class BoxFeatureTransform(FeatureTransform):
+    """Base of the features of a bounded continuous observation ``[..., dims]``: the checked
+    bounds as ``low`` and ``span`` (high − low) buffers, float64, and the input's dims check."""
+
+    def __init__(
+        self,
+        low: Sequence[float] | Tensor | np.ndarray,
+        high: Sequence[float] | Tensor | np.ndarray,
+        in_keys: Sequence[NestedKey] | None = None,
+        out_keys: Sequence[NestedKey] | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        super().__init__(in_keys, out_keys)
+        low_t, high_t = _bounds(low, high)
+        self.dims, self.out_dtype = low_t.numel(), dtype
+        self.register_buffer("low", low_t)
+        self.register_buffer("span", high_t - low_t)
+
+    def _check(self, obs: Tensor) -> None:
+        if obs.shape[-1] != self.dims:
+            raise ValueError(f"expected observations with {self.dims} dims, got {tuple(obs.shape)}")
+
+
+class TileCoding(BoxFeatureTransform):
     """Grid tile coding (Sutton & Barto, 2018, §9.5.4) of a bounded continuous observation.
 
     Each of the ``n_tilings`` tilings splits every dimension i into ``tiles[i]`` tiles of width
@@ -153,21 +183,19 @@ class TileCoding(FeatureTransform):
         out_keys: Sequence[NestedKey] | None = None,
         dtype: torch.dtype = torch.float32,
     ) -> None:
-        super().__init__(in_keys, out_keys)
-        low_t, high_t = _bounds(low, high)
-        dims = low_t.numel()
+        super().__init__(low, high, in_keys, out_keys, dtype)
+        dims = self.dims
         tiles_l = [int(t) for t in _per_dim(tiles, dims, "tiles")]
         if int(n_tilings) < 1 or min(tiles_l) < 1:
             raise ValueError(f"n_tilings and tiles must be >= 1, got {n_tilings}, {tiles_l}")
-        self.n_tilings, self.tiles, self.dims, self.out_dtype = int(n_tilings), tiles_l, dims, dtype
+        self.n_tilings, self.tiles = int(n_tilings), tiles_l
         per_tiling = math.prod(t + 1 for t in tiles_l)
         self.n_features = self.n_tilings * per_tiling
         n = self.n_tilings
         # offsets in units of 1/n of a tile: tiling t, dim i is shifted by t·(2i + 1) mod n
         offsets = [[(t * (2 * i + 1)) % n for i in range(dims)] for t in range(n)]
         strides = [math.prod(t + 1 for t in tiles_l[i + 1 :]) for i in range(dims)]
-        self.register_buffer("low", low_t)
-        self.register_buffer("scale", torch.tensor(tiles_l, dtype=torch.float64) / (high_t - low_t))
+        self.register_buffer("scale", torch.tensor(tiles_l, dtype=torch.float64) / self.span)
         self.register_buffer("offsets", torch.tensor(offsets, dtype=torch.long))  # [n, d]
         self.register_buffer("strides", torch.tensor(strides, dtype=torch.long))  # [d]
         self.register_buffer("tiling_base", torch.arange(n, dtype=torch.long) * per_tiling)
@@ -181,14 +209,10 @@ class TileCoding(FeatureTransform):
         table = (q + np.asarray(offsets).T[:, None, :]) // n * np.asarray(strides).reshape(-1, 1, 1)
         table[0] += np.arange(n) * per_tiling
         self._np = {
-            "low": low_t.numpy(), "scale": self.scale.numpy(),
+            "low": self.low.numpy(), "scale": self.scale.numpy(),
             "max_q": self.max_q.numpy().astype(np.float64),
             "table": table.reshape(dims * q_max, n), "rows": np.arange(dims) * q_max,
         }  # fmt: skip
-
-    def _check(self, obs: Tensor) -> None:
-        if obs.shape[-1] != self.dims:
-            raise ValueError(f"expected observations with {self.dims} dims, got {tuple(obs.shape)}")
 
     def _active_numpy(self, obs: Tensor) -> np.ndarray:
         """:meth:`active_tiles` of a CPU tensor, in numpy: the same float64 operations, so the
@@ -237,7 +261,7 @@ class TileCoding(FeatureTransform):
 _NUMPY_DTYPES = {torch.float32: np.float32, torch.float64: np.float64, torch.float16: np.float16}
 
 
-class GaussianRBF(FeatureTransform):
+class GaussianRBF(BoxFeatureTransform):
     """Gaussian radial basis features on a grid of centres over a bounded observation.
 
     φ_j(x) = exp(−‖(x − c_j)/(high − low)‖² / (2σ²)): the observation is scaled to the unit
@@ -271,9 +295,8 @@ class GaussianRBF(FeatureTransform):
         out_keys: Sequence[NestedKey] | None = None,
         dtype: torch.dtype = torch.float32,
     ) -> None:
-        super().__init__(in_keys, out_keys)
-        low_t, high_t = _bounds(low, high)
-        dims = low_t.numel()
+        super().__init__(low, high, in_keys, out_keys, dtype)
+        dims = self.dims
         counts = [int(c) for c in _per_dim(centers, dims, "centers")]
         if min(counts) < 1:
             raise ValueError(f"centers must be >= 1 per dimension, got {counts}")
@@ -284,21 +307,13 @@ class GaussianRBF(FeatureTransform):
         axes = [torch.linspace(0, 1, c, dtype=torch.float64) if c > 1 else
                 torch.full((1,), 0.5, dtype=torch.float64) for c in counts]  # fmt: skip
         grid = torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, dims)
-        self.dims, self.centers_per_dim, self.sigma, self.out_dtype = (
-            dims,
-            counts,
-            float(sigma),
-            dtype,
-        )
+        self.centers_per_dim, self.sigma = counts, float(sigma)
         self.n_features = grid.shape[0]
-        self.register_buffer("low", low_t)
-        self.register_buffer("span", high_t - low_t)
         self.register_buffer("centers", grid)  # [n, d] in unit-box coordinates
 
     def features(self, obs: Tensor) -> Tensor:
         """``[..., d]`` → ``[..., n_features]`` in (0, 1]."""
-        if obs.shape[-1] != self.dims:
-            raise ValueError(f"expected observations with {self.dims} dims, got {tuple(obs.shape)}")
+        self._check(obs)
         u = (obs.to(self.span) - self.low) / self.span
         d2 = ((u.unsqueeze(-2) - self.centers) ** 2).sum(-1)
         return _flush_subnormal(torch.exp(d2 * (-0.5 / self.sigma**2)), self.out_dtype)
