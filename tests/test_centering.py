@@ -71,15 +71,9 @@ def test_centered_learner_matches_autograd_through_the_loss():
     torch.manual_seed(0)
     q = LinearQNetwork(4, 3, num_runs=2, center=True, dtype=torch.float64)
     q.observe_features(torch.rand(2, 4, dtype=torch.float64))
-    loss = TDConjLoss(q, form="hs")
-    from tests.test_conj import transition
+    from tests.test_conj import assert_surrogate_gradient_is_minus_delta_times_trace
 
-    for t in range(3):
-        q.zero_grad()
-        out = loss(transition(2, 4, seed=t, dtype=torch.float64))
-        out["loss_td"].backward()
-        grad = q.theta.grad.view(2, -1)  # θ = one tensor, a row [w_a, b_a] per action
-        torch.testing.assert_close(grad, -out["td_error"].unsqueeze(-1) * loss.trace)
+    assert_surrogate_gradient_is_minus_delta_times_trace(q, TDConjLoss(q, form="hs"))
 
 
 def test_uncentered_network_is_unchanged():

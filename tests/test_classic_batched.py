@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
-from hydra import compose, initialize_config_module
 
 import torch_homing.envs  # noqa: F401  (registers the ids)
+from tests.helpers import compose_config
 from torch_homing.config import register_configs
 from torch_homing.trainers import checkpoint, vector
 from torch_homing.trainers.train import train
@@ -153,8 +153,7 @@ def test_paused_env_holds_still():
 def config(*overrides):
     fast = ["runs=3", "episodes=3", "eval.episodes=3", "progress=false", "checkpoint_every=1",
             "logger=csv", "logger.plots=false"]  # fmt: skip
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*fast, *overrides])
+    return compose_config(*fast, *overrides)
 
 
 @pytest.mark.parametrize("env", ["mountaincar", "acrobot"])

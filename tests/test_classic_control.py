@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import csv
 import json
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_module
 
+from tests.helpers import compose_config
+from tests.helpers import episode_rows as rows
 from torch_homing.config import register_configs
 from torch_homing.trainers import checkpoint, vector
 from torch_homing.trainers.train import train
@@ -22,13 +22,7 @@ FAST = ["runs=2", "episodes=3", "eval.episodes=2", "progress=false", "checkpoint
 
 
 def config(*overrides):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*FAST, *overrides])
-
-
-def rows(run_dir):
-    with open(run_dir / "episodes.csv") as f:
-        return list(csv.DictReader(f))
+    return compose_config(*FAST, *overrides)
 
 
 def test_mountaincar_trains_with_the_homing_trainer(tmp_path):

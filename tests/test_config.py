@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 
+from tests.helpers import compose_config
 from torch_homing.config import register_configs
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -19,8 +19,7 @@ register_configs()
 
 
 def make(overrides=()):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 @pytest.mark.parametrize("algo", ALGOS)

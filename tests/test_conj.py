@@ -262,16 +262,20 @@ def test_surrogate_gradient_and_direct_update_agree():
     torch.testing.assert_close(a.weight.detach(), b.weight.detach(), rtol=0, atol=1e-12)
 
 
-def test_surrogate_gradient_is_minus_delta_times_trace():
-    net = LinearQNetwork(4, 3, num_runs=2, bias=True, dtype=torch.float64)
-    loss = TDConjLoss(net, form="pr")
-    for t in range(3):
+def assert_surrogate_gradient_is_minus_delta_times_trace(net, loss, steps: int = 3) -> None:
+    """Over ``steps`` random transitions of 2 runs x 4 features: autograd's gradient of the
+    loss is -δ_t e_t, what the optimiser's step must be."""
+    for t in range(steps):
         net.zero_grad()
         out = loss(transition(2, 4, seed=t, dtype=torch.float64))
         out["loss_td"].backward()
         grad = net.theta.grad.view(2, -1)  # θ = one tensor, a row [w_a, b_a] per action
-        expected = -out["td_error"].unsqueeze(-1) * loss.trace
-        torch.testing.assert_close(grad, expected)
+        torch.testing.assert_close(grad, -out["td_error"].unsqueeze(-1) * loss.trace)
+
+
+def test_surrogate_gradient_is_minus_delta_times_trace():
+    net = LinearQNetwork(4, 3, num_runs=2, bias=True, dtype=torch.float64)
+    assert_surrogate_gradient_is_minus_delta_times_trace(net, TDConjLoss(net, form="pr"))
 
 
 def test_step_weight_scales_each_run_and_zero_freezes_it():

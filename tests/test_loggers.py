@@ -7,9 +7,9 @@ import csv
 import json
 
 import pytest
-from hydra import compose, initialize_config_module
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from tests.helpers import compose_config
 from torch_homing.config import register_configs
 from torch_homing.trainers.metrics import RunLogger, make_backend
 from torch_homing.trainers.train import train
@@ -25,8 +25,7 @@ FAST = ["env=mountaincar", "algo=td_conj_hs", "runs=2", "episodes=4", "eval.epis
 
 
 def config(*overrides):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*FAST, *overrides])
+    return compose_config(*FAST, *overrides)
 
 
 def tb_scalars(folder) -> dict[str, list[tuple[int, float]]]:

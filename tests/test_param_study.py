@@ -10,8 +10,9 @@ import sys
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_module
 
+from tests.helpers import compose_config
+from tests.helpers import episode_rows as rows
 from torch_homing.config import register_configs
 from torch_homing.loss import DivergenceError
 from torch_homing.trainers import study
@@ -36,13 +37,7 @@ GRID = ["study.alphas=[0.05,0.2]", "study.seeds_per_alpha=2"]
 
 
 def config(*overrides):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*FAST, *overrides])
-
-
-def rows(run_dir):
-    with open(run_dir / "episodes.csv") as f:
-        return list(csv.DictReader(f))
+    return compose_config(*FAST, *overrides)
 
 
 def theta(run_dir):
@@ -237,16 +232,10 @@ def test_a_study_resumes_exactly_with_its_diverged_runs(tmp_path):
 
 @pytest.mark.parametrize(("tuning", "alpha0"), [("paper", 2e-6), ("calibrated", 0.01)])
 def test_the_homing_world_gets_the_reduced_study_around_its_tunings_alpha(tuning, alpha0):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        cfg = compose(
-            "config",
-            overrides=[
-                "+experiment=param_study",
-                "env=khepera_homing",
-                f"tuning={tuning}",
-                "+study_algo=td_conj_hs_paper",
-            ],
-        )
+    cfg = compose_config(
+        "+experiment=param_study", "env=khepera_homing", f"tuning={tuning}",
+        "+study_algo=td_conj_hs_paper",
+    )  # fmt: skip
     assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (20, 30, 500)
     assert list(cfg.study.alphas) == pytest.approx([alpha0 * f for f in (0.25, 0.5, 1, 2, 4)])
     assert (cfg.algo.reading, cfg.eval.episodes) == ("paper", 0)
@@ -255,19 +244,10 @@ def test_the_homing_world_gets_the_reduced_study_around_its_tunings_alpha(tuning
 def test_a_tiny_homing_study_trains(tmp_path):
     from tests.test_train import TINY
 
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        cfg = compose(
-            "config",
-            overrides=[
-                "+experiment=param_study",
-                "env=khepera_homing",
-                *TINY,
-                "study.alphas=[1e-4,1e-3]",
-                "study.seeds_per_alpha=1",
-                "episodes=2",
-                "env.kwargs.max_episode_steps=20",
-            ],
-        )
+    cfg = compose_config(
+        "+experiment=param_study", "env=khepera_homing", *TINY, "study.alphas=[1e-4,1e-3]",
+        "study.seeds_per_alpha=1", "episodes=2", "env.kwargs.max_episode_steps=20",
+    )  # fmt: skip
     assert train(cfg, tmp_path)["status"] == "finished"
     assert sorted({(int(r["run"]), float(r["alpha0"])) for r in rows(tmp_path)}) == [
         (0, 1e-4),

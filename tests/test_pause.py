@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_module
 
+from tests.helpers import compose_config
 from tests.test_vector_workers import assert_same
 from torch_homing.config import register_configs
 from torch_homing.trainers import checkpoint, vector
@@ -25,8 +25,7 @@ CARTPOLE = ["env=cartpole", "runs=3", "episodes=4", "eval.episodes=5", "progress
 
 
 def config(*overrides):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_config(*overrides)
 
 
 @pytest.mark.parametrize("mode", ["sync", "workers"])

@@ -15,6 +15,8 @@ import pytest
 import torch
 from hydra import compose, initialize_config_module
 
+from tests.helpers import compose_config
+from tests.helpers import episode_rows as read_rows
 from torch_homing.config import register_configs
 from torch_homing.trainers.checkpoint import CheckpointError, load_checkpoint
 from torch_homing.trainers.launch import ExitCode
@@ -43,13 +45,7 @@ CLI = [sys.executable, "-m", "torch_homing.trainers.train"]
 def config(*overrides):
     """The tiny homing world, unless ``overrides`` start with ``MC`` (then MountainCar)."""
     base = [] if overrides[:1] == (MC[0],) else TINY
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*base, *overrides])
-
-
-def read_rows(run_dir: Path) -> list[dict]:
-    with open(run_dir / "episodes.csv") as f:
-        return list(csv.DictReader(f))
+    return compose_config(*base, *overrides)
 
 
 def test_end_to_end_training_writes_every_output(tmp_path):
