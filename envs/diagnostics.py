@@ -256,10 +256,13 @@ def calibrate(
     d_all, a_all = _home_distance(env, poses)
     outside_term = ~_near(d_all, a_all, term_radius, term_yaw_deg)
     outside_hap = ~_near(d_all, a_all, hap_radius, hap_yaw_deg)
-    at_home = _near(d_all, a_all, 1e-6, 1e-6)
     # for reporting: the stored view a pose is closest to (position first, then heading)
     j = np.argmin(d_all / 0.03 + a_all / 12.0, axis=1)
-    dist, dyaw = d_all[np.arange(len(poses)), j], a_all[np.arange(len(poses)), j]
+    zones = {
+        "poses": poses, "outside_term": outside_term, "outside_hap": outside_hap,
+        "at_home": _near(d_all, a_all, 1e-6, 1e-6), "beyond_30cm": (d_all > 0.30).all(axis=1),
+        "dist": d_all[np.arange(len(poses)), j], "dyaw": a_all[np.arange(len(poses)), j],
+    }  # fmt: skip
     labelled = [("initial", sig0)] + [
         (f"after {k + 1} random episodes", v) for k, v in enumerate(sig_rand)
     ]
@@ -268,27 +271,10 @@ def calibrate(
     psi_upper = max(float(nrbs[k][outside_term].max()) for k in operating) + margin
     psi_lower = max(float(nrbs[k][outside_hap].max()) for k in operating) + margin
     psi_lower = min(psi_lower, psi_upper - margin)
-    rows = []
-    for label, s2 in labelled:
-        nrb = nrbs[label]
-        i_out = int(np.argmax(np.where(outside_term, nrb, -np.inf)))
-        term, hap = nrb >= psi_upper, nrb >= psi_lower
-        rows.append(
-            {
-                "sigma2_label": label,
-                "sigma2": s2,
-                "nrb_at_stored_view_poses": float(nrb[at_home].min()),
-                "max_nrb_outside_term_zone": float(nrb[i_out]),
-                "its_pose": [round(float(v), 4) for v in poses[i_out]],
-                "max_nrb_outside_hap_zone": float(nrb[outside_hap].max()),
-                "max_nrb_beyond_30cm": float(nrb[(d_all > 0.30).all(axis=1)].max()),
-                "terminating_poses": int(term.sum()),
-                "terminating_max_dist_m": float(dist[term].max()) if term.any() else None,
-                "terminating_max_dyaw_deg": float(dyaw[term].max()) if term.any() else None,
-                "hap_max_dist_m": float(dist[hap].max()) if hap.any() else None,
-                "hap_max_dyaw_deg": float(dyaw[hap].max()) if hap.any() else None,
-            }
-        )
+    rows = [
+        _calibration_row(label, s2, nrbs[label], zones, psi_upper, psi_lower)
+        for label, s2 in labelled
+    ]
     env.close()
     return {
         "psi_upper": round(psi_upper, 4),
@@ -305,6 +291,31 @@ def calibrate(
             "env_kwargs": env_kwargs,
         },
         "per_sigma2": rows,
+    }
+
+
+def _calibration_row(
+    label: str, s2: float, nrb: np.ndarray, zones: dict[str, np.ndarray], upper: float, lower: float
+) -> dict[str, Any]:
+    """One σ̂²'s line of the calibration report: NRB at home, the highest NRB outside each zone,
+    and how far from a stored view the poses that would terminate (NRB >= ``upper``) or be at
+    home-at-perspective (>= ``lower``) lie."""
+    dist, dyaw = zones["dist"], zones["dyaw"]
+    i_out = int(np.argmax(np.where(zones["outside_term"], nrb, -np.inf)))
+    term, hap = nrb >= upper, nrb >= lower
+    return {
+        "sigma2_label": label,
+        "sigma2": s2,
+        "nrb_at_stored_view_poses": float(nrb[zones["at_home"]].min()),
+        "max_nrb_outside_term_zone": float(nrb[i_out]),
+        "its_pose": [round(float(v), 4) for v in zones["poses"][i_out]],
+        "max_nrb_outside_hap_zone": float(nrb[zones["outside_hap"]].max()),
+        "max_nrb_beyond_30cm": float(nrb[zones["beyond_30cm"]].max()),
+        "terminating_poses": int(term.sum()),
+        "terminating_max_dist_m": float(dist[term].max()) if term.any() else None,
+        "terminating_max_dyaw_deg": float(dyaw[term].max()) if term.any() else None,
+        "hap_max_dist_m": float(dist[hap].max()) if hap.any() else None,
+        "hap_max_dyaw_deg": float(dyaw[hap].max()) if hap.any() else None,
     }
 
 
