@@ -273,3 +273,30 @@ def test_positional_and_vectorial_error():
     assert geo.vectorial_error(route, [0.0, -0.1], [0.0, -0.11], 0.0) == pytest.approx(math.pi / 2)
     # turning in place: the heading stands for the movement
     assert geo.vectorial_error(route, [0.0, -0.1], [0.0, -0.1], math.pi) == pytest.approx(math.pi)
+
+
+def test_a_restored_env_truncates_where_the_saved_one_would():
+    """The TimeLimit's count travels with sim_state (vector.TimeLimitState), mid-episode too;
+    a state saved when the env counted its own limit gives its step counter to the TimeLimit."""
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers import checkpoint, vector
+
+    env_cfg = OmegaConf.create(
+        {"id": "torch_homing/KheperaHoming-v0", "kwargs": {**SMALL, "max_episode_steps": 5}}
+    )
+    saved, restored, old = (vector.make(env_cfg, 1, "sync") for _ in range(3))
+    try:
+        for envs, seed in ((saved, 0), (restored, 1), (old, 1)):
+            envs.reset(seed=seed)
+        for _ in range(3):
+            saved.step(np.array([2]))
+        states = checkpoint.get_states(saved)
+        checkpoint.set_states(restored, states)
+        checkpoint.set_states(old, [states[0]["env"]])  # the layout before TimeLimitState
+        truncated = [[bool(e.step(np.array([2]))[3][0]) for e in (saved, restored, old)]
+                     for _ in range(2)]  # fmt: skip
+        assert truncated == [[False] * 3, [True] * 3]
+    finally:
+        for envs in (saved, restored, old):
+            envs.close()
