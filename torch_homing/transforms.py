@@ -296,8 +296,7 @@ class GaussianRBF(BoxFeatureTransform):
         dtype: torch.dtype = torch.float32,
     ) -> None:
         super().__init__(low, high, in_keys, out_keys, dtype)
-        dims = self.dims
-        counts = [int(c) for c in _per_dim(centers, dims, "centers")]
+        counts = [int(c) for c in _per_dim(centers, self.dims, "centers")]
         if min(counts) < 1:
             raise ValueError(f"centers must be >= 1 per dimension, got {counts}")
         if sigma is None:
@@ -306,7 +305,7 @@ class GaussianRBF(BoxFeatureTransform):
             raise ValueError(f"sigma must be > 0, got {sigma}")
         axes = [torch.linspace(0, 1, c, dtype=torch.float64) if c > 1 else
                 torch.full((1,), 0.5, dtype=torch.float64) for c in counts]  # fmt: skip
-        grid = torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, dims)
+        grid = torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, self.dims)
         self.centers_per_dim, self.sigma = counts, float(sigma)
         self.n_features = grid.shape[0]
         self.register_buffer("centers", grid)  # [n, d] in unit-box coordinates
