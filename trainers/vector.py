@@ -23,6 +23,8 @@ import torch
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
 from omegaconf import DictConfig, OmegaConf
 
+from torch_homing.config import VectorKind
+from torch_homing.conj import check_choice
 from torch_homing.trainers.homing import HOMING_INFO
 from torch_homing.trainers.workers import WorkerVectorEnv, default_workers
 
@@ -146,7 +148,7 @@ def _check_kwargs(env_id: str, kwargs: dict[str, Any], vector_entry: bool = Fals
 def make(
     env_cfg: DictConfig,
     runs: int,
-    mode: str = "sync",
+    mode: VectorKind = "sync",
     workers: int = 0,
     obs_keys: tuple[str, ...] | None = None,
     info_keys: tuple[str, ...] | None = None,
@@ -177,8 +179,7 @@ def make(
         own_state = hasattr(env.unwrapped, "sim_state")
         return Pausable(TimeLimitState(env) if own_state else ClassicState(env))
 
-    if mode not in VECTOR_KINDS:
-        raise ValueError(f"vector must be one of {', '.join(VECTOR_KINDS)}, got {mode!r}")
+    check_choice("vector", mode, VectorKind)
     if mode == "workers":
         return WorkerVectorEnv(
             [factory] * runs, workers or default_workers(runs), obs_keys, info_keys,
@@ -186,9 +187,6 @@ def make(
         )  # fmt: skip
     cls = SyncVectorEnv if mode == "sync" else AsyncVectorEnv
     return cls([factory] * runs, autoreset_mode=AutoresetMode.SAME_STEP)
-
-
-VECTOR_KINDS = ("sync", "async", "workers", "native")
 
 
 def _preload(spec: gym.envs.registration.EnvSpec) -> tuple[str, ...]:
