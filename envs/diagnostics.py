@@ -165,14 +165,14 @@ def sigma2_after_random_episodes(
     n_episodes: int = 5, max_steps: int = 1000, seed: int = 0, **env_kwargs: Any
 ) -> list[float]:
     """σ̂² after each of ``n_episodes`` uniform-random-policy episodes from the training start."""
-    env = _make_env(max_episode_steps=max_steps, **env_kwargs)
+    env = _make_env(**env_kwargs)
     rng = np.random.default_rng(seed)
     values = []
     env.reset(seed=seed)
     for _ in range(n_episodes):
-        while True:
-            _, _, term, trunc, _ = env.step(int(rng.integers(3)))
-            if term or trunc:
+        for _ in range(max_steps):  # home, or the time limit
+            _, _, term, _, _ = env.step(int(rng.integers(3)))
+            if term:
                 break
         env.reset()
         values.append(float(env.features.sigma2))
@@ -181,20 +181,12 @@ def sigma2_after_random_episodes(
 
 
 def _grid_poses(env: Any, spacing: float, yaw_step_deg: float) -> np.ndarray:
-    from torch_homing.envs.khepera_homing_v0 import _ROBOT_RADIUS, _is_free
-
     (x0, x1), (y0, y1) = geo.ARENA_BOUNDS
-    m = _ROBOT_RADIUS + 0.005
+    m = geo.ROBOT_RADIUS + 0.005
     xs = np.arange(x0 + m, x1 - m + 1e-9, spacing)
     ys = np.arange(y0 + m, y1 - m + 1e-9, spacing)
     yaws = np.radians(np.arange(-180, 180, yaw_step_deg))
-    out = [
-        (x, y, a)
-        for x in xs
-        for y in ys
-        if _is_free(env._obstacles, x, y, _ROBOT_RADIUS + 0.005)
-        for a in yaws
-    ]
+    out = [(x, y, a) for x in xs for y in ys if geo.is_free(env.obstacles, x, y, m) for a in yaws]
     return np.array(out)
 
 
@@ -264,10 +256,13 @@ def calibrate(
     d_all, a_all = _home_distance(env, poses)
     outside_term = ~_near(d_all, a_all, term_radius, term_yaw_deg)
     outside_hap = ~_near(d_all, a_all, hap_radius, hap_yaw_deg)
-    at_home = _near(d_all, a_all, 1e-6, 1e-6)
     # for reporting: the stored view a pose is closest to (position first, then heading)
     j = np.argmin(d_all / 0.03 + a_all / 12.0, axis=1)
-    dist, dyaw = d_all[np.arange(len(poses)), j], a_all[np.arange(len(poses)), j]
+    zones = {
+        "poses": poses, "outside_term": outside_term, "outside_hap": outside_hap,
+        "at_home": _near(d_all, a_all, 1e-6, 1e-6), "beyond_30cm": (d_all > 0.30).all(axis=1),
+        "dist": d_all[np.arange(len(poses)), j], "dyaw": a_all[np.arange(len(poses)), j],
+    }  # fmt: skip
     labelled = [("initial", sig0)] + [
         (f"after {k + 1} random episodes", v) for k, v in enumerate(sig_rand)
     ]
@@ -276,27 +271,10 @@ def calibrate(
     psi_upper = max(float(nrbs[k][outside_term].max()) for k in operating) + margin
     psi_lower = max(float(nrbs[k][outside_hap].max()) for k in operating) + margin
     psi_lower = min(psi_lower, psi_upper - margin)
-    rows = []
-    for label, s2 in labelled:
-        nrb = nrbs[label]
-        i_out = int(np.argmax(np.where(outside_term, nrb, -np.inf)))
-        term, hap = nrb >= psi_upper, nrb >= psi_lower
-        rows.append(
-            {
-                "sigma2_label": label,
-                "sigma2": s2,
-                "nrb_at_stored_view_poses": float(nrb[at_home].min()),
-                "max_nrb_outside_term_zone": float(nrb[i_out]),
-                "its_pose": [round(float(v), 4) for v in poses[i_out]],
-                "max_nrb_outside_hap_zone": float(nrb[outside_hap].max()),
-                "max_nrb_beyond_30cm": float(nrb[(d_all > 0.30).all(axis=1)].max()),
-                "terminating_poses": int(term.sum()),
-                "terminating_max_dist_m": float(dist[term].max()) if term.any() else None,
-                "terminating_max_dyaw_deg": float(dyaw[term].max()) if term.any() else None,
-                "hap_max_dist_m": float(dist[hap].max()) if hap.any() else None,
-                "hap_max_dyaw_deg": float(dyaw[hap].max()) if hap.any() else None,
-            }
-        )
+    rows = [
+        _calibration_row(label, s2, nrbs[label], zones, psi_upper, psi_lower)
+        for label, s2 in labelled
+    ]
     env.close()
     return {
         "psi_upper": round(psi_upper, 4),
@@ -313,6 +291,31 @@ def calibrate(
             "env_kwargs": env_kwargs,
         },
         "per_sigma2": rows,
+    }
+
+
+def _calibration_row(
+    label: str, s2: float, nrb: np.ndarray, zones: dict[str, np.ndarray], upper: float, lower: float
+) -> dict[str, Any]:
+    """One σ̂²'s line of the calibration report: NRB at home, the highest NRB outside each zone,
+    and how far from a stored view the poses that would terminate (NRB >= ``upper``) or be at
+    home-at-perspective (>= ``lower``) lie."""
+    dist, dyaw = zones["dist"], zones["dyaw"]
+    i_out = int(np.argmax(np.where(zones["outside_term"], nrb, -np.inf)))
+    term, hap = nrb >= upper, nrb >= lower
+    return {
+        "sigma2_label": label,
+        "sigma2": s2,
+        "nrb_at_stored_view_poses": float(nrb[zones["at_home"]].min()),
+        "max_nrb_outside_term_zone": float(nrb[i_out]),
+        "its_pose": [round(float(v), 4) for v in zones["poses"][i_out]],
+        "max_nrb_outside_hap_zone": float(nrb[zones["outside_hap"]].max()),
+        "max_nrb_beyond_30cm": float(nrb[zones["beyond_30cm"]].max()),
+        "terminating_poses": int(term.sum()),
+        "terminating_max_dist_m": float(dist[term].max()) if term.any() else None,
+        "terminating_max_dyaw_deg": float(dyaw[term].max()) if term.any() else None,
+        "hap_max_dist_m": float(dist[hap].max()) if hap.any() else None,
+        "hap_max_dyaw_deg": float(dyaw[hap].max()) if hap.any() else None,
     }
 
 
@@ -354,7 +357,7 @@ class RouteDriver:
 
 def drive_route(max_steps: int = 400, **env_kwargs: Any) -> dict[str, Any]:
     """Drive the optimal route from the training start; steps to termination and to home."""
-    env = _make_env(max_episode_steps=max_steps, **env_kwargs)
+    env = _make_env(**env_kwargs)
     driver = RouteDriver(env)
     _, info = env.reset(seed=0)
     hx, hy, _ = env.home_pose()
@@ -362,11 +365,11 @@ def drive_route(max_steps: int = 400, **env_kwargs: Any) -> dict[str, Any]:
     poses = [info["pose"]]
     out: dict[str, Any] = {"terminated": False}
     for t in range(1, max_steps + 1):
-        _, _, term, trunc, info = env.step(driver(info["pose"]))
+        _, _, term, _, info = env.step(driver(info["pose"]))
         poses.append(info["pose"])
         if steps_home is None and math.hypot(info["pose"][0] - hx, info["pose"][1] - hy) < 0.01:
             steps_home = t
-        if term or trunc:
+        if term or t == max_steps:  # home, or the time limit
             out.update(terminated=term, steps=t, final_pose=[float(v) for v in info["pose"]])
             break
     out["steps_to_within_1cm_of_home"] = steps_home
@@ -393,7 +396,7 @@ def _view(out: str, pose: Sequence[float] | None, **env_kwargs: Any) -> None:
     if pose is not None:
         env.reset(options={"pose": (pose[0], pose[1], math.radians(pose[2]))})
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].imshow(env._eye.render(env.data))
+    ax[0].imshow(env.camera.render(env.data))
     ax[0].set_title("camera")
     ax[1].imshow(env.render())
     ax[1].set_title("room from above")

@@ -7,9 +7,9 @@ import csv
 import json
 
 import pytest
-from hydra import compose, initialize_config_module
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from tests.helpers import compose_config
 from torch_homing.config import register_configs
 from torch_homing.trainers.adapters import PlainAdapter
 from torch_homing.trainers.metrics import RunLogger, make_backend
@@ -26,8 +26,7 @@ FAST = ["env=mountaincar", "algo=td_conj_hs", "runs=2", "episodes=4", "eval.epis
 
 
 def config(*overrides):
-    with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[*FAST, *overrides])
+    return compose_config(*FAST, *overrides)
 
 
 def tb_scalars(folder) -> dict[str, list[tuple[int, float]]]:
@@ -129,5 +128,5 @@ def test_mlflow_file_store_run(tmp_path):
 
 
 def test_an_unknown_backend_is_named(tmp_path):
-    with pytest.raises(ValueError, match="logger.backend must be one of"):
+    with pytest.raises(ValueError, match="logger.backend=.*must be one of"):
         RunLogger(tmp_path, 1, "tensorbord")

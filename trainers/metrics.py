@@ -7,12 +7,13 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, get_args
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from torch_homing.config import LoggerBackend
+from torch_homing.conj import check_choice
 
 if TYPE_CHECKING:
     from torch_homing.conj import ConjStep
@@ -157,12 +158,11 @@ def append_samples(
         })  # fmt: skip
 
 
-LOGGER_BACKENDS: tuple[str, ...] = get_args(LoggerBackend)
 SAMPLE_TAGS = ("alpha", "epsilon", "td_error", "lambda")  # per-step scalars of sample episodes
 
 
 def make_backend(
-    backend: str,
+    backend: LoggerBackend,
     run_dir: Path,
     project: str = "torch-homing",
     offline: bool = False,
@@ -175,10 +175,7 @@ def make_backend(
     mlflow: an experiment ``project`` at ``tracking_uri`` (None: a file store ``<run_dir>/mlruns``;
     a database such as ``sqlite:///mlflow.db`` is mlflow 3's recommended store).
     """
-    if backend not in LOGGER_BACKENDS:
-        raise ValueError(
-            f"logger.backend must be one of {', '.join(LOGGER_BACKENDS)}, got {backend!r}"
-        )
+    check_choice("logger.backend", backend, LoggerBackend)
     if backend == "none":
         return None
     from torchrl.record import loggers
@@ -263,7 +260,7 @@ class RunLogger:
         self,
         run_dir: Path,
         runs: int,
-        backend: str | bool = "tensorboard",
+        backend: LoggerBackend | bool = "tensorboard",
         write_csv: bool = True,
         rows: list[dict[str, Any]] | None = None,
         columns: Sequence[str] = EPISODE_COLUMNS,
