@@ -326,6 +326,16 @@ def _bounded(spec: LambdaSpec, lam_raw: Tensor, degenerate: Tensor, first: Tenso
     return ConjStep(lam, lam, lam_raw, out, degenerate & later)  # trace: set by the caller
 
 
+def _decay_(trace: Tensor, decay: Tensor, first: Tensor) -> None:
+    """trace ← γλ_t · trace in place, and 0 in the runs whose episode starts (a fill, so that a
+    non-finite old trace cannot leak); the fill touches those runs' rows only, not the whole
+    trace (a big batch has some run starting an episode nearly every step)."""
+    trace.mul_(decay)
+    starting = first.nonzero().squeeze(1)
+    if starting.numel():
+        trace.index_fill_(0, starting, 0.0)
+
+
 def linear_conj_step_(
     spec: LambdaSpec,
     delta: Tensor,
@@ -379,11 +389,11 @@ def linear_conj_step_(
     gl = spec.gamma * step.lam
     decay = gl.view(-1, 1, 1)
     if kind == "accumulating":
-        trace.mul_(decay).masked_fill_(first.view(-1, 1, 1), 0.0)
+        _decay_(trace, decay, first)
         trace.index_put_((rows, action), u, accumulate=True)
     elif kind == "replacing":
         decayed_row = gl.unsqueeze(-1) * trace_row
-        trace.mul_(decay).masked_fill_(first.view(-1, 1, 1), 0.0)
+        _decay_(trace, decay, first)
         new_row = torch.where(u.abs() >= decayed_row.abs(), u, decayed_row)
         trace[rows, action] = torch.where(first.unsqueeze(-1), u, new_row)
     elif kind == "dutch":
@@ -391,7 +401,7 @@ def linear_conj_step_(
             raise ValueError("the dutch trace needs the step size alpha of the update")
         a = torch.as_tensor(alpha, dtype=u.dtype, device=u.device)
         coef = torch.where(first, 1.0, 1.0 - a * gl * torch.linalg.vecdot(trace_row, u))
-        trace.mul_(decay).masked_fill_(first.view(-1, 1, 1), 0.0)
+        _decay_(trace, decay, first)
         trace.index_put_((rows, action), coef.unsqueeze(-1) * u, accumulate=True)
     else:
         check_trace_kind(kind)

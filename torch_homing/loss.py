@@ -424,7 +424,10 @@ class TDConjLoss(LossModule):
             scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
             b["q_diff"].copy_(q - q_old)
         if self.update_rows == "all":
-            update = trace * scale.view(-1, 1, 1)
+            # without dense, the product goes to a reused scratch tensor: a fresh θ-sized one
+            # each step costs more in page faults than the arithmetic (same bits either way)
+            work = None if dense else self._scratch().view(theta.shape)
+            update = torch.mul(trace, scale.view(-1, 1, 1), out=work)
             if kind == "dutch":
                 update.index_put_((rows, action), g_scale * u, accumulate=True)
             if dense:
@@ -526,9 +529,18 @@ class TDConjLoss(LossModule):
     def applied_trace_l1(self) -> Tensor:
         """‖:meth:`applied_trace`‖₁ per run ``[runs]``, without building it."""
         if self.update_rows == "all":
-            return self.trace.abs().sum(-1)
+            return torch.abs(self.trace, out=self._scratch()).sum(-1)
         trace = self.trace.view(self.value_network.theta.shape)
         return trace[self._rows, self.a_prev].abs().sum(-1)
+
+    def _scratch(self) -> Tensor:
+        """A trace-shaped work tensor reused between steps (not state: never saved or loaded)."""
+        trace = self._buffers["trace"]
+        work = self.__dict__.get("_work")
+        if work is None or work.shape != trace.shape or work.dtype != trace.dtype \
+                or work.device != trace.device:  # fmt: skip
+            work = self.__dict__["_work"] = torch.empty_like(trace)
+        return work
 
     def out_of_bounds_share(self) -> Tensor:
         """Per run, the share of updates whose raw λ fell outside [0, 1] (the paper: 0.0058 %)."""

@@ -68,8 +68,9 @@ def run_seeds(cfg: DictConfig) -> list[int]:
 
 def diverged_runs(weight: torch.Tensor, bound: float) -> np.ndarray:
     """Per run, whether θ left the finite numbers or passed ``bound`` in absolute value."""
-    big = weight.detach().abs().flatten(1).amax(1)
-    return (~(big <= bound)).cpu().numpy()  # NaN compares false: diverged too
+    flat = weight.detach().flatten(1)  # max |θ| from amax and amin: no θ-sized |θ| per step
+    inside = (flat.amax(1) <= bound) & (flat.amin(1) >= -bound)
+    return (~inside).cpu().numpy()  # NaN compares false: diverged too
 
 
 @torch.no_grad()

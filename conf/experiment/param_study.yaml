@@ -51,13 +51,19 @@ study:
       # diverged), TD-conj hs's at 0.1-0.2: the x√2 steps resolve the region below divergence.
       alphas: [0.0125, 0.0177, 0.025, 0.0354, 0.05, 0.0707, 0.1, 0.141, 0.2, 0.283, 0.4]
     acrobot:
-      # conf/env/acrobot.yaml: 16 tilings, α₀ = 0.2/16; the grid brackets it x√2 apart,
-      # α₀ x 16 = 0.05 .. 1.6 (Gymnasium's 500-step limit)
+      # conf/env/acrobot.yaml: 16 tilings, α₀ = 0.2/16 (Gymnasium's 500-step limit). Smaller
+      # than MountainCar's study because it costs ~30x more per step: θ and traces are
+      # runs x 3 x 20,736 (MountainCar: x 648), ~0.1 s of CPU per step at 180 runs, and a job
+      # takes up to 50 x 500 steps; 330 runs (11 α x 30) would take days on the shared 2 cores.
+      # A pilot (3 seeds, 20 episodes, grid 0.003125 .. 0.1; docs/param_study.md) put TD(0.9)'s
+      # optimum at 0.018-0.025 (accumulating; 0.05 and above fail) and 0.05-0.07 (dutch; 0.1
+      # worse), about half of MountainCar's. The grid keeps x√2 steps over 0.00884 .. 0.141
+      # (α₀ x 16 = 0.14 .. 2.3), one step past the pilot's optima on each side, 20 seeds per α.
       episodes: 50
       max_episode_steps: 500
-      seeds_per_alpha: 30
+      seeds_per_alpha: 20
       vector: native  # the batched native env (vector=native)
-      alphas: [0.003125, 0.00442, 0.00625, 0.00884, 0.0125, 0.0177, 0.025, 0.0354, 0.05, 0.0707, 0.1]
+      alphas: [0.00884, 0.0125, 0.0177, 0.025, 0.0354, 0.05, 0.0707, 0.1, 0.141]
     khepera_homing:
       # a reduced scale (SPEC §6: the homing study at a reduced scale over every variant):
       # 4 seeds (a Mann-Whitney test of 4 against 4 can reach p < 0.05), 30 episodes of at most
