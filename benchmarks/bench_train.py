@@ -77,9 +77,14 @@ def bench(runs: int, steps: int, *overrides: str) -> dict[str, float]:
     cfg = config(runs, steps, *overrides)
     trained = loop(cfg)
     alone = env_only(cfg, steps)
-    workers = cfg.get("vector_workers") or getattr(vector, "default_workers", lambda r: 0)(runs)
+    workers, local = cfg.get("vector_workers"), 0
+    if not workers and hasattr(vector, "default_split"):  # this process steps `local` envs
+        local, workers = vector.default_split(runs)
+    elif not workers:  # the code of before the local slice
+        workers = getattr(vector, "default_workers", lambda r: 0)(runs)
     out = {"runs": runs, "steps_per_run": steps, "vector": cfg.vector,
            "workers": workers if cfg.vector == "workers" else None,
+           "local_envs": local if cfg.vector == "workers" else None,
            "env_steps_per_s": alone, "train_steps_per_s": trained,
            "ratio": trained / alone}  # fmt: skip
     if cfg.vector != "sync":  # one core, no messages: what the processes must beat

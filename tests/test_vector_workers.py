@@ -15,7 +15,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
-from torch_homing.trainers import checkpoint, homing, vector
+from torch_homing.trainers import checkpoint, homing, vector, workers
 from torch_homing.trainers.train import train
 from torch_homing.trainers.workers import WorkerVectorEnv
 
@@ -52,13 +52,22 @@ def assert_same(a, b, path="") -> None:
         assert np.array_equal(x, y), path
 
 
-def test_workers_give_what_gymnasiums_sync_vector_env_gives():
+@pytest.fixture
+def two_cores(monkeypatch):
+    """``vector_workers=0`` splits as on 2 cores: this process steps a share, 1 worker the rest."""
+    monkeypatch.setattr(workers, "usable_cores", lambda: 2)
+
+
+@pytest.mark.parametrize("split", ["2 workers", "local slice"])
+def test_workers_give_what_gymnasiums_sync_vector_env_gives(split, two_cores):
     env_cfg = config("env.kwargs.max_episode_steps=7").env  # episodes end at different steps
     sync = vector.make(env_cfg, 5, "sync")
     gym_sync = SyncVectorEnv(sync.env_fns, autoreset_mode=AutoresetMode.SAME_STEP)
-    workers = vector.make(env_cfg, 5, "workers", workers=2)  # slices of 2 and 3 envs
+    # slices of 2 and 3 envs in 2 workers, or 2 envs here and 3 in one worker
+    workers = vector.make(env_cfg, 5, "workers", workers=2 if split == "2 workers" else 0)
     try:
         assert isinstance(workers, WorkerVectorEnv) and vector.can_step_async(workers)
+        assert (workers.local, len(workers._procs)) == ((0, 2) if split == "2 workers" else (2, 1))
         assert workers.single_observation_space == sync.single_observation_space
         assert workers.num_envs == 5
         seeds = [3, 1, 4, 1, 5]
@@ -121,12 +130,25 @@ def test_an_error_in_a_worker_is_raised_in_the_trainer():
         envs.close()
 
 
+def test_an_error_in_the_local_slice_leaves_the_workers_in_step(two_cores):
+    envs = vector.make(config().env, 2, "workers")  # env 0 here, env 1 in a worker
+    try:
+        assert envs.local == 1
+        envs.reset(seed=0)
+        with pytest.raises(ValueError, match="invalid action"):
+            envs.step(np.array([7, 0]))
+        # the worker's answer to that step was received: the next answer is this call's
+        assert len(envs.get_attr("sim_state")) == 2
+    finally:
+        envs.close()
+
+
 def read_rows(run_dir):
     with open(run_dir / "episodes.csv") as f:
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in csv.DictReader(f)]
 
 
-def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch):
+def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch, two_cores):
     calls = {"step": 0, "step_async": 0}
     for method in calls:
         original = getattr(WorkerVectorEnv, method)
@@ -136,21 +158,28 @@ def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch):
             return _original(self, *args)
 
         monkeypatch.setattr(WorkerVectorEnv, method, counted)
+    answer = workers._LocalSlice.answer
+    local_steps = []
+    monkeypatch.setattr(workers._LocalSlice, "answer",
+                        lambda self, r: local_steps.append(1) or answer(self, r))  # fmt: skip
     outs, sent_ahead = {}, {}
     for name, overrides in {
         "sync": ["vector=sync"],
         "workers": ["vector=workers", "vector_workers=2", "pipeline=false"],
         "pipelined": ["vector=workers", "vector_workers=2", "pipeline=true"],
+        "local": ["vector=workers", "vector_workers=0", "pipeline=true"],  # 1 env here, 2 there
     }.items():
         before = calls["step_async"] - calls["step"]
         train(config(*overrides), tmp_path / name)
         sent_ahead[name] = calls["step_async"] - calls["step"] - before
         outs[name] = torch.load(tmp_path / name / "checkpoint.pt", weights_only=True)
-    assert sent_ahead == {"sync": 0, "workers": 0, "pipelined": sent_ahead["pipelined"]}
+    assert sent_ahead == {"sync": 0, "workers": 0, "pipelined": sent_ahead["pipelined"],
+                          "local": sent_ahead["pipelined"]}  # fmt: skip
     assert sent_ahead["pipelined"] > 50  # most steps: a' went out before the update
+    assert len(local_steps) > 50  # "local" stepped its first env in this process
     ref = outs["sync"]
     assert ref["total_steps"] > 40  # episodes ended, and steps ran pipelined in between
-    for name in ("workers", "pipelined"):
+    for name in ("workers", "pipelined", "local"):
         got = outs[name]
         assert got["total_steps"] == ref["total_steps"]
         for part in ("q", "loss"):

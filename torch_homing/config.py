@@ -194,8 +194,9 @@ class TrainConfig:
     feature_centering: bool = False
     # the centred bias's input: rms (its steps match the informative features') | mean_norm (‖μ‖)
     centering_bias: Annotated[str, CenterBias] = "rms"
-    # workers: a few processes (vector_workers; 0: one per core plus one, at most one per
-    # run) that step slices of the envs | sync: all in this process | async: one per run |
+    # workers: a few processes (vector_workers; 0: this process steps a core's share and one
+    # worker per other core the rest) that step slices of the envs | sync: all in this
+    # process | async: one per run |
     # native: the id's batched twin, one env for all runs (classic control's default)
     vector: Annotated[str, VectorKind] = "workers"
     vector_workers: Annotated[int, NON_NEGATIVE] = 0

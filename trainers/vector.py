@@ -24,7 +24,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 from omegaconf import DictConfig, OmegaConf
 
 from torch_homing.trainers.homing import HOMING_INFO
-from torch_homing.trainers.workers import WorkerVectorEnv, default_workers
+from torch_homing.trainers.workers import WorkerVectorEnv, default_split
 
 CLASSIC_EXTRA = ("steps_beyond_terminated", "last_u")  # classic-control attributes besides state
 
@@ -134,7 +134,8 @@ def make(
 ) -> VectorEnv:
     """``runs`` copies of ``env_cfg.id`` built with ``env_cfg.kwargs`` (plus ``overrides``).
 
-    ``mode`` is ``sync``, ``async`` or ``workers`` (``workers`` processes; 0: one per core);
+    ``mode`` is ``sync``, ``async`` or ``workers`` (``workers`` processes; 0: this process
+    steps a core's share of the envs and one worker per other core the rest, ``default_split``);
     ``obs_keys`` and ``info_keys`` are the Dict-observation and info entries a ``workers`` env
     sends back (None: all; ``final_obs`` and ``final_info`` always, filtered alike).
     """
@@ -165,11 +166,11 @@ def make(
 
     if mode not in VECTOR_KINDS:
         raise ValueError(f"vector must be one of {', '.join(VECTOR_KINDS)}, got {mode!r}")
-    if mode == "workers":
+    if mode == "workers":  # workers=0: this process steps a core's share, workers the rest
+        local, workers = (0, workers) if workers else default_split(runs)
         return WorkerVectorEnv(
-            [factory] * runs, workers or default_workers(runs), obs_keys, info_keys,
-            preload=_preload(spec),
-        )  # fmt: skip
+            [factory] * runs, workers, obs_keys, info_keys, preload=_preload(spec), local=local
+        )
     cls = SyncVectorEnv if mode == "sync" else AsyncVectorEnv
     return cls([factory] * runs, autoreset_mode=AutoresetMode.SAME_STEP)
 

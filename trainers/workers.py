@@ -34,6 +34,21 @@ def default_workers(runs: int) -> int:
     return max(1, min(runs, usable_cores() + 1))
 
 
+def default_split(runs: int) -> tuple[int, int]:
+    """``(local, workers)``: how many envs the trainer's own process steps, and how many worker
+    processes step the rest, for ``runs`` envs on this machine's cores.
+
+    With at least one env per core, the trainer steps a core's share itself and one worker per
+    other core steps the rest: no process waits for a wake-up on a core another one needs, and
+    one slice's results need no message. With fewer envs than cores (runs = 1 on 2 cores) the
+    envs all step in workers, so the learner's update overlaps with every env step.
+    """
+    cores = usable_cores()
+    if runs < cores or cores < 2:
+        return 0, default_workers(runs)
+    return runs // cores, cores - 1
+
+
 def usable_cores() -> int:
     """The cores this process may run on (all of them where the OS cannot say)."""
     if hasattr(os, "sched_getaffinity"):
@@ -176,6 +191,38 @@ def _keep_info(info: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
     return out
 
 
+def _keep(result: tuple, obs_keys: tuple[str, ...] | None, info_keys: tuple[str, ...] | None):
+    """A step's or reset's result with only the observation and info entries asked for."""
+    info = result[-1]
+    if obs_keys and "final_obs" in info:
+        finals = info["final_obs"].copy()
+        for j in np.flatnonzero(info["_final_obs"]):
+            finals[j] = _keep_keys(finals[j], obs_keys)
+        info["final_obs"] = finals
+    if info_keys is not None:
+        info = _keep_info(info, info_keys)
+    return (_keep_keys(result[0], obs_keys), *result[1:-1], info)
+
+
+class _LocalSlice:
+    """The first envs of a :class:`WorkerVectorEnv`, stepped in the caller's own process.
+
+    Their results take the workers' path (filtered, packed, unpacked into fresh arrays), so a
+    result is the same whichever process stepped it, and no later step overwrites it.
+    """
+
+    def __init__(self, env_fns: list, obs_keys, info_keys) -> None:
+        self.envs = SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP, copy=False)
+        self.obs_keys, self.info_keys = obs_keys, info_keys
+        self._layout, self._plan = None, []
+
+    def answer(self, result: tuple) -> tuple:
+        layout, block, rest = _pack(_keep(result, self.obs_keys, self.info_keys))
+        if layout != self._layout:
+            self._layout, self._plan = layout, _plan(layout)
+        return _unpack(self._plan, bytearray(block), rest, len(result))
+
+
 def _worker(
     pipe,
     env_fns: CloudpickleWrapper,
@@ -209,16 +256,7 @@ def _worker(
                     result = envs.step(arg)
                 else:
                     result = envs.reset(seed=arg[0], options=arg[1])
-                info = result[-1]
-                if obs_keys and "final_obs" in info:
-                    finals = info["final_obs"].copy()
-                    for j in np.flatnonzero(info["_final_obs"]):
-                        finals[j] = _keep_keys(finals[j], obs_keys)
-                    info["final_obs"] = finals
-                if info_keys is not None:
-                    info = _keep_info(info, info_keys)
-                result = (_keep_keys(result[0], obs_keys), *result[1:-1], info)
-                layout, block, rest = _pack(result)
+                layout, block, rest = _pack(_keep(result, obs_keys, info_keys))
                 header = b""  # most steps: the same layout and nothing else to pickle
                 if layout != last_layout or rest:
                     header = pickle.dumps((None if layout == last_layout else layout, rest), -1)
@@ -270,12 +308,20 @@ class WorkerVectorEnv(VectorEnv):
         info_keys: tuple[str, ...] | None = None,
         context: str | None = None,
         preload: Sequence[str] = (),
+        local: int = 0,
     ) -> None:
         self.num_envs = len(env_fns)
-        workers = max(1, min(int(workers), self.num_envs))
-        bounds = np.linspace(0, self.num_envs, workers + 1).round().astype(int)
+        if not 0 <= local < self.num_envs:
+            raise ValueError(f"local must be in [0, {self.num_envs}) for {self.num_envs} envs "
+                             f"(the workers need at least one), got {local}")  # fmt: skip
+        self.local = int(local)
+        workers = max(1, min(int(workers), self.num_envs - self.local))
+        bounds = np.linspace(self.local, self.num_envs, workers + 1).round().astype(int)
         self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        # every slice's size, the local one first (where there is one): the merge's order
         self._sizes = [int(s.stop - s.start) for s in self._slices]
+        if self.local:
+            self._sizes.insert(0, self.local)
         if context is None:  # forkserver where the platform has it (not on Windows)
             context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         ctx = mp.get_context(context)
@@ -295,6 +341,9 @@ class WorkerVectorEnv(VectorEnv):
             child.close()
             self._pipes.append(parent)
             self._procs.append(proc)
+        # after the workers started: their server process must not inherit a GL context
+        self._local = (_LocalSlice(env_fns[: self.local], keys, info_keys and tuple(info_keys))
+                       if self.local else None)  # fmt: skip
         first, *_ = self._receive()
         obs_space, act_space, self.metadata, self.spec = first
         if keys and isinstance(obs_space, gym.spaces.Dict):
@@ -331,15 +380,34 @@ class WorkerVectorEnv(VectorEnv):
                 raise err from RuntimeError(f"in vector-env worker {i}:\n{trace}")
         return [value for _, value in replies]
 
+    def _drain(self, parts: int = 0) -> None:
+        """Receive and drop every worker's answer (after an error in the local slice)."""
+        try:
+            self._receive(parts)
+        except Exception:
+            pass
+
     def _split(self, values: Any) -> list[Any]:
+        """The workers' shares of ``values``, one per env (the local share is ``[:local]``)."""
         return [values[sl] for sl in self._slices]
+
+    def _with_local(self, local: Any, parts: list[Any]) -> list[Any]:
+        return parts if self._local is None else [local, *parts]
 
     # ------------------------------------------------------------------------- VectorEnv
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         if seed is None or isinstance(seed, int):
             seed = [None if seed is None else seed + i for i in range(self.num_envs)]
         self._send("reset", [(s, options) for s in self._split(list(seed))])
-        parts = self._receive(2)
+        if self._local is not None:
+            try:
+                local = self._local.answer(
+                    self._local.envs.reset(seed=list(seed[: self.local]), options=options)
+                )
+            except BaseException:
+                self._drain(2)
+                raise
+        parts = self._with_local(local if self._local is not None else None, self._receive(2))
         if len(parts) == 1:
             return parts[0]
         return _concat([p[0] for p in parts]), _merge_infos([p[1] for p in parts], self._sizes)
@@ -354,6 +422,8 @@ class WorkerVectorEnv(VectorEnv):
                 pipe.send_bytes(b"S" + actions.dtype.str.encode() + part.tobytes())
         else:
             self._send("step", self._split(actions))
+        # the local envs step in step_wait: the caller's own work comes first
+        self._local_actions = actions[: self.local].copy() if self.local else None
         self._waiting = True
 
     def step_wait(self):
@@ -361,7 +431,14 @@ class WorkerVectorEnv(VectorEnv):
         if not self._waiting:
             raise RuntimeError("step_wait called without step_async")
         self._waiting = False
-        parts = self._receive(5)
+        local = None
+        if self._local is not None:  # while the workers step theirs
+            try:
+                local = self._local.answer(self._local.envs.step(self._local_actions))
+            except BaseException:
+                self._drain(5)  # the workers' answers, so the pipes stay in step
+                raise
+        parts = self._with_local(local, self._receive(5))
         if len(parts) == 1:
             return parts[0]
         obs = _concat([p[0] for p in parts])
@@ -374,11 +451,13 @@ class WorkerVectorEnv(VectorEnv):
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         self._send("call", [(name, args, kwargs)] * len(self._pipes))
-        return tuple(v for part in self._receive() for v in part)
+        local = self._local.envs.call(name, *args, **kwargs) if self._local is not None else ()
+        return (*local, *(v for part in self._receive() for v in part))
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         self._send("get_attr", [name] * len(self._pipes))
-        return tuple(v for part in self._receive() for v in part)
+        local = self._local.envs.get_attr(name) if self._local is not None else ()
+        return (*local, *(v for part in self._receive() for v in part))
 
     def set_attr(self, name: str, values: list[Any] | tuple[Any, ...] | Any) -> None:
         if not isinstance(values, (list, tuple)):
@@ -386,14 +465,13 @@ class WorkerVectorEnv(VectorEnv):
         if len(values) != self.num_envs:
             raise ValueError(f"set_attr needs {self.num_envs} values, got {len(values)}")
         self._send("set_attr", [(name, list(v)) for v in self._split(list(values))])
+        if self._local is not None:
+            self._local.envs.set_attr(name, list(values[: self.local]))
         self._receive()
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._waiting:  # a step in flight when the trainer stopped (an error): let it land
-            try:
-                self._receive(5)
-            except Exception:
-                pass
+            self._drain(5)
             self._waiting = False
         for pipe in self._pipes:
             try:
@@ -406,3 +484,5 @@ class WorkerVectorEnv(VectorEnv):
                 proc.terminate()
         for pipe in self._pipes:
             pipe.close()
+        if self._local is not None:
+            self._local.envs.close()
