@@ -204,23 +204,36 @@ def _keep(result: tuple, obs_keys: tuple[str, ...] | None, info_keys: tuple[str,
     return (_keep_keys(result[0], obs_keys), *result[1:-1], info)
 
 
+def _copied(value: Any) -> Any:
+    """``value`` with every numpy array in its dicts and tuples copied."""
+    if isinstance(value, dict):
+        return {k: _copied(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return tuple(_copied(v) for v in value)
+    return value.copy() if isinstance(value, np.ndarray) else value
+
+
 class _LocalSlice:
     """The first envs of a :class:`WorkerVectorEnv`, stepped in the caller's own process.
 
-    Their results take the workers' path (filtered, packed, unpacked into fresh arrays), so a
-    result is the same whichever process stepped it, and no later step overwrites it.
+    A result keeps the entries a worker would send, in arrays of its own: the observation and
+    the final ones are copied (the SyncVectorEnv's buffer and the envs' own arrays), so no
+    later step overwrites them; the rest is new at every step.
     """
 
     def __init__(self, env_fns: list, obs_keys, info_keys) -> None:
+        # no copy of the whole observation: only the entries kept are copied, in answer()
         self.envs = SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP, copy=False)
         self.obs_keys, self.info_keys = obs_keys, info_keys
-        self._layout, self._plan = None, []
 
     def answer(self, result: tuple) -> tuple:
-        layout, block, rest = _pack(_keep(result, self.obs_keys, self.info_keys))
-        if layout != self._layout:
-            self._layout, self._plan = layout, _plan(layout)
-        return _unpack(self._plan, bytearray(block), rest, len(result))
+        obs, *middle, info = _keep(result, self.obs_keys, self.info_keys)
+        if "final_obs" in info:  # an object array of the envs' own observations
+            finals = info["final_obs"].copy()
+            for j in np.flatnonzero(info["_final_obs"]):
+                finals[j] = _copied(finals[j])
+            info["final_obs"] = finals
+        return (_copied(obs), *middle, info)
 
 
 def _worker(
