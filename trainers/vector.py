@@ -6,7 +6,8 @@ reset view to choose the next episode's first action).
 
 Four kinds (``vector=``): ``sync`` steps every env in this process; ``async`` is Gymnasium's
 one process per env; ``workers`` (:class:`~torch_homing.trainers.workers.WorkerVectorEnv`)
-gives each of a few processes (one per core by default) a contiguous slice of the envs. Both
+gives each of a few processes a contiguous slice of the envs (by default this process steps a
+core's share itself and one worker per other core the rest, ``workers.default_split``). Both
 process kinds can ``step_async``, so the trainer learns while they step. ``native`` is the id's
 own batched vector env (its ``vector_entry_point``: ``torch_homing/MountainCar-v0``,
 ``torch_homing/Acrobot-v1``), one set of tensor ops for all runs.

@@ -1,5 +1,5 @@
-"""``WorkerVectorEnv``: a few processes (one per core by default), each stepping a contiguous
-slice of the envs, and the byte protocol they answer in.
+"""``WorkerVectorEnv``: a few processes, each stepping a contiguous slice of the envs (and
+optionally the caller's own process the first slice), and the byte protocol they answer in.
 
 Each worker runs a ``SyncVectorEnv`` with same-step autoreset over its slice, so the results are
 those of one ``SyncVectorEnv`` over all the envs, with one message per worker per step. A step's
@@ -304,6 +304,8 @@ class WorkerVectorEnv(VectorEnv):
     (observations, ``final_obs``, infos and their masks) are those of one ``SyncVectorEnv``
     over all the envs. Fewer processes than envs keep the per-step messages few: one per
     worker. ``step_async`` returns at once, so the caller can work while the envs step.
+    With ``local`` > 0 the first ``local`` envs step in the caller's process, in
+    :meth:`step_wait`, while the workers step theirs (:func:`default_split`).
 
     Workers are forked from a clean server process (``forkserver``, which imports the modules
     ``preload`` names once, e.g. the env's own), never from the caller, whose GL contexts and
