@@ -6,7 +6,8 @@ reset view to choose the next episode's first action).
 
 Four kinds (``vector=``): ``sync`` steps every env in this process; ``async`` is Gymnasium's
 one process per env; ``workers`` (:class:`~torch_homing.trainers.workers.WorkerVectorEnv`)
-gives each of a few processes (one per core by default) a contiguous slice of the envs. Both
+gives each of a few processes a contiguous slice of the envs (by default this process steps a
+core's share itself and one worker per other core the rest, ``workers.default_split``). Both
 process kinds can ``step_async``, so the trainer learns while they step. ``native`` is the id's
 own batched vector env (its ``vector_entry_point``: ``torch_homing/MountainCar-v0``,
 ``torch_homing/Acrobot-v1``), one set of tensor ops for all runs.
@@ -25,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from torch_homing.config import VectorKind
 from torch_homing.conj import check_choice
-from torch_homing.trainers.workers import WorkerVectorEnv, default_workers
+from torch_homing.trainers.workers import WorkerVectorEnv, default_split
 
 CLASSIC_EXTRA = ("steps_beyond_terminated", "last_u")  # classic-control attributes besides state
 
@@ -155,7 +156,8 @@ def make(
 ) -> VectorEnv:
     """``runs`` copies of ``env_cfg.id`` built with ``env_cfg.kwargs`` (plus ``overrides``).
 
-    ``mode`` is ``sync``, ``async`` or ``workers`` (``workers`` processes; 0: one per core);
+    ``mode`` is ``sync``, ``async`` or ``workers`` (``workers`` processes; 0: this process
+    steps a core's share of the envs and one worker per other core the rest, ``default_split``);
     ``obs_keys`` and ``info_keys`` are the Dict-observation and info entries a ``workers`` env
     sends back (None: all; ``final_obs`` and ``final_info`` always, filtered alike).
     """
@@ -179,11 +181,11 @@ def make(
         return Pausable(TimeLimitState(env) if own_state else ClassicState(env))
 
     check_choice("vector", mode, VectorKind)
-    if mode == "workers":
+    if mode == "workers":  # workers=0: this process steps a core's share, workers the rest
+        local, workers = (0, workers) if workers else default_split(runs)
         return WorkerVectorEnv(
-            [factory] * runs, workers or default_workers(runs), obs_keys, info_keys,
-            preload=_preload(spec),
-        )  # fmt: skip
+            [factory] * runs, workers, obs_keys, info_keys, preload=_preload(spec), local=local
+        )
     cls = SyncVectorEnv if mode == "sync" else AsyncVectorEnv
     return cls([factory] * runs, autoreset_mode=AutoresetMode.SAME_STEP)
 
