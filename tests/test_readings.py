@@ -177,8 +177,64 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
     with open(tmp_path / "eval_episodes.csv") as f:
         envs = sorted(int(r["env"]) for r in csv.DictReader(f))
     assert envs == [0, 0, 1, 1]  # two episodes with each of the two runs' θ
-    with pytest.raises(ValueError, match="eval.theta='median': must be one of mean, per_run"):
+    with pytest.raises(ValueError, match="eval.theta='median': must be one of mean, per_run, best"):
         train(config("eval.theta=median"), tmp_path / "bad")
+
+
+def test_best_run_is_the_one_that_homed_most_in_its_last_episodes():
+    from torch_homing.trainers.evaluate import best_run
+
+    def rows(*runs):  # runs[r] = that run's (steps, success) per episode
+        return [{"run": r, "episode": e + 1, "steps": s, "success": ok}
+                for r, eps in enumerate(runs) for e, (s, ok) in enumerate(eps)]  # fmt: skip
+
+    early_then_lost = [(200, 1), (200, 1), (1000, 0), (1000, 0)]
+    late = [(1000, 0), (1000, 0), (400, 1), (300, 1)]
+    assert best_run(rows(early_then_lost, late), 2, window=2) == 1  # the tail decides
+    # an equal share over the window: fewer mean steps (600 against 675)
+    assert best_run(rows(early_then_lost, late), 2, window=4) == 0
+    assert best_run(rows(late, early_then_lost), 2, window=4) == 1
+    same = [(300, 1)]
+    assert best_run(rows(same, same, [(250, 1)]), 3, window=5) == 2
+    assert best_run(rows(same, same), 2, window=5) == 0  # a full tie: the lower index
+    with pytest.raises(ValueError, match="eval.theta=best"):
+        best_run([], 2, window=5)
+
+
+def test_run_network_holds_one_runs_theta_and_feature_mean():
+    from torch_homing.trainers.evaluate import run_network
+
+    torch.manual_seed(0)
+    q = LinearQNetwork(in_features=5, num_actions=3, num_runs=3, center=True)
+    with torch.no_grad():
+        q.theta.normal_()
+    for r in range(3):
+        q.observe_features(torch.rand(3, 5) + r, torch.ones(3, dtype=torch.bool))
+    q.end_episode(torch.ones(3, dtype=torch.bool))
+    one = run_network(q, 1, copies=2)
+    phi = torch.rand(2, 5)
+    expected = q(phi[:1].expand(3, 5))[1]
+    assert torch.allclose(one(phi[:1].expand(2, 5)), expected.expand(2, 3))
+    assert torch.equal(one.feature_mean, q.feature_mean[1:2].expand(2, 5))
+    assert not torch.allclose(one.feature_mean[0], q.feature_mean[0])
+
+
+def test_best_evaluation_plays_the_chosen_runs_theta(tmp_path):
+    from tests.test_train import config
+    from torch_homing.trainers.evaluate import best_run
+    from torch_homing.trainers.train import train
+
+    results = train(config("eval.theta=best", "eval.best_window=2", "eval.random_starts=false",
+                           "eval.kidnap_step=null"), tmp_path)  # fmt: skip
+    ev = results["evaluation"]["train_start"]
+    assert ev["episodes"] == 4
+    import csv
+
+    with open(tmp_path / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert ev["run"] == best_run(rows, 2, window=2)
+    with pytest.raises(ValueError, match="eval.best_window=0"):
+        train(config("eval.theta=best", "eval.best_window=0"), tmp_path / "bad")
 
 
 def test_tuning_presets_compose_paper_and_calibrated_on_request():

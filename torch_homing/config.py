@@ -31,7 +31,7 @@ from torch_homing.conj import (
 from torch_homing.qnet import CenterBias
 
 FeatureKind = Literal["none", "tile_coding", "rbf"]
-EvalTheta = Literal["mean", "per_run"]
+EvalTheta = Literal["mean", "per_run", "best"]
 DType = Literal["float32", "float64"]
 VectorKind = Literal["workers", "sync", "async", "native"]
 LoggerBackend = Literal["tensorboard", "csv", "wandb", "mlflow", "none"]  # torchrl.record.loggers
@@ -145,7 +145,10 @@ class EvalConfig:
     random_starts: bool = True  # also evaluate from random start poses
     # mean: θ = the runs' mean θ (SPEC §3) | per_run: each run's own θ (independent learners can
     # learn different paths, and the mean of two good Q functions need not be a good one)
+    # best: the θ of the one run whose last ``best_window`` training episodes homed most often
+    # (ties: fewer steps), the agent a user keeps when training several
     theta: Annotated[str, EvalTheta] = "mean"
+    best_window: Annotated[int, AT_LEAST_ONE] = 50
     success_steps: list[int] = field(default_factory=lambda: [175, 185])
     # kidnapped robot (SPEC §6): from the training start, moved to a random free pose at this
     # step (homing env; null: no kidnapped evaluation)

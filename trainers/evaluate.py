@@ -1,7 +1,8 @@
 """After-learning evaluation (SPEC §3, the paper's section 6.2.1).
 
 No learning, the Gibbs part removed (ε-greedy only, ε = the last training ε unless set),
-θ = the mean of the runs' final θ. Measures: mean steps, and the share of episodes that reach
+θ = the mean of the runs' final θ (``eval.theta``: or each run's own θ, or the best run's).
+Measures: mean steps, and the share of episodes that reach
 home within 175 and 185 steps — from the training start and, for the homing env, from random
 starts and kidnapped (SPEC §6: from the training start, moved to a random free pose at step
 ``eval.kidnap_step``; an episode that is home by then is never moved).
@@ -28,7 +29,7 @@ from torch_homing.trainers import vector
 
 
 def check_theta(theta: str) -> None:
-    """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3) or ``per_run``."""
+    """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3), ``per_run`` or ``best``."""
     check_choice("eval.theta", theta, EvalTheta)
 
 
@@ -63,6 +64,45 @@ def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
             mean.feature_mean.copy_(mu.expand_as(mean.feature_mean))
             mean.bias_input.fill_(float(q.bias_input.mean()))  # each run's θ_b learnt with it
     return mean
+
+
+def best_run(rows: list[dict[str, Any]], runs: int, window: int) -> int:
+    """The run whose last ``window`` training episodes reached the goal most often (ties: fewer
+    mean steps, then the lower index): chosen from its training record, never from evaluation.
+
+    Example:
+        >>> rows = [{"run": r, "episode": e, "steps": s, "success": int(s < 1000)}
+        ...         for r, e, s in [(0, 1, 300), (0, 2, 1000), (1, 1, 1000), (1, 2, 250)]]
+        >>> best_run(rows, runs=2, window=1)
+        1
+    """
+    if not rows:
+        raise ValueError("eval.theta=best picks a run from its training episodes, but none were "
+                         "recorded: train first, or use eval.theta=per_run")  # fmt: skip
+    scores = []
+    for r in range(runs):
+        mine = sorted((int(row["episode"]), row) for row in rows if int(row["run"]) == r)
+        tail = [row for _, row in mine[-window:]]
+        if not tail:
+            scores.append((-1.0, 0.0))
+            continue
+        success = float(np.mean([int(row["success"]) for row in tail]))
+        scores.append((success, -float(np.mean([int(row["steps"]) for row in tail]))))
+    return max(range(runs), key=lambda r: (scores[r], -r))
+
+
+def run_network(q: LinearQNetwork, run: int, copies: int) -> LinearQNetwork:
+    """A network holding ``copies`` identical parameter sets: run ``run``'s θ (and its μ)."""
+    one = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
+                         dtype=q.weight.dtype, device=q.weight.device,
+                         center=q.center, center_bias=q.center_bias)  # fmt: skip
+    with torch.no_grad():
+        for target, source in zip(one.parameters(), q.parameters(), strict=True):
+            target.copy_(source[run : run + 1].expand_as(target))
+        if q.center:
+            one.feature_mean.copy_(q.feature_mean[run : run + 1].expand_as(one.feature_mean))
+            one.bias_input.copy_(q.bias_input.reshape(-1)[run].expand_as(one.bias_input))
+    return one
 
 
 def run_episodes(
@@ -127,8 +167,8 @@ def run_episodes(
 
 
 def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> dict[str, Any]:
-    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``); write ``eval.json``,
-    ``eval_episodes.csv`` and TensorBoard scalars."""
+    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``, or the best run's,
+    ``eval.theta=best``); write ``eval.json``, ``eval_episodes.csv`` and TensorBoard scalars."""
     ev = cfg.eval
     if ev.episodes <= 0:
         return {}
@@ -142,12 +182,18 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
     if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ
         copies = max(1, min(cfg.runs, ev.episodes))
         q_eval = mean_network(q, copies)
+    elif ev.theta == "best":  # the one run that homed most at the end of training
+        chosen = best_run(logger.rows, cfg.runs, int(ev.get("best_window", 50)))
+        copies = max(1, min(cfg.runs, ev.episodes))
+        q_eval = run_network(q, chosen, copies)
     else:  # each run's own θ (its episodes are the rows whose env is that run)
         copies, q_eval = cfg.runs, q
     homing = cfg.env.homing
     feature_state = None
     if homing and ev.theta == "mean":  # the mean θ goes with the mean σ̂²
         feature_state = homing_hooks.mean_feature_state(train_envs)
+    elif homing and ev.theta == "best":  # the chosen run's θ with its own feature map
+        feature_state = [dict(train_envs.call("feature_state")[chosen]) for _ in range(copies)]
     elif homing:  # each run's θ with its own feature map
         feature_state = [dict(s) for s in train_envs.call("feature_state")]
     frozen = {"sigma2_freeze_after": 0} if homing else {}  # no learning: σ̂² stays fixed too
@@ -184,6 +230,8 @@ def evaluate(cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device) -> 
             )
         finally:
             envs.close()
+        if ev.theta == "best":
+            summary["run"] = chosen
         results[name] = summary
         all_rows += [{"start": name, **r} for r in rows]
         logger.log_scalars(f"eval/{name}", {k: v for k, v in summary.items() if v is not None})
