@@ -35,7 +35,7 @@ def test_every_algo_config_composes(algo):
 
 def test_the_default_is_the_configuration_that_homes():
     """docs/learning.md, "Choosing the default": Sarsa(0.98), dutch traces, tuning=calibrated,
-    2 runs x 150 episodes of <= 1000 steps, 10 evaluation episodes per start, each run's own θ."""
+    2 runs x 150 episodes of <= 1000 steps, 10 evaluation episodes per start of the better run."""
     cfg = make()
     assert (cfg.algo.name, cfg.algo.form, cfg.algo.lam, cfg.algo.trace) == (
         "sarsa_lambda_0.98", "fixed", 0.98, "dutch"
@@ -47,11 +47,14 @@ def test_the_default_is_the_configuration_that_homes():
     assert (cfg.env.kwargs.psi_upper, cfg.env.kwargs.psi_lower) == (0.96, 0.94)
     assert cfg.env.id == "torch_homing/KheperaHoming-v0"  # the world is the paper's, unchanged
     assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (2, 150, 1000)
-    assert (cfg.eval.episodes, cfg.eval.theta, cfg.eval.random_starts) == (10, "per_run", True)
+    # the better of the two agents by its last 50 training episodes is the one evaluated
+    assert (cfg.eval.episodes, cfg.eval.theta, cfg.eval.best_window) == (10, "best", 50)
+    assert cfg.eval.random_starts and cfg.eval.kidnap_step == 60
     assert cfg.seed == 0
     # an algorithm chosen on the command line runs with the same settings
     hs = make(["algo=td_conj_hs"])
-    assert (hs.algo.form, hs.algo.trace, hs.alpha0) == ("hs", "dutch", 0.01)
+    assert (hs.algo.form, hs.algo.trace, hs.alpha0, hs.eval.theta) == ("hs", "dutch", 0.01, "best")
+    assert make(["tuning=calibrated"]).eval.theta == "per_run"  # the calibrated preset as it was
     # the old default, Table 1 on the 40-episode budget, is two overrides away
     old = make(["tuning=paper", "preset=quick"])
     assert (old.algo.name, old.runs, old.episodes, old.env.kwargs.max_episode_steps) == (

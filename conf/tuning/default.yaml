@@ -8,3 +8,11 @@
 defaults:
   - calibrated
   - override /algo: sarsa_lambda_0.98
+eval:
+  # The agent a user keeps: of the independent runs, the one whose last 50 training episodes
+  # homed most often (ties: fewer steps). About one agent in four still loops after 150
+  # episodes, and with per_run one such agent of two caps the share at 50 %; the training tail
+  # picks the better agent of a pair in most cases (docs/learning.md, "Choosing the default").
+  # Each agent's own evaluation: eval.theta=per_run.
+  theta: best
+  best_window: 50
