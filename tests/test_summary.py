@@ -64,3 +64,14 @@ def test_print_summary_prints_and_keeps_the_lines(tmp_path, capsys):
     lines = print_summary({"status": "finished", "evaluation": EVALUATION}, run)
     assert capsys.readouterr().out.splitlines() == lines
     assert (run / "summary.txt").read_text().splitlines() == lines
+
+
+def test_the_summary_names_the_agent_that_eval_theta_best_evaluated(tmp_path):
+    ev = {"episodes": 10, "success_rate": 1.0, "mean_steps": 210.0, "median_steps_success": 205.0,
+          "run": 1}  # fmt: skip
+    line = summary_lines({"status": "finished", "completed": [150, 150],
+                          "evaluation": {"train_start": ev}}, tmp_path)[0]  # fmt: skip
+    assert line.startswith("Reached home in 100 % of 10 evaluation episodes from the training")
+    assert "Evaluated: run 1 (of 2, as episodes.csv numbers them), the one that homed most" in line
+    del ev["run"]
+    assert "Evaluated" not in summary_lines({"evaluation": {"train_start": ev}}, tmp_path)[0]

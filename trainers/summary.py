@@ -88,7 +88,13 @@ def summary_lines(results: dict[str, Any], run_dir: Path, homing: bool = True) -
                      f"resume={_shown(run_dir)}.")  # fmt: skip
     evaluation = results.get("evaluation") or {}
     if evaluation:
-        lines.append(_evaluation_line(evaluation, homing))
+        line = _evaluation_line(evaluation, homing)
+        chosen = next(iter(evaluation.values())).get("run")
+        if chosen is not None:  # eval.theta=best
+            runs = len(results.get("completed") or []) or "the"
+            line += (f" Evaluated: run {chosen} (of {runs}, as episodes.csv numbers them), the "
+                     "one that homed most in its last training episodes.")  # fmt: skip
+        lines.append(line)
     elif status == "finished":
         lines.append("No after-learning evaluation (eval.episodes=0).")
     curve = _curve(run_dir)
