@@ -1,0 +1,3 @@
+- episodes=250
+- seed=1
+- progress=false

@@ -1,0 +1,3 @@
+- eval.theta=best
+- seed=1
+- progress=false
