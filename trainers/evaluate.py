@@ -1,7 +1,8 @@
 """After-learning evaluation (SPEC §3, the paper's section 6.2.1).
 
 No learning, the Gibbs part removed (ε-greedy only, ε = the last training ε unless set),
-θ = the mean of the runs' final θ. Measures: mean steps, and the share of episodes that reach
+θ = the mean of the runs' final θ (``eval.theta``: or each run's own θ, or the best run's).
+Measures: mean steps, and the share of episodes that reach
 home within 175 and 185 steps — from the training start and from the env adapter's other starts
 (the homing env's random starts and kidnapped ones; SPEC §6: from the training start, moved to a
 random free pose at step ``eval.kidnap_step``; an episode that is home by then is never moved).
@@ -28,7 +29,7 @@ from torch_homing.trainers.adapters import EnvAdapter, EvalMeasures
 
 
 def check_theta(theta: str) -> None:
-    """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3) or ``per_run``."""
+    """A ValueError unless ``eval.theta`` is ``mean`` (SPEC §3), ``per_run`` or ``best``."""
     check_choice("eval.theta", theta, EvalTheta)
 
 
@@ -54,6 +55,45 @@ def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
             mean.feature_mean.copy_(mu.expand_as(mean.feature_mean))
             mean.bias_input.fill_(float(q.bias_input.mean()))  # each run's θ_b learnt with it
     return mean
+
+
+def best_run(rows: list[dict[str, Any]], runs: int, window: int) -> int:
+    """The run whose last ``window`` training episodes reached the goal most often (ties: fewer
+    mean steps, then the lower index): chosen from its training record, never from evaluation.
+
+    Example:
+        >>> rows = [{"run": r, "episode": e, "steps": s, "success": int(s < 1000)}
+        ...         for r, e, s in [(0, 1, 300), (0, 2, 1000), (1, 1, 1000), (1, 2, 250)]]
+        >>> best_run(rows, runs=2, window=1)
+        1
+    """
+    if not rows:
+        raise ValueError("eval.theta=best picks a run from its training episodes, but none were "
+                         "recorded: train first, or use eval.theta=per_run")  # fmt: skip
+    scores = []
+    for r in range(runs):
+        mine = sorted((int(row["episode"]), row) for row in rows if int(row["run"]) == r)
+        tail = [row for _, row in mine[-window:]]
+        if not tail:
+            scores.append((-1.0, 0.0))
+            continue
+        success = float(np.mean([int(row["success"]) for row in tail]))
+        scores.append((success, -float(np.mean([int(row["steps"]) for row in tail]))))
+    return max(range(runs), key=lambda r: (scores[r], -r))
+
+
+def run_network(q: LinearQNetwork, run: int, copies: int) -> LinearQNetwork:
+    """A network holding ``copies`` identical parameter sets: run ``run``'s θ (and its μ)."""
+    one = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
+                         dtype=q.weight.dtype, device=q.weight.device,
+                         center=q.center, center_bias=q.center_bias)  # fmt: skip
+    with torch.no_grad():
+        for target, source in zip(one.parameters(), q.parameters(), strict=True):
+            target.copy_(source[run : run + 1].expand_as(target))
+        if q.center:
+            one.feature_mean.copy_(q.feature_mean[run : run + 1].expand_as(one.feature_mean))
+            one.bias_input.copy_(q.bias_input.reshape(-1)[run].expand_as(one.bias_input))
+    return one
 
 
 def run_episodes(
@@ -114,8 +154,8 @@ def _summary(rows: list[dict[str, Any]], epsilon: float, success_steps: list[int
 def evaluate(
     cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device, adapter: EnvAdapter
 ) -> dict[str, Any]:
-    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``) from each of the
-    env adapter's starts; write ``eval.json``, ``eval_episodes.csv`` and the logger's scalars."""
+    """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``, or the best run's,
+    ``eval.theta=best``) from each of the env adapter's starts; write ``eval.json``, ``eval_episodes.csv`` and the logger's scalars."""
     ev = cfg.eval
     if ev.episodes <= 0:
         return {}
@@ -128,9 +168,16 @@ def evaluate(
     if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ
         copies = max(1, min(cfg.runs, ev.episodes))
         q_eval = mean_network(q, copies)
+        feature_state = adapter.eval_feature_state(train_envs, "mean")
+    elif ev.theta == "best":  # the one run that homed most at the end of training
+        chosen = best_run(logger.rows, cfg.runs, int(ev.best_window))
+        copies = max(1, min(cfg.runs, ev.episodes))
+        q_eval = run_network(q, chosen, copies)
+        own = adapter.eval_feature_state(train_envs, "per_run")  # the chosen run's own map
+        feature_state = None if own is None else [dict(own[chosen]) for _ in range(copies)]
     else:  # each run's own θ (its episodes are the rows whose env is that run)
         copies, q_eval = cfg.runs, q
-    feature_state = adapter.eval_feature_state(train_envs, ev.theta)
+        feature_state = adapter.eval_feature_state(train_envs, "per_run")
     transform = transforms.from_config(cfg.env, train_envs.single_observation_space, device)
     results: dict[str, Any] = {}
     all_rows = []
@@ -146,6 +193,8 @@ def evaluate(
                                          transform)  # fmt: skip
         finally:
             envs.close()
+        if ev.theta == "best":
+            summary["run"] = chosen
         results[name] = summary
         all_rows += [{"start": name, **r} for r in rows]
         logger.log_scalars(f"eval/{name}", {k: v for k, v in summary.items() if v is not None})
