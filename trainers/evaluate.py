@@ -155,7 +155,8 @@ def evaluate(
     cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device, adapter: EnvAdapter
 ) -> dict[str, Any]:
     """Evaluate the runs' mean θ (or each run's θ, ``eval.theta=per_run``, or the best run's,
-    ``eval.theta=best``) from each of the env adapter's starts; write ``eval.json``, ``eval_episodes.csv`` and the logger's scalars."""
+    ``eval.theta=best``) from each of the env adapter's starts; write ``eval.json``,
+    ``eval_episodes.csv`` and the logger's scalars."""
     ev = cfg.eval
     if ev.episodes <= 0:
         return {}

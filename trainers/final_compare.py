@@ -23,7 +23,7 @@ from omegaconf import OmegaConf
 
 from torch_homing.trainers import final, stats
 from torch_homing.trainers.measures import MEASURES, STARTS, has_start, samples_of, summarise
-from torch_homing.trainers.runs import Job, ReportError, expand_run_dirs, reading_name
+from torch_homing.trainers.runs import Job, ReportError, every_job_is, reading_name
 from torch_homing.trainers.study_report import per_run_means
 
 
@@ -69,11 +69,7 @@ def is_final_dir(path: Path) -> bool:
 
 def is_final(paths: Sequence[str | Path]) -> bool:
     """Whether every job folder the arguments name is a final-comparison job."""
-    try:
-        dirs = expand_run_dirs(paths)
-    except ReportError:  # (the comparison report gives the clear error)
-        return False
-    return bool(dirs) and all(is_final_dir(d) for d in dirs)
+    return every_job_is(paths, is_final_dir)
 
 
 # -- one algorithm ---------------------------------------------------------------------------------

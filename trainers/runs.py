@@ -11,7 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -152,6 +152,16 @@ def read_table(path: Path) -> list[dict[str, Any]]:
     with open(path, newline="") as f:
         return [{k: _number(v) if k != "start" else v for k, v in row.items()}
                 for row in csv.DictReader(f)]  # fmt: skip
+
+
+def every_job_is(paths: Sequence[str | Path], kind: Callable[[Path], bool]) -> bool:
+    """Whether the arguments name job folders and ``kind`` holds for every one (False when they
+    name none: the comparison report then gives the clear error)."""
+    try:
+        dirs = expand_run_dirs(paths)
+    except ReportError:
+        return False
+    return bool(dirs) and all(kind(d) for d in dirs)
 
 
 def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:

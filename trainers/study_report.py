@@ -27,8 +27,8 @@ import torch_homing.config  # noqa: F401  (registers the study_runs and study_gr
 from torch_homing.trainers import plots, stats
 from torch_homing.trainers.runs import (
     Job,
-    ReportError,
     algorithm_label,
+    every_job_is,
     expand_run_dirs,
     load_run,
 )
@@ -64,11 +64,7 @@ def is_study_dir(path: Path) -> bool:
 
 def is_study(paths: Sequence[str | Path]) -> bool:
     """Whether every run folder the arguments name is a parameter-study job."""
-    try:
-        dirs = expand_run_dirs(paths)
-    except ReportError:  # (the comparison report gives the clear error)
-        return False
-    return bool(dirs) and all(is_study_dir(d) for d in dirs)
+    return every_job_is(paths, is_study_dir)
 
 
 def study_label(run: Job) -> str:
