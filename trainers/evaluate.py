@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -42,19 +43,25 @@ def check_kidnap_step(step: int | None) -> None:
         )
 
 
+def _replicated(q: LinearQNetwork, copies: int, pick: Callable[[torch.Tensor], torch.Tensor]
+                ) -> LinearQNetwork:  # fmt: skip
+    """A network of ``copies`` identical parameter sets, each ``pick`` of q's per-run tensors
+    (θ, and with centring the feature mean μ and the bias input that go with it)."""
+    out = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
+                         dtype=q.weight.dtype, device=q.weight.device,
+                         center=q.center, center_bias=q.center_bias)  # fmt: skip
+    with torch.no_grad():
+        for target, source in zip(out.parameters(), q.parameters(), strict=True):
+            target.copy_(pick(source).expand_as(target))
+        if q.center:  # the feature map goes with its θ (each run's θ_b learnt with its own)
+            out.feature_mean.copy_(pick(q.feature_mean).expand_as(out.feature_mean))
+            out.bias_input.copy_(pick(q.bias_input).expand_as(out.bias_input))
+    return out
+
+
 def mean_network(q: LinearQNetwork, copies: int) -> LinearQNetwork:
     """A network holding ``copies`` identical parameter sets: the mean over q's runs."""
-    mean = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
-                          dtype=q.weight.dtype, device=q.weight.device,
-                          center=q.center, center_bias=q.center_bias)  # fmt: skip
-    with torch.no_grad():
-        for target, source in zip(mean.parameters(), q.parameters(), strict=True):
-            target.copy_(source.mean(0, keepdim=True).expand_as(target))
-        if q.center:  # the runs' mean feature map goes with their mean θ
-            mu = q.feature_mean.mean(0, keepdim=True)
-            mean.feature_mean.copy_(mu.expand_as(mean.feature_mean))
-            mean.bias_input.fill_(float(q.bias_input.mean()))  # each run's θ_b learnt with it
-    return mean
+    return _replicated(q, copies, lambda t: t.mean(0, keepdim=True))
 
 
 def best_run(rows: list[dict[str, Any]], runs: int, window: int) -> int:
@@ -84,16 +91,7 @@ def best_run(rows: list[dict[str, Any]], runs: int, window: int) -> int:
 
 def run_network(q: LinearQNetwork, run: int, copies: int) -> LinearQNetwork:
     """A network holding ``copies`` identical parameter sets: run ``run``'s θ (and its μ)."""
-    one = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
-                         dtype=q.weight.dtype, device=q.weight.device,
-                         center=q.center, center_bias=q.center_bias)  # fmt: skip
-    with torch.no_grad():
-        for target, source in zip(one.parameters(), q.parameters(), strict=True):
-            target.copy_(source[run : run + 1].expand_as(target))
-        if q.center:
-            one.feature_mean.copy_(q.feature_mean[run : run + 1].expand_as(one.feature_mean))
-            one.bias_input.copy_(q.bias_input.reshape(-1)[run].expand_as(one.bias_input))
-    return one
+    return _replicated(q, copies, lambda t: t[run : run + 1])
 
 
 def run_episodes(
