@@ -15,7 +15,7 @@ from tests.helpers import compose_config
 from tests.helpers import episode_rows as rows
 from torch_homing.config import register_configs
 from torch_homing.loss import DivergenceError
-from torch_homing.trainers import study
+from torch_homing.trainers import stats, study
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -204,6 +204,13 @@ def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     assert best["best_alpha0"] == 0.2 and best["edge"] == ""  # 0.4 diverged: never the best
     assert best["steps"] == 150 and best["return"] == -150 and best["diverged_alphas"] == "0.4"
     assert best["success"] == 0.75  # run 2: both episodes under 200 steps, run 3: one of two
+    # a share gets a Wilson interval inside [0, 1] (SPEC §6); α₀ = 0.1's shares 0.5 and 0: a
+    # t-interval would reach below 0 (0.25 ± 12.706 * 0.25)
+    low = points["success", 0.1].ci
+    assert low.mean == 0.25 and 0 <= low.low < low.mean < low.high <= 1
+    assert (low.low, low.high) == pytest.approx(
+        (stats.wilson(0.5, 2).low, stats.wilson(0.5, 2).high)
+    )
     assert best["algorithm"] == "TD(0.9)" and best["alphas"] == "0.1 0.2 0.4"
 
 

@@ -40,6 +40,8 @@ MEASURES = (("return", "return per episode", True), ("steps", "steps per episode
 #: in the tables only: the share of a run's episodes that succeeded (MountainCar: reached the
 #: flag, not truncated by the cap)
 TABLE_ONLY = (("success", "success share", True),)
+#: measures that are shares in [0, 1]: a Wilson interval (SPEC §6), not a t-interval below 0
+SHARES = frozenset({"success"})
 
 
 @dataclass(frozen=True)
@@ -116,7 +118,8 @@ def study_points(runs: list[Job], first_n: int | None, confidence: float) -> lis
             means, diverged = per_run_means(run, key, n)
             for a in sorted(set(alpha0.tolist())):
                 mine = alpha0 == a
-                ci = stats.mean_ci(means[mine & ~diverged], confidence)
+                interval = stats.proportion_ci if key in SHARES else stats.mean_ci
+                ci = interval(means[mine & ~diverged], confidence)
                 points.append(
                     StudyPoint(
                         study_label(run),
