@@ -61,3 +61,24 @@ def test_bad_policy_settings():
         GibbsEpsilonGreedy(tau=0)
     with pytest.raises(ValueError, match="gibbs_weight"):
         GibbsEpsilonGreedy(gibbs_weight=1.5)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("runs", [1, 32])
+def test_sampling_draws_what_torch_multinomial_draws(runs, dtype):
+    """The policy's exponential race gives multinomial's actions and leaves its generator in
+    the same state, so every logged run is the one multinomial made (zero-probability actions
+    included: ε = 0 without Gibbs)."""
+    for gibbs_weight, eps in ((0.5, 0.3), (0.0, 0.0), (0.0, 0.2)):
+        policy = GibbsEpsilonGreedy(gibbs_weight=gibbs_weight, seed=3)
+        reference = torch.Generator().manual_seed(3)
+        data = torch.Generator().manual_seed(0)
+        epsilon = torch.full((runs,), eps, dtype=dtype)
+        for _ in range(300):
+            q = torch.randn(runs, 3, generator=data, dtype=dtype)
+            probs = policy.probabilities(q, epsilon)
+            expected = torch.multinomial(probs, 1, generator=reference).squeeze(-1)
+            action, explored = policy(q, epsilon)
+            assert torch.equal(action, expected)
+            assert torch.equal(explored, expected != q.argmax(-1))
+        assert torch.equal(policy.get_rng_state(), reference.get_state())

@@ -91,8 +91,15 @@ class GibbsEpsilonGreedy(nn.Module):
 
     def forward(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
         probs, best = self._probabilities(action_value, epsilon)
-        action = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)
+        action = self._sample(probs)
         return action, action != best
+
+    def _sample(self, probs: Tensor) -> Tensor:
+        """One action per row of ``probs``: argmax p / q with q ~ Exp(1), the exponential race
+        that ``torch.multinomial(probs, 1)`` runs (same generator draws, same actions), without
+        its validity checks and host syncs (``probs`` is built here, so it is valid)."""
+        race = torch.empty_like(probs).exponential_(1.0, generator=self.generator)
+        return torch.div(probs, race, out=race).argmax(-1)
 
     def get_rng_state(self) -> Tensor:
         return self.generator.get_state()
