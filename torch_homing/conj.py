@@ -176,7 +176,7 @@ def lambda_from_dots(
     size = den.abs()  # NaN fails both comparisons
     ok = (size >= info.tiny) & (size <= info.max)
     lam = num / torch.where(ok, den, 1.0)
-    ok &= torch.isfinite(lam)
+    ok &= lam.abs() <= info.max  # isfinite(λ) in two ops, not four (NaN fails the comparison)
     return torch.where(ok, lam, 0.0), ~ok
 
 
@@ -319,11 +319,12 @@ def conj_trace_step(
 
 def _bounded(spec: LambdaSpec, lam_raw: Tensor, degenerate: Tensor, first: Tensor) -> ConjStep:
     """The ConjStep of a raw λ (no trace yet): λ_t bounded, and nothing counted on first steps."""
-    later = ~first
-    lam_raw = torch.where(first, 0.0, lam_raw)
+    lam_raw = torch.where(first, 0.0, lam_raw)  # so nothing is out of bounds on first steps
+    if spec.form == "fixed":  # a constant λ in [0, 1]: its own bound, never degenerate
+        return ConjStep(lam_raw, lam_raw, lam_raw, degenerate, degenerate)
     lam = bound_lambda(spec, lam_raw)  # bound(0) = 0 on first steps
-    out = (lam_raw != lam_raw.clamp(0.0, 1.0)) & later
-    return ConjStep(lam, lam, lam_raw, out, degenerate & later)  # trace: set by the caller
+    out = lam_raw != (lam if spec.bounds == "clip" else lam_raw.clamp(0.0, 1.0))
+    return ConjStep(lam, lam, lam_raw, out, degenerate & ~first)  # trace: set by the caller
 
 
 def _decay_(trace: Tensor, decay: Tensor, first: Tensor) -> None:
@@ -331,9 +332,8 @@ def _decay_(trace: Tensor, decay: Tensor, first: Tensor) -> None:
     non-finite old trace cannot leak); the fill touches those runs' rows only, not the whole
     trace (a big batch has some run starting an episode nearly every step)."""
     trace.mul_(decay)
-    starting = first.nonzero().squeeze(1)
-    if starting.numel():
-        trace.index_fill_(0, starting, 0.0)
+    if first.any():
+        trace.index_fill_(0, first.nonzero().squeeze(1), 0.0)
 
 
 def linear_conj_step_(

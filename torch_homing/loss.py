@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -53,6 +54,18 @@ class _Transition(NamedTuple):
 
 class DivergenceError(FloatingPointError):
     """The TD error became non-finite: θ has diverged (lower α, or check the rewards)."""
+
+
+def _check_finite(delta: Tensor) -> None:
+    """Raise :class:`DivergenceError` naming the runs whose δ_t is not finite. One sum in
+    float64 (which no finite float32 δ overflows) and one host sync in the common case."""
+    if math.isfinite(delta.sum(dtype=torch.float64)):
+        return
+    bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
+    if bad:
+        raise DivergenceError(
+            f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
+        )
 
 
 #: SPEC §1's two readings of eq. 54 as ``(lambda_from, update_rows)``.
@@ -377,6 +390,12 @@ class TDConjLoss(LossModule):
             batch_size=[],
         )
 
+    def _step_size(self, weight: Tensor) -> Tensor | None:
+        """α × the per-run step weight (the weight itself at α = 1, as the trainer runs)."""
+        if self.alpha is None:
+            return None
+        return weight if self.alpha == 1.0 else self.alpha * weight
+
     def step_(
         self,
         u: Tensor,
@@ -406,25 +425,23 @@ class TDConjLoss(LossModule):
         rows = b["_rows"]
         q = torch.linalg.vecdot(theta[rows, action], u)
         q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
-        delta = reward + spec.gamma * torch.where(terminated, 0.0, q_next) - q
-        if not torch.isfinite(delta).all():
-            bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
-            raise DivergenceError(
-                f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
-            )
+        bootstrap = torch.where(terminated, 0.0, q_next)
+        delta = reward + (bootstrap if spec.gamma == 1.0 else spec.gamma * bootstrap) - q
+        _check_finite(delta)
         first = ~b["has_prev"]
-        alpha = None if self.alpha is None else self.alpha * weight
+        alpha = self._step_size(weight)
         trace = b["trace"].view(theta.shape)
         step = linear_conj_step_(
             spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
             kind, alpha, self.lambda_from, rows,
         )  # fmt: skip
-        scale = weight * delta
-        if kind == "dutch":
+        if kind != "dutch":
+            scale = weight * delta
+        else:
             q_old = torch.where(first, q, b["q_old"])
             c_e, c_g = step_coefficients(kind, delta, q, q_old)
             scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
-            b["q_diff"].copy_(q - q_old)
+            torch.neg(c_g, out=b["q_diff"])  # Q_t − Q_old
         if self.update_rows == "all":
             # without dense, the product goes to a reused scratch tensor: a fresh θ-sized one
             # each step costs more in page faults than the arithmetic (same bits either way)
@@ -450,8 +467,9 @@ class TDConjLoss(LossModule):
         b["delta_prev"].copy_(delta)
         torch.logical_not(done, out=b["has_prev"])
         b["n_updates"].add_(1)
-        b["n_out_of_bounds"].add_(step.out_of_bounds)
-        b["n_degenerate"].add_(step.degenerate)
+        if spec.form != "fixed":  # (a fixed λ is never out of bounds nor degenerate)
+            b["n_out_of_bounds"].add_(step.out_of_bounds)
+            b["n_degenerate"].add_(step.degenerate)
         step.td_error = delta
         return step
 
@@ -465,13 +483,9 @@ class TDConjLoss(LossModule):
             next_action = net._check_action(next_action)
             q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
             delta = reward + self.spec.gamma * torch.where(terminated, 0.0, q_next) - q
-        if not torch.isfinite(delta).all():
-            bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
-            raise DivergenceError(
-                f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
-            )
+        _check_finite(delta)
         first = ~self.has_prev
-        alpha = None if self.alpha is None else self.alpha * weight
+        alpha = self._step_size(weight)
         step = conj_trace_step(
             self.spec, delta, grad, self.delta_prev, self.grad_prev, self.trace, first,
             self.trace_kind, alpha,

@@ -68,7 +68,8 @@ class GibbsEpsilonGreedy(nn.Module):
         eps_greedy = low.expand_as(action_value).scatter(-1, best.unsqueeze(-1), high)
         if self.gibbs_weight == 0.0:
             return eps_greedy, best
-        gibbs = torch.softmax(action_value / self.tau, dim=-1)
+        logits = action_value if self.tau == 1.0 else action_value / self.tau  # x/1 is x
+        gibbs = torch.softmax(logits, dim=-1)
         return self.gibbs_weight * gibbs + (1.0 - self.gibbs_weight) * eps_greedy, best
 
     def _epsilon_greedy_levels(
