@@ -56,13 +56,17 @@ class DivergenceError(FloatingPointError):
     """The TD error became non-finite: θ has diverged (lower α, or check the rewards)."""
 
 
+def nonfinite_runs(values: Tensor) -> list[int]:
+    """The runs (first dim) with a non-finite entry in ``values``; ``[]`` costs one float64
+    sum (which no finite float32 values overflow) and one host sync."""
+    if math.isfinite(values.sum(dtype=torch.float64)):
+        return []
+    return (~torch.isfinite(values)).flatten(1).any(1).nonzero().flatten().tolist()
+
+
 def _check_finite(delta: Tensor) -> None:
-    """Raise :class:`DivergenceError` naming the runs whose δ_t is not finite. One sum in
-    float64 (which no finite float32 δ overflows) and one host sync in the common case."""
-    if math.isfinite(delta.sum(dtype=torch.float64)):
-        return
-    bad = torch.nonzero(~torch.isfinite(delta)).flatten().tolist()
-    if bad:
+    """Raise :class:`DivergenceError` naming the runs whose δ_t is not finite."""
+    if bad := nonfinite_runs(delta.unsqueeze(-1)):
         raise DivergenceError(
             f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
         )

@@ -186,12 +186,17 @@ class LinearQNetwork(RunBatchedValue):
         if not self.center:
             return
         count = self.feature_count
-        weight = torch.ones_like(count) if runs is None else runs.to(count)
-        first = (self.feature_count == 0) & (weight > 0)
+        first = count == 0 if runs is None else (count == 0) & runs.to(torch.bool)
         f64 = features.to(self.feature_total)
-        self.feature_total += weight.unsqueeze(-1) * f64
-        self.feature_sq_total += weight * (f64 * f64).sum(-1)
-        self.feature_count += weight
+        if runs is None:  # every run counts: no weights to multiply by (the same sums)
+            self.feature_total += f64
+            self.feature_sq_total += (f64 * f64).sum(-1)
+            self.feature_count += 1.0
+        else:
+            weight = runs.to(count)
+            self.feature_total += weight.unsqueeze(-1) * f64
+            self.feature_sq_total += weight * (f64 * f64).sum(-1)
+            self.feature_count += weight
         if first.any():
             self.feature_mean[first] = features[first].to(self.feature_mean)
             self._set_bias_input()

@@ -3,7 +3,7 @@ policy (:class:`Agent`), and each run's α_ep and ε_ep (:class:`Schedule`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 
 from torch_homing import transforms
 from torch_homing.conj import ConjStep
-from torch_homing.loss import DivergenceError, TDConjLoss, reading_parts
+from torch_homing.loss import DivergenceError, TDConjLoss, nonfinite_runs, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import study, vector
@@ -74,8 +74,7 @@ class Agent:
         u_next = self.q.net_input(features)
         with torch.no_grad():
             next_values = self.q.values(u_next)
-            if not torch.isfinite(next_values).all():
-                bad = (~torch.isfinite(next_values)).any(-1).nonzero().flatten().tolist()
+            if bad := nonfinite_runs(next_values):
                 raise DivergenceError(f"θ became non-finite for runs {bad}")
             next_action, next_explored = self.policy(next_values, eps)
         return u_next, next_values, next_action, next_explored
@@ -101,6 +100,10 @@ class EpisodeValues:
     weight: torch.Tensor  # α_ep where active, else 0: how far θ moves
     eps_t: torch.Tensor
     active_t: torch.Tensor  # float64, for the accumulator and the feature mean
+    counted: torch.Tensor | None = field(init=False)  # whose features count; None: every run
+
+    def __post_init__(self) -> None:
+        self.counted = None if self.active.all() else self.active_t
 
 
 @dataclass

@@ -243,7 +243,7 @@ class Loop:
                            ep.weight)  # fmt: skip
         active = self._stop_diverged(ep.active) if self.in_study else ep.active
         s.total_steps += 1
-        agent.q.observe_features(s.features, ep.active_t)
+        agent.q.observe_features(s.features, ep.counted)
 
         # -- measure: sums per run, read where an episode ends --------------------------------
         measures = self.adapter.step_info(info, done)
