@@ -4,7 +4,7 @@ For each ``runs``: agent-steps/s of the trainer's own vector env (same kind, sam
 processes) driven by random actions (env only), and of ``homing-train``'s loop (policy +
 TD-conj + logging) on it; the ratio is what the learner costs. Episodes never terminate
 (ψ_upper > 1), so every run makes ``--steps`` steps (rounded down to equal episodes of at
-most 1000).
+most 1000). The two are timed in turns (``--rounds`` each) and their medians compared.
 
     python benchmarks/bench_train.py [--runs 1 10] [--steps 2000] [--vector sync|async|workers]
 
@@ -72,11 +72,17 @@ def loop(cfg) -> float:
     return out["steps_per_second"] * cfg.runs
 
 
-def bench(runs: int, steps: int, *overrides: str) -> dict[str, float]:
-    """The loop, its own vector env alone, and (for process envs) the envs in this process."""
+def bench(runs: int, steps: int, *overrides: str, rounds: int = 2) -> dict[str, float]:
+    """The loop, its own vector env alone, and (for process envs) the envs in this process.
+
+    The loop and the env alone are timed in turns, ``rounds`` times each, and the ratio is
+    taken between their medians, so that both sides see the same machine (it is shared)."""
     cfg = config(runs, steps, *overrides)
-    trained = loop(cfg)
-    alone = env_only(cfg, steps)
+    loops, envs = [], []
+    for _ in range(rounds):
+        loops.append(loop(cfg))
+        envs.append(env_only(cfg, steps))
+    trained, alone = float(np.median(loops)), float(np.median(envs))
     workers, local = cfg.get("vector_workers"), 0
     if not workers and hasattr(vector, "default_split"):  # this process steps `local` envs
         local, workers = vector.default_split(runs)
@@ -86,7 +92,7 @@ def bench(runs: int, steps: int, *overrides: str) -> dict[str, float]:
            "workers": workers if cfg.vector == "workers" else None,
            "local_envs": local if cfg.vector == "workers" else None,
            "env_steps_per_s": alone, "train_steps_per_s": trained,
-           "ratio": trained / alone}  # fmt: skip
+           "ratio": trained / alone, "rounds": {"train": loops, "env": envs}}  # fmt: skip
     if cfg.vector != "sync":  # one core, no messages: what the processes must beat
         sync = env_only(config(runs, steps, *overrides, "vector=sync"), steps)
         out |= {"env_sync_steps_per_s": sync, "ratio_to_sync_env": trained / sync}
@@ -98,6 +104,7 @@ def main() -> None:
     p.add_argument("--runs", type=int, nargs="+", default=[1, 10])
     p.add_argument("--steps", type=int, default=2000, help="steps per run")
     p.add_argument("--vector", default=None, help="the vector env kind (default: the config's)")
+    p.add_argument("--rounds", type=int, default=2, help="turns of loop and env-only each")
     p.add_argument("--json", default=None)
     args = p.parse_args()
     extra = [f"vector={args.vector}"] if args.vector else []
@@ -105,7 +112,7 @@ def main() -> None:
     print(f"{'runs':>5}{'env-only steps/s':>18}{'train steps/s':>15}{'ratio':>8}"
           f"{'env-only in 1 process':>23}")  # fmt: skip
     for runs in args.runs:
-        r = bench(runs, args.steps, *extra)
+        r = bench(runs, args.steps, *extra, rounds=args.rounds)
         results.append(r)
         sync = r.get("env_sync_steps_per_s", float("nan"))
         print(f"{runs:>5}{r['env_steps_per_s']:>18.0f}{r['train_steps_per_s']:>15.0f}"
