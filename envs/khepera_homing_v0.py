@@ -13,7 +13,7 @@ from torch_homing.conj import check_choice
 from torch_homing.envs import geometry as geo
 from torch_homing.envs import khepera_world as world
 from torch_homing.features import HistogramRBF, NrbReduce
-from torch_homing.rendering import CameraRenderer, import_mujoco
+from torch_homing.rendering import CameraRenderer, import_mujoco, shared_camera
 
 mujoco = import_mujoco()
 
@@ -179,7 +179,9 @@ class KheperaHomingEnv(gym.Env):
         self._ir_adr = world.ir_addresses(self.model)
         self._wheel_cmd = world.wheel_commands(self.forward_speed, self.turn_rate)
         self.obstacles = world.static_obstacles(self.model)
-        self.camera = CameraRenderer(self.model, "eye", self.camera_width, self.camera_height)
+        # one renderer per process for every env of the same world: no GL context switches
+        assets = world.render_assets(xml_file, (w, h))
+        self.camera = shared_camera(self.model, "eye", self.camera_width, self.camera_height, assets)
         self._viewer: CameraRenderer | None = None
 
         # home: m snapshots taken now, when the world is built

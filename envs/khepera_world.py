@@ -4,8 +4,10 @@ furniture's footprints and the observation space; what the env builds once, in i
 
 from __future__ import annotations
 
+import hashlib
 import math
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,6 +22,7 @@ __all__ = [
     "IR_NAMES",
     "IR_RANGE",
     "compile_world",
+    "render_assets",
     "ir_addresses",
     "wheel_commands",
     "static_obstacles",
@@ -34,14 +37,27 @@ IR_NAMES = ("ir_l90", "ir_l45", "ir_l10", "ir_r10", "ir_r45", "ir_r90", "ir_r170
 IR_RANGE = 0.10  # m; readings beyond it (or no hit) read as the range
 
 
+def world_file(xml_file: str | None) -> str:
+    """The MJCF to build: ``xml_file``, or the shipped room when None."""
+    if xml_file is None:
+        return str(resources.files("torch_homing.envs") / "assets" / "khepera_homing.xml")
+    return xml_file
+
+
+def render_assets(xml_file: str | None, offscreen: tuple[int, int]) -> str:
+    """What a renderer uploads from :func:`compile_world`'s model, as a digest: the MJCF (which
+    includes no other file) and the offscreen buffer's size; envs with the same digest can
+    share one renderer (:func:`torch_homing.rendering.shared_camera`)."""
+    content = Path(world_file(xml_file)).read_bytes()
+    return hashlib.sha1(content + repr(tuple(offscreen)).encode()).hexdigest()
+
+
 def compile_world(
     xml_file: str | None, offscreen: tuple[int, int], timestep: float
 ) -> tuple[Any, Any]:
     """(model, data) of the MJCF (the shipped room when None), edited through MjSpec before
     compiling: the offscreen buffer sized ``offscreen`` (w, h), the physics ``timestep``."""
-    if xml_file is None:
-        xml_file = str(resources.files("torch_homing.envs") / "assets" / "khepera_homing.xml")
-    spec = mujoco.MjSpec.from_file(xml_file)
+    spec = mujoco.MjSpec.from_file(world_file(xml_file))
     spec.visual.global_.offwidth, spec.visual.global_.offheight = offscreen
     spec.option.timestep = timestep
     model = spec.compile()

@@ -89,3 +89,42 @@ def test_backend_help_mentions_packages():
     assert "libosmesa6" in rendering.backend_help("osmesa")
     assert "libgl1-mesa-dri" in rendering.backend_help("egl")
     assert "MUJOCO_GL=egl" in rendering.backend_help("glfw")
+
+
+def test_envs_of_one_world_share_one_renderer_and_see_the_same_pixels():
+    """Every env of one process and world renders through one GL context (no context switch
+    per frame); each frame is its own model's and data's, as with a renderer of its own."""
+    import numpy as np
+
+    import torch_homing.envs  # noqa: F401  (headless GL set-up)
+    from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
+
+    envs = [KheperaHomingEnv(start="random") for _ in range(3)]
+    try:
+        assert len({id(e.camera._renderer) for e in envs}) == 1
+        for i, env in enumerate(envs):
+            env.reset(seed=i)
+            for a in (0, 1, 2, 0):
+                env.step(a)
+        own = rendering.CameraRenderer(envs[0].model, "eye", 80, 60)
+        try:
+            frames = [env.camera.render(env.data) for env in envs]
+            assert not np.array_equal(frames[0], frames[1])  # different poses: different views
+            for env, frame in zip(envs, frames, strict=True):
+                np.testing.assert_array_equal(frame, own.render(env.data, model=env.model))
+        finally:
+            own.close()
+        shared, key = envs[0].camera._renderer, envs[0].camera._key
+        views = rendering._SHARED[key][1]  # these 3, and any env another test left open
+        envs[0].close()  # the others still render through it
+        assert envs[1].camera.render(envs[1].data).shape == (60, 80, 3)
+        envs[1].close(), envs[2].close()
+        if views == 3:
+            assert shared._mjr is None and key not in rendering._SHARED  # the last view freed it
+        else:
+            assert rendering._SHARED[key][1] == views - 3
+        with pytest.raises(RuntimeError, match="after close"):
+            envs[2].camera.render_raw(envs[2].data)
+    finally:
+        for env in envs:
+            env.close()

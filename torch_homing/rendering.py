@@ -29,6 +29,8 @@ import numpy as np
 __all__ = [
     "RenderingBackendError",
     "CameraRenderer",
+    "SharedCamera",
+    "shared_camera",
     "configure_gl_backend",
     "import_mujoco",
     "backend_help",
@@ -233,25 +235,27 @@ class CameraRenderer:
         self._raw = np.empty((self.height, self.width, 3), dtype=np.uint8)
         self._catmask = mujoco.mjtCatBit.mjCAT_ALL.value
 
-    def render_raw(self, data: Any) -> np.ndarray:
+    def render_raw(self, data: Any, model: Any = None) -> np.ndarray:
         """Render and return the internal buffer, bottom row first (OpenGL order), not copied.
 
         The buffer is overwritten by the next call; colour histograms do not depend on row order,
-        which is why the env's hot path uses it.
+        which is why the env's hot path uses it. ``model`` (default: the renderer's own) is the
+        model ``data`` belongs to: any model with the same assets (:func:`shared_camera`).
         """
         mj = self._mujoco
         if self._mjr is None:
             raise RuntimeError("render called after close()")
         if self._ctx is not None and not self._is_current():
             self._ctx.make_current()
-        mj.mjv_updateScene(self.model, data, self._opt, None, self._cam, self._catmask, self._scene)
+        model = self.model if model is None else model
+        mj.mjv_updateScene(model, data, self._opt, None, self._cam, self._catmask, self._scene)
         mj.mjr_render(self._rect, self._scene, self._mjr)
         mj.mjr_readPixels(self._raw, None, self._rect, self._mjr)
         return self._raw
 
-    def render(self, data: Any, out: np.ndarray | None = None) -> np.ndarray:
+    def render(self, data: Any, out: np.ndarray | None = None, model: Any = None) -> np.ndarray:
         """Render an upright image into ``out`` (a new array if None) and return it."""
-        raw = self.render_raw(data)
+        raw = self.render_raw(data, model)
         if out is None:
             out = np.empty_like(raw)
         np.copyto(out, raw[::-1])
@@ -273,3 +277,65 @@ class CameraRenderer:
             self.close()
         except Exception:
             pass
+
+
+#: this process's shared renderers: key -> [renderer, number of open views]
+_SHARED: dict[tuple, list] = {}
+
+
+class SharedCamera:
+    """One env's view through a :class:`CameraRenderer` that every model with the same assets
+    shares in this process (:func:`shared_camera`): ``render``/``render_raw`` of its own model's
+    data, and ``close`` frees the GL context once the last view is closed."""
+
+    def __init__(self, model: Any, key: tuple, renderer: CameraRenderer) -> None:
+        self.model, self._key, self._renderer = model, key, renderer
+        self.width, self.height = renderer.width, renderer.height
+
+    def render_raw(self, data: Any) -> np.ndarray:
+        """As :meth:`CameraRenderer.render_raw`; the buffer is shared, so use it before another
+        env of this process renders."""
+        if self._renderer is None:
+            raise RuntimeError("render called after close()")
+        return self._renderer.render_raw(data, self.model)
+
+    def render(self, data: Any, out: np.ndarray | None = None) -> np.ndarray:
+        if self._renderer is None:
+            raise RuntimeError("render called after close()")
+        return self._renderer.render(data, out, self.model)
+
+    def close(self) -> None:
+        """Let go of the shared renderer (idempotent); the last view frees it."""
+        if self._renderer is None:
+            return
+        self._renderer = None
+        entry = _SHARED.get(self._key)
+        if entry is not None:
+            entry[1] -= 1
+            if entry[1] <= 0:
+                del _SHARED[self._key]
+                entry[0].close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def shared_camera(model: Any, camera: str, width: int, height: int, assets: str) -> SharedCamera:
+    """A view of ``camera`` through the one renderer this process keeps for ``assets``.
+
+    Every env of a vector env in one process builds its own, identical world; with a GL context
+    each, llvmpipe switches contexts every frame, which costs ~15 % of a frame. One context, one
+    ``MjrContext`` and one scene serve them all: each frame's scene is updated from the env's own
+    model and data, so only what ``MjrContext`` uploads (textures, meshes, the offscreen buffer)
+    must be the same. ``assets`` names that: a digest of the MJCF and of the compile options the
+    caller changed (the pixels are the same as with a renderer per env: tests/test_env.py).
+    """
+    key = (os.getpid(), assets, camera, int(width), int(height))
+    entry = _SHARED.get(key)
+    if entry is None or entry[0]._mjr is None:
+        entry = _SHARED[key] = [CameraRenderer(model, camera, width, height), 0]
+    entry[1] += 1
+    return SharedCamera(model, key, entry[0])
