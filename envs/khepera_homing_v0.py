@@ -181,7 +181,9 @@ class KheperaHomingEnv(gym.Env):
         self.obstacles = world.static_obstacles(self.model)
         # one renderer per process for every env of the same world: no GL context switches
         assets = world.render_assets(xml_file, (w, h))
-        self.camera = shared_camera(self.model, "eye", self.camera_width, self.camera_height, assets)
+        self.camera = shared_camera(
+            self.model, "eye", self.camera_width, self.camera_height, assets
+        )
         self._viewer: CameraRenderer | None = None
 
         # home: m snapshots taken now, when the world is built

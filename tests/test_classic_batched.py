@@ -189,6 +189,33 @@ def test_native_resume_is_exact(tmp_path):
     assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
 
 
+def test_acrobot_learns_on_the_active_tiles_and_resumes_exactly(tmp_path):
+    """Acrobot's 20,736 tile features go through the binary-input kernel (env.features.sparse);
+    an interrupted run resumes to the same bits (the ones of u_{t-1} are found again)."""
+    over = ["env=acrobot", "algo=td_conj_hs", "algo.trace=dutch", "episodes=4",
+            "env.kwargs.max_episode_steps=40"]  # fmt: skip
+    assert config(*over).env.features.sparse
+    full, part = tmp_path / "full", tmp_path / "part"
+    train(config(*over), full)
+    assert train(config(*over, "stop_after_episodes=2"), part)["status"] == "interrupted"
+    train(config(*over, f"resume={part}"), part)
+    a = torch.load(full / "checkpoint.pt", weights_only=True)
+    b = torch.load(part / "checkpoint.pt", weights_only=True)
+    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
+    assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
+    assert a["q"]["theta"].abs().sum() > 0  # it learnt something
+
+
+def test_sparse_features_need_uncentred_tile_coding(tmp_path):
+    from torch_homing.config import ConfigError
+
+    with pytest.raises(ConfigError, match="feature_centering=false"):
+        train(
+            config("env=mountaincar", "env.features.sparse=true", "feature_centering=true"),
+            tmp_path,
+        )
+
+
 def test_docstring_examples_run():
     import doctest
 

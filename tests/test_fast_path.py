@@ -136,3 +136,100 @@ def test_old_checkpoints_with_weight_bias_and_dense_gradient_load():
     loss2.load_state_dict(old)
     assert torch.equal(q2.theta, q.theta) and torch.equal(loss2.trace, loss.trace)
     assert torch.equal(loss2.u_prev, loss.u_prev) and torch.equal(loss2.a_prev, loss.a_prev)
+
+
+def binary_stream(seed: int, features: int = 40, ones: int = 5):
+    """Sarsa transitions as :func:`episode_stream` makes them, with 0/1 features of ``ones``
+    ones per run, as tile coding gives: θ's products with u then touch ``ones`` entries."""
+    g = torch.Generator().manual_seed(seed)
+
+    def binary():
+        index = torch.stack([torch.randperm(features, generator=g)[:ones] for _ in range(RUNS)])
+        return torch.zeros(RUNS, features, dtype=torch.float64).scatter_(-1, index, 1.0)
+
+    feats, action = binary(), torch.randint(ACTIONS, (RUNS,), generator=g)
+    for _ in range(STEPS):
+        next_feats, next_action = binary(), torch.randint(ACTIONS, (RUNS,), generator=g)
+        end = torch.rand(RUNS, generator=g)
+        terminated, done = end < 0.04, end < 0.07
+        reward = -torch.rand(RUNS, generator=g, dtype=torch.float64)
+        weight = 0.02 + 0.05 * torch.rand(RUNS, generator=g, dtype=torch.float64)
+        yield feats, action, reward, terminated, done, next_feats, next_action, weight
+        feats = torch.where(done.unsqueeze(-1), binary(), next_feats)
+        action = torch.where(done, torch.randint(ACTIONS, (RUNS,), generator=g), next_action)
+
+
+@pytest.mark.parametrize("form,trace,reading,bias", CASES)
+@torch.no_grad()
+def test_binary_inputs_match_the_dense_products(form, trace, reading, bias):
+    """binary_inputs=True (tile coding: products over the ones of u only) follows the dense
+    kernel to rounding over 200 steps with episode ends: every form, trace kind, reading, bias."""
+    nets = []
+    for binary in (False, True):
+        q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
+        nn.init.normal_(q.theta, std=0.05, generator=torch.Generator().manual_seed(3))
+        loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
+                          reading=reading, binary_inputs=binary)  # fmt: skip
+        nets.append((q, loss))
+    for feats, action, reward, terminated, done, next_feats, next_action, weight in \
+            binary_stream(7):  # fmt: skip
+        for q, loss in nets:
+            loss.step_(q.net_input(feats), action, reward, terminated, done,
+                       q.values(q.net_input(next_feats)), next_action, weight)  # fmt: skip
+    (dense_q, dense), (sparse_q, sparse) = nets
+    torch.testing.assert_close(sparse_q.theta, dense_q.theta, rtol=1e-10, atol=1e-12)
+    torch.testing.assert_close(sparse.trace, dense.trace, rtol=1e-10, atol=1e-12)
+    assert torch.equal(sparse.n_out_of_bounds, dense.n_out_of_bounds)
+    assert torch.equal(sparse.n_degenerate, dense.n_degenerate)
+
+
+@pytest.mark.parametrize("form,trace", [("hs", "dutch"), ("pr", "accumulating")])
+@torch.no_grad()
+def test_binary_inputs_resume_bit_for_bit(form, trace):
+    """The ones of u_{t-1} are not saved: a loaded loss finds them again in u_{t-1}, in the
+    order the running one kept, so an interrupted run goes on with the same bits."""
+
+    def make_pair():
+        q = LinearQNetwork(40, ACTIONS, RUNS, bias=True, dtype=torch.float64)
+        nn.init.normal_(q.theta, std=0.05, generator=torch.Generator().manual_seed(3))
+        return q, TDConjLoss(q, form=form, trace=trace, alpha=1.0, binary_inputs=True)
+
+    steps = list(binary_stream(11))
+    (q, loss), (q2, loss2) = make_pair(), make_pair()
+    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in \
+            enumerate(steps):  # fmt: skip
+        if i == 120:  # interrupt: a fresh network and loss from the saved states
+            q2.load_state_dict(q.state_dict())
+            loss2.load_state_dict(loss.state_dict())
+        for net, learner in ((q, loss), (q2, loss2)) if i >= 120 else ((q, loss),):
+            learner.step_(
+                net.net_input(feats),
+                action,
+                reward,
+                terminated,
+                done,
+                net.values(net.net_input(next_feats)),
+                next_action,
+                weight,
+            )
+    assert torch.equal(q2.theta, q.theta) and torch.equal(loss2.trace, loss.trace)
+
+
+@torch.no_grad()
+def test_binary_inputs_notice_a_rewritten_input():
+    """The ones found for a tensor are reused only while it is unchanged: writing new features
+    into the same tensor finds them again."""
+    q = LinearQNetwork(40, ACTIONS, RUNS, bias=False, dtype=torch.float64)
+    loss = TDConjLoss(q, form="hs", trace="accumulating", binary_inputs=True)
+    u = torch.zeros(RUNS, 40, dtype=torch.float64)
+    u[:, :5] = 1.0
+    assert torch.equal(loss.active_of(u), torch.arange(5).expand(RUNS, 5))
+    u.zero_()
+    u[:, 10:15] = 1.0
+    assert torch.equal(loss.active_of(u), torch.arange(10, 15).expand(RUNS, 5))
+    uneven = torch.zeros(RUNS, 40, dtype=torch.float64)
+    uneven[0, :3], uneven[1, :1], uneven[2, :2] = 1.0, 1.0, 1.0  # 6 ones: 2 per run on average
+    with pytest.raises(
+        ValueError, match=r"same number of non-zero inputs in every run, got \[3, 1, 2\]"
+    ):
+        loss.active_of(uneven)

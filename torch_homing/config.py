@@ -104,6 +104,9 @@ class FeaturesConfig:
     sigma: Annotated[float | None, POSITIVE] = None
     low: list[float] | None = None  # None: the observation space's bounds (must be finite)
     high: list[float] | None = None
+    # tile_coding: the learner touches only the active tiles' entries in each product with u
+    # (several times faster at thousands of features; the sums' last bits differ from dense)
+    sparse: bool = False
 
 
 @dataclass

@@ -350,6 +350,8 @@ def linear_conj_step_(
     alpha: Tensor | float | None = None,
     lambda_from: LambdaFrom = "gradient",
     rows: Tensor | None = None,
+    active: Tensor | None = None,
+    active_prev: Tensor | None = None,
 ) -> ConjStep:
     """:func:`conj_trace_step` for a per-action linear Q, updating ``trace`` in place.
 
@@ -364,24 +366,37 @@ def linear_conj_step_(
         trace: e_{t-1} ``[runs, A, m]``, replaced by e_t.
         delta, delta_prev, first, kind, alpha: as :func:`conj_trace_step`.
         rows: ``arange(runs)`` on the trace's device (made here if not given).
+        active, active_prev: for a 0/1 input (tile coding), the indices ``[runs, k]`` of the
+            ones of u_t and u_{t-1} (:func:`active_inputs`): every product with u then reads
+            k entries, not m. The sums run in another order, so the last bits differ from
+            the dense path's.
     """
     if rows is None:
         rows = torch.arange(trace.shape[0], device=trace.device)
-    trace_row = trace[rows, action]  # e_{t-1}(a_t)
+    sparse = active is not None
+    if sparse:
+        at, at_prev = RowInputs(rows, action, active), RowInputs(rows, action_prev, active_prev)
+        trace_row = None
+    else:
+        trace_row = trace[rows, action]  # e_{t-1}(a_t)
     dots: dict[str, Tensor] = {}
     if spec.form != "fixed":
-        dots["gg"] = torch.linalg.vecdot(u, u)
+        dots["gg"] = at.dot(u) if sparse else torch.linalg.vecdot(u, u)
         if spec.form in ("fr", "pr"):
-            dots["pp"] = torch.linalg.vecdot(u_prev, u_prev)
+            dots["pp"] = at_prev.dot(u_prev) if sparse else torch.linalg.vecdot(u_prev, u_prev)
         if spec.form != "fr":
-            gp = torch.linalg.vecdot(u, u_prev)
+            gp = at.dot(u_prev) if sparse else torch.linalg.vecdot(u, u_prev)
             same_row = lambda_from == "state"  # else g_t, g_{t-1} share a row only if a_t = a_{t-1}
             dots["gp"] = gp if same_row else torch.where(action == action_prev, gp, 0.0)
         if spec.form in ("hs", "hs_true_gradient"):
-            if lambda_from == "state":
+            if lambda_from == "state" and sparse:
+                dots["ge"], dots["pe"] = at.state_dot(trace), at_prev.state_dot(trace)
+            elif lambda_from == "state":
                 state_trace = trace.sum(1)
                 dots["ge"] = torch.linalg.vecdot(u, state_trace)
                 dots["pe"] = torch.linalg.vecdot(u_prev, state_trace)
+            elif sparse:
+                dots["ge"], dots["pe"] = at.row_dot(trace), at_prev.row_dot(trace)
             else:
                 dots["ge"] = torch.linalg.vecdot(u, trace_row)
                 dots["pe"] = torch.linalg.vecdot(u_prev, trace[rows, action_prev])
@@ -390,20 +405,86 @@ def linear_conj_step_(
     decay = gl.view(-1, 1, 1)
     if kind == "accumulating":
         _decay_(trace, decay, first)
-        trace.index_put_((rows, action), u, accumulate=True)
+        if sparse:
+            at.row_add_(trace, at.dot_values(u))
+        else:
+            trace.index_put_((rows, action), u, accumulate=True)
     elif kind == "replacing":
-        decayed_row = gl.unsqueeze(-1) * trace_row
-        _decay_(trace, decay, first)
-        new_row = torch.where(u.abs() >= decayed_row.abs(), u, decayed_row)
-        trace[rows, action] = torch.where(first.unsqueeze(-1), u, new_row)
+        if sparse:  # u is 0 off its ones: only they can replace a decayed entry
+            decayed = gl.unsqueeze(-1) * at.row_values(trace)
+            _decay_(trace, decay, first)
+            ones = at.dot_values(u)
+            new = torch.where(ones.abs() >= decayed.abs(), ones, decayed)
+            at.row_set_(trace, torch.where(first.unsqueeze(-1), ones, new))
+        else:
+            decayed_row = gl.unsqueeze(-1) * trace_row
+            _decay_(trace, decay, first)
+            new_row = torch.where(u.abs() >= decayed_row.abs(), u, decayed_row)
+            trace[rows, action] = torch.where(first.unsqueeze(-1), u, new_row)
     elif kind == "dutch":
         if alpha is None:
             raise ValueError("the dutch trace needs the step size alpha of the update")
         a = torch.as_tensor(alpha, dtype=u.dtype, device=u.device)
-        coef = torch.where(first, 1.0, 1.0 - a * gl * torch.linalg.vecdot(trace_row, u))
+        e_u = at.row_dot(trace, u) if sparse else torch.linalg.vecdot(trace_row, u)
+        coef = torch.where(first, 1.0, 1.0 - a * gl * e_u)
         _decay_(trace, decay, first)
-        trace.index_put_((rows, action), coef.unsqueeze(-1) * u, accumulate=True)
+        if sparse:
+            at.row_add_(trace, coef.unsqueeze(-1) * at.dot_values(u))
+        else:
+            trace.index_put_((rows, action), coef.unsqueeze(-1) * u, accumulate=True)
     else:
         check_trace_kind(kind)
     step.trace = trace
     return step
+
+
+def active_inputs(u: Tensor, k: int | None = None) -> Tensor:
+    """The indices ``[runs, k]`` of the non-zero entries of a 0/1 input ``u [runs, m]`` with
+    the same number of ones in every row (tile coding and its bias input), in ascending order."""
+    where = u.nonzero()
+    runs = u.shape[0]
+    k = where.shape[0] // max(runs, 1) if k is None else k
+    expected = torch.arange(runs, device=u.device).repeat_interleave(k)
+    if where.shape[0] != runs * k or not torch.equal(where[:, 0], expected):
+        counts = torch.bincount(where[:, 0], minlength=runs).tolist()
+        raise ValueError(
+            f"binary_inputs needs the same number of non-zero inputs in every run, got "
+            f"{counts}; use binary_inputs=False (env.features.sparse=false) for this input"
+        )
+    return where[:, 1].view(runs, k)
+
+
+class RowInputs:
+    """A 0/1 input's ones (``active`` ``[runs, k]``) in each run's row ``action`` of a
+    ``[runs, A, m]`` tensor: the k entries every product with u touches."""
+
+    def __init__(self, rows: Tensor, action: Tensor, active: Tensor) -> None:
+        self.index = (rows.unsqueeze(-1), action.unsqueeze(-1), active)
+        self.active = active
+
+    def dot_values(self, x: Tensor) -> Tensor:
+        """x at the ones ``[runs, k]`` of a ``[runs, m]`` tensor."""
+        return x.gather(-1, self.active)
+
+    def dot(self, x: Tensor) -> Tensor:
+        """xᵀu per run, for x ``[runs, m]`` (u: 1 at the ones)."""
+        return self.dot_values(x).sum(-1)
+
+    def row_values(self, t: Tensor) -> Tensor:
+        return t[self.index]
+
+    def row_dot(self, t: Tensor, u: Tensor | None = None) -> Tensor:
+        """t(a)ᵀu per run (u's values at the ones, 1 if not given)."""
+        values = self.row_values(t)
+        return (values if u is None else values * self.dot_values(u)).sum(-1)
+
+    def state_dot(self, t: Tensor) -> Tensor:
+        """(Σ_a t(a))ᵀu per run: the state trace's product, over the ones only."""
+        index = self.active.unsqueeze(1).expand(-1, t.shape[1], -1)
+        return t.gather(-1, index).sum(1).sum(-1)
+
+    def row_add_(self, t: Tensor, values: Tensor) -> None:
+        t.index_put_(self.index, values, accumulate=True)
+
+    def row_set_(self, t: Tensor, values: Tensor) -> None:
+        t.index_put_(self.index, values)

@@ -19,8 +19,10 @@ from torch_homing.conj import (
     LambdaFrom,
     LambdaSpec,
     Reading,
+    RowInputs,
     TraceKind,
     UpdateRows,
+    active_inputs,
     check_choice,
     check_trace_kind,
     conj_trace_step,
@@ -149,6 +151,11 @@ class TDConjLoss(LossModule):
         update_rows: expert override of the reading's update: ``"all"`` or ``"taken"``. Either
             override mixes the parts under ``reading="gradient"``; with ``reading="paper"`` a
             contradicting part is a ``ValueError``.
+        binary_inputs: the Q input u is 0/1 with as many ones in every run (tile coding,
+            uncentred, with its bias input): the trainer's step then reads and writes only the
+            ones' entries of θ and the trace in each product with u, several times faster at
+            thousands of features (a :class:`~torch_homing.qnet.LinearQNetwork` only). The sums
+            run in another order, so the last bits differ from the default dense path's.
 
     Keys read (set with :meth:`set_keys`): ``features``, ``action``, ``("next", features)``,
     ``("next", reward)``, ``("next", done)``, ``("next", terminated)``, ``("next", action)`` (a'),
@@ -213,6 +220,7 @@ class TDConjLoss(LossModule):
         reading: Reading = "gradient",
         lambda_from: LambdaFrom | None = None,
         update_rows: UpdateRows | None = None,
+        binary_inputs: bool = False,
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
@@ -251,6 +259,12 @@ class TDConjLoss(LossModule):
         except NotImplementedError as err:
             raise ValueError(str(err)) from None
         self.linear = isinstance(net, LinearQNetwork)
+        if binary_inputs and not self.linear:
+            raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
+        self.binary_inputs = bool(binary_inputs)
+        self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
+        # the last three (u, its version, its ones): u′ of one step is u of the next
+        self._active_seen: list[tuple[Tensor, int, Tensor]] = []
         self.register_buffer("trace", zeros.clone())
         if self.linear:  # g_{t-1} is u_{t-1} in row a_{t-1}: kept as that pair
             self.register_buffer("u_prev", torch.zeros(runs, net.row_size, dtype=flat.dtype,
@@ -394,6 +408,30 @@ class TDConjLoss(LossModule):
             batch_size=[],
         )
 
+    def active_of(self, u: Tensor) -> Tensor | None:
+        """With ``binary_inputs``, the indices ``[runs, k]`` of the ones of u (None otherwise),
+        kept while u is unchanged: the trainer finds them once, for Q(s′, ·), and the next
+        :meth:`step_` at s′ reads them again."""
+        if not self.binary_inputs:
+            return None
+        for seen, version, active in self._active_seen:
+            if seen is u and version == u._version:  # the same tensor, not written to since
+                return active
+        active = active_inputs(u)
+        self._active_seen = [*self._active_seen[-2:], (u, u._version, active)]
+        return active
+
+    def _previous_active(self, active: Tensor | None) -> Tensor | None:
+        """The ones of u_{t-1} (binary inputs): kept from the last step, or found in the saved
+        u_{t-1} after a load (ascending, as :func:`~torch_homing.conj.active_inputs` gives)."""
+        if active is None:
+            return None
+        prev = self._active_prev
+        if prev is None or prev.shape != active.shape:
+            k = active.shape[1]
+            prev = self._buffers["u_prev"].abs().topk(k, dim=-1).indices.sort(-1).values
+        return prev
+
     def _step_size(self, weight: Tensor) -> Tensor | None:
         """α × the per-run step weight (the weight itself at α = 1, as the trainer runs)."""
         if self.alpha is None:
@@ -427,7 +465,12 @@ class TDConjLoss(LossModule):
         b, spec, kind = self._buffers, self.spec, self.trace_kind
         theta = self._modules["value_network"]._parameters["theta"].detach()
         rows = b["_rows"]
-        q = torch.linalg.vecdot(theta[rows, action], u)
+        active = self.active_of(u)
+        if active is None:
+            q = torch.linalg.vecdot(theta[rows, action], u)
+        else:
+            at = RowInputs(rows, action, active)
+            q = at.row_dot(theta, u)
         q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
         bootstrap = torch.where(terminated, 0.0, q_next)
         delta = reward + (bootstrap if spec.gamma == 1.0 else spec.gamma * bootstrap) - q
@@ -437,7 +480,7 @@ class TDConjLoss(LossModule):
         trace = b["trace"].view(theta.shape)
         step = linear_conj_step_(
             spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
-            kind, alpha, self.lambda_from, rows,
+            kind, alpha, self.lambda_from, rows, active, self._previous_active(active),
         )  # fmt: skip
         if kind != "dutch":
             scale = weight * delta
@@ -451,7 +494,9 @@ class TDConjLoss(LossModule):
             # each step costs more in page faults than the arithmetic (same bits either way)
             work = None if dense else self._scratch().view(theta.shape)
             update = torch.mul(trace, scale.view(-1, 1, 1), out=work)
-            if kind == "dutch":
+            if kind == "dutch" and active is not None:
+                at.row_add_(update, g_scale * at.dot_values(u))
+            elif kind == "dutch":
                 update.index_put_((rows, action), g_scale * u, accumulate=True)
             if dense:
                 step.update = update
@@ -467,6 +512,7 @@ class TDConjLoss(LossModule):
                 theta.index_put_((rows, action), row, accumulate=True)
         b["q_old"].copy_(q_next)
         b["u_prev"].copy_(u)
+        self._active_prev = active
         b["a_prev"].copy_(action)
         b["delta_prev"].copy_(delta)
         torch.logical_not(done, out=b["has_prev"])
@@ -570,6 +616,7 @@ class TDConjLoss(LossModule):
 def _load_dense_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
     """Load a state dict saved before the linear kernel: ``grad_prev`` ``[runs, P]`` becomes
     (u_{t-1}, a_{t-1}), and a bias network's ``[W | b]`` layout becomes θ's rows."""
+    module._active_prev = None  # u_{t-1} may change: its ones are found again from it
     grad = state_dict.pop(prefix + "grad_prev", None)
     if grad is None:
         return

@@ -173,9 +173,14 @@ class LinearQNetwork(RunBatchedValue):
         x = features - self.feature_mean if self.center else features
         return torch.cat([x, self.bias_input.unsqueeze(-1)], -1) if self.has_bias else x
 
-    def values(self, u: Tensor) -> Tensor:
-        """Q(s, ·) ``[runs, A]`` from :meth:`net_input`'s u: one matrix-vector product per run."""
-        return torch.bmm(self.theta, u.unsqueeze(-1)).squeeze(-1)
+    def values(self, u: Tensor, active: Tensor | None = None) -> Tensor:
+        """Q(s, ·) ``[runs, A]`` from :meth:`net_input`'s u: one matrix-vector product per run,
+        or, given the indices ``active`` ``[runs, k]`` of u's only non-zero entries, a sum over
+        them (tile coding: k of thousands)."""
+        if active is None:
+            return torch.bmm(self.theta, u.unsqueeze(-1)).squeeze(-1)
+        index = active.unsqueeze(1).expand(-1, self.theta.shape[1], -1)
+        return (self.theta.gather(-1, index) * u.gather(-1, active).unsqueeze(1)).sum(-1)
 
     @torch.no_grad()
     def observe_features(self, features: Tensor, runs: Tensor | None = None) -> None:

@@ -11,6 +11,7 @@ import torch
 from omegaconf import DictConfig
 
 from torch_homing import transforms
+from torch_homing.config import ConfigError
 from torch_homing.conj import ConjStep
 from torch_homing.loss import DivergenceError, TDConjLoss, nonfinite_runs, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
@@ -45,6 +46,13 @@ class Agent:
             if phi is not None
             else int(np.prod(vector.observation(space, cfg.env.features_key).shape))
         )
+        sparse = bool(cfg.env.features.get("sparse", False))
+        if sparse and (cfg.env.features.kind != "tile_coding" or cfg.feature_centering):
+            raise ConfigError(
+                f"env.features.sparse=true needs 0/1 inputs: tile coding (env.features.kind="
+                f"tile_coding, got {cfg.env.features.kind}) without centring (feature_centering="
+                f"false, got {cfg.feature_centering}); set env.features.sparse=false"
+            )
         q = LinearQNetwork(n_features, n_actions, cfg.runs, bias=cfg.bias, dtype=dtype,
                            device=device, center=cfg.feature_centering,
                            center_bias=cfg.centering_bias)  # fmt: skip
@@ -52,7 +60,7 @@ class Agent:
         loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
                           bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
                           alpha=1.0, reading=reading, lambda_from=parts[0],
-                          update_rows=parts[1])  # fmt: skip
+                          update_rows=parts[1], binary_inputs=sparse)  # fmt: skip
         policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
         return cls(q, loss, policy, phi, n_features, n_actions, device, dtype)
 
@@ -73,7 +81,7 @@ class Agent:
         Sarsa's a′ from the θ before this step's update, with whether it explored."""
         u_next = self.q.net_input(features)
         with torch.no_grad():
-            next_values = self.q.values(u_next)
+            next_values = self.q.values(u_next, self.loss.active_of(u_next))
             if bad := nonfinite_runs(next_values):
                 raise DivergenceError(f"θ became non-finite for runs {bad}")
             next_action, next_explored = self.policy(next_values, eps)
