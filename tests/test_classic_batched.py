@@ -177,24 +177,16 @@ def test_native_training_equals_sync_training(tmp_path, env):
     assert native["total_steps"] == sync["total_steps"]
 
 
-def test_native_resume_is_exact(tmp_path):
-    over = ["env=mountaincar", "algo=td_conj_hs", "episodes=4", "env.kwargs.max_episode_steps=60"]
-    full, part = tmp_path / "full", tmp_path / "part"
-    train(config(*over), full)
-    assert train(config(*over, "stop_after_episodes=2"), part)["status"] == "interrupted"
-    train(config(*over, f"resume={part}"), part)
-    a = torch.load(full / "checkpoint.pt", weights_only=True)
-    b = torch.load(part / "checkpoint.pt", weights_only=True)
-    assert torch.equal(a["q"]["theta"], b["q"]["theta"])
-    assert torch.equal(a["loss"]["trace"], b["loss"]["trace"])
-
-
-def test_acrobot_learns_on_the_active_tiles_and_resumes_exactly(tmp_path):
-    """Acrobot's 20,736 tile features go through the binary-input kernel (env.features.sparse);
-    an interrupted run resumes to the same bits (the ones of u_{t-1} are found again)."""
-    over = ["env=acrobot", "algo=td_conj_hs", "algo.trace=dutch", "episodes=4",
-            "env.kwargs.max_episode_steps=40"]  # fmt: skip
-    assert config(*over).env.features.sparse
+@pytest.mark.parametrize(
+    "env,trace",
+    # Acrobot's 20,736 tile features go through the binary-input kernel (env.features.sparse),
+    # whose ones of u_{t-1} a resumed run finds again
+    [("mountaincar", "accumulating"), ("acrobot", "dutch")],
+)
+def test_native_resume_is_exact(tmp_path, env, trace):
+    over = [f"env={env}", "algo=td_conj_hs", f"algo.trace={trace}", "episodes=4",
+            "env.kwargs.max_episode_steps=60"]  # fmt: skip
+    assert config(*over).env.features.sparse == (env == "acrobot")
     full, part = tmp_path / "full", tmp_path / "part"
     train(config(*over), full)
     assert train(config(*over, "stop_after_episodes=2"), part)["status"] == "interrupted"
