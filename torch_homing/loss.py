@@ -12,6 +12,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import Tensor
 from torchrl.objectives import LossModule
 
+from torch_homing.binary_inputs import RowInputs, active_inputs
 from torch_homing.conj import (
     BoundRule,
     ConjStep,
@@ -19,10 +20,8 @@ from torch_homing.conj import (
     LambdaFrom,
     LambdaSpec,
     Reading,
-    RowInputs,
     TraceKind,
     UpdateRows,
-    active_inputs,
     check_choice,
     check_trace_kind,
     conj_trace_step,
@@ -423,7 +422,8 @@ class TDConjLoss(LossModule):
 
     def _previous_active(self, active: Tensor | None) -> Tensor | None:
         """The ones of u_{t-1} (binary inputs): kept from the last step, or found in the saved
-        u_{t-1} after a load (ascending, as :func:`~torch_homing.conj.active_inputs` gives)."""
+        u_{t-1} after a load, in ascending order as
+        :func:`~torch_homing.binary_inputs.active_inputs` gives them."""
         if active is None:
             return None
         prev = self._active_prev
