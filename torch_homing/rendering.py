@@ -21,6 +21,7 @@ import importlib
 import os
 import platform
 import sys
+import threading
 from types import ModuleType
 from typing import Any
 
@@ -324,7 +325,7 @@ class SharedCamera:
 
 
 def shared_camera(model: Any, camera: str, width: int, height: int, assets: str) -> SharedCamera:
-    """A view of ``camera`` through the one renderer this process keeps for ``assets``.
+    """A view of ``camera`` through the one renderer this thread keeps for ``assets``.
 
     Every env of a vector env in one process builds its own, identical world; with a GL context
     each, llvmpipe switches contexts every frame, which costs ~15 % of a frame. One context, one
@@ -333,7 +334,8 @@ def shared_camera(model: Any, camera: str, width: int, height: int, assets: str)
     must be the same. ``assets`` names that: a digest of the MJCF and of the compile options the
     caller changed (the pixels are the same as with a renderer per env: tests/test_env.py).
     """
-    key = (os.getpid(), assets, camera, int(width), int(height))
+    # per process and thread: a GL context is current in one thread at a time
+    key = (os.getpid(), threading.get_ident(), assets, camera, int(width), int(height))
     entry = _SHARED.get(key)
     if entry is None or entry[0]._mjr is None:
         entry = _SHARED[key] = [CameraRenderer(model, camera, width, height), 0]
