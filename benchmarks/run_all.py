@@ -14,6 +14,8 @@ Measured on whatever machine runs it (all cores = ``os.sched_getaffinity``):
 * the learner's time per agent-step alone: Q(s'), policy, TDConjLoss and SGD, batched at
   runs = 1, 10, 32 and as 10 separate single-run learners (``bench_learner.py``); on CUDA too
   when a GPU is visible (else it says so, in the table and the JSON);
+* Acrobot's study step (180 runs) with the dense and the binary-input products, in turns
+  (``bench_acrobot.py``);
 * the ratios the issue sets targets for, and the projected wall time of the ``paper`` sweep
   (``homing-train -m +experiment=paper preset=paper``): every algorithm's job, ``cores`` jobs at
   once as the joblib launcher runs them, measured here as that many concurrent ``train()``s.
@@ -42,6 +44,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_acrobot  # noqa: E402
 import bench_default  # noqa: E402
 import bench_env  # noqa: E402
 import bench_learner  # noqa: E402
@@ -260,6 +263,8 @@ def ratios(r: dict, cores: int) -> dict:
         out[f"learner_to_frame_runs{runs}"] = _ratio(lrn["batched_s"][runs], frame)
     if "mountaincar" in r:
         out["mountaincar_runs32_to_runs1"] = r["mountaincar"]["ratio_32_to_1"]["native"]
+    if "acrobot" in r:  # not a target: what the binary-input products save
+        out["acrobot_binary_to_dense"] = r["acrobot"]["ratio_binary_to_dense"]
     if "default_run" in r:
         d = r["default_run"]
         out["default_cores_used"] = d["median"]["after"]["cores_used"]
@@ -353,6 +358,8 @@ def _print_ratios(r: dict) -> None:
     for key, val in rat.items():
         if "in_1_process" in key:
             tgt = "(against the envs in one process: no target)"
+        elif key.startswith("acrobot"):
+            tgt = "(Acrobot's study step at 180 runs, binary / dense products: no target)"
         elif key.startswith("learner_to_frame") or key.startswith("mountaincar"):
             tgt = f"<= {TARGETS[key]:.2f}"
         elif key.startswith("default_"):
@@ -476,6 +483,8 @@ def main() -> None:
         steps=200 if args.quick else 400,
         vectors=("native",) if args.quick else ("native", "sync"),
     )
+    print("[5/5] Acrobot's study step, dense and binary-input products, in turns ...", flush=True)
+    r["acrobot"] = bench_acrobot.binary_vs_dense(20 if args.quick else 60, 1 if args.quick else 2)
     if args.baseline:
         print(f"[5/5] the default run against {args.baseline}, in turns ...", flush=True)
         r["default_run"] = bench_default.compare(
