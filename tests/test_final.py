@@ -218,3 +218,34 @@ def test_a_comparison_without_its_algorithms_is_not_tested(tmp_path):
     rows = final_report.answer(jobs, 2, 0.95)
     assert [r["test"] for r in rows] == [None, None, None]
     assert "not in this sweep" in "\n".join(final_report.answer_lines(rows, "95 %"))
+
+
+def test_the_reports_command_comes_from_each_jobs_own_overrides(tmp_path):
+    """A folder that several sweeps filled (resume=auto into one hydra.sweep.dir) still gets the
+    command that made every job: a grid when the jobs are one, each job's own part otherwise."""
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers.runs import Job, sweep_command
+
+    def job(name, *own):
+        (tmp_path / name / ".hydra").mkdir(parents=True)
+        OmegaConf.save(OmegaConf.create([*own, "+experiment=final", "env=mountaincar"]),
+                       tmp_path / name / ".hydra" / "overrides.yaml")  # fmt: skip
+        return Job(tmp_path / name, OmegaConf.create({}), [])
+
+    algos, traces = ("td_conj_hs", "sarsa_lambda_0.9"), ("dutch", "accumulating")
+    grid = [job(f"{a}_{t}", f"+study_algo={a}", f"algo.trace={t}") for a in algos for t in traces]
+    assert sweep_command(grid) == (
+        "homing-train -m +experiment=final env=mountaincar "
+        "+study_algo=td_conj_hs,sarsa_lambda_0.9 algo.trace=dutch,accumulating"
+    )
+    # two sweeps into one folder: 2 dutch jobs and 1 accumulating one are no grid
+    mixed = grid[:1] + grid[2:4]
+    assert sweep_command(mixed) == (
+        "homing-train -m +experiment=final env=mountaincar; per job: "
+        "+study_algo=sarsa_lambda_0.9 algo.trace=accumulating; "
+        "+study_algo=sarsa_lambda_0.9 algo.trace=dutch; +study_algo=td_conj_hs algo.trace=dutch"
+    )
+    assert sweep_command(grid[:1]) == (
+        "homing-train -m +study_algo=td_conj_hs algo.trace=dutch +experiment=final env=mountaincar"
+    )

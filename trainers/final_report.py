@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from torch_homing.trainers import plots, stats
 from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_run, STEPS: re-exported)
@@ -39,7 +38,7 @@ from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_r
     trace_of,
 )  # fmt: skip
 from torch_homing.trainers.measures import STARTS, has_start
-from torch_homing.trainers.runs import Job, ReportError, load_runs, reading_name
+from torch_homing.trainers.runs import Job, ReportError, load_runs, reading_name, sweep_command
 from torch_homing.trainers.study_report import study_label
 
 plt = plots.plt
@@ -138,15 +137,7 @@ def study_seeds(jobs: list[Job]) -> tuple[str, set[int]]:
 
 def provenance(jobs: list[Job]) -> list[str]:
     """The command, the commits, the seeds, and where the α₀ came from."""
-    parents = {j.path.parent for j in jobs}
-    sweep = parents.pop() / "multirun.yaml" if len(parents) == 1 else None
-    if sweep is not None and sweep.is_file():
-        task = OmegaConf.load(sweep).hydra.overrides.task
-        command = "homing-train -m " + " ".join(str(x) for x in task)
-    else:
-        overrides = jobs[0].path / ".hydra" / "overrides.yaml"
-        one = " ".join(OmegaConf.load(overrides)) if overrides.is_file() else "?"
-        command = f"homing-train {one} (one job's overrides)"
+    command = sweep_command(jobs)
     commits = sorted({str(j.results.get("commit", "not recorded")) for j in jobs})
     seeds = sorted({(int(j.cfg.seed), j.runs) for j in jobs})
     sources = sorted({str(choice(j).get("study_best", j.cfg.final.get("best"))) for j in jobs})

@@ -154,6 +154,38 @@ def read_table(path: Path) -> list[dict[str, Any]]:
                 for row in csv.DictReader(f)]  # fmt: skip
 
 
+def sweep_command(jobs: Sequence[Job]) -> str:
+    """The command that made ``jobs``, from each job's own overrides (``.hydra/overrides.yaml``):
+    ``homing-train -m`` and the overrides all share, then each job's own ones. Exact also for a
+    folder filled by several sweeps (``resume=auto`` into one ``hydra.sweep.dir``), where the
+    sweep's ``multirun.yaml`` holds only the last one's."""
+    per_job = []
+    for job in jobs:
+        file = job.path / ".hydra" / "overrides.yaml"
+        per_job.append([str(o) for o in OmegaConf.load(file)] if file.is_file() else ["?"])
+    common = [o for o in per_job[0] if all(o in own for own in per_job[1:])]
+    own = [[o for o in mine if o not in common] for mine in per_job]
+    command = "homing-train -m " + " ".join(common)
+    if grid := _as_grid(own):
+        return f"{command} {grid}"
+    distinct = sorted({" ".join(o) for o in own} - {""})
+    return command + (f"; per job: {'; '.join(distinct)}" if distinct else "")
+
+
+def _as_grid(own: list[list[str]]) -> str | None:
+    """``key=a,b other=x,y`` when the jobs' own overrides are every combination of per-key
+    values (a sweep's grid, in any order), else None."""
+    parsed = [dict(o.split("=", 1) for o in mine) for mine in own]
+    keys = list(parsed[0])
+    if not keys or any(list(p) != keys for p in parsed):
+        return None
+    values = {k: list(dict.fromkeys(p[k] for p in parsed)) for k in keys}
+    combos = {tuple(p[k] for k in keys) for p in parsed}
+    if len(combos) != len(parsed) or len(combos) != math.prod(len(v) for v in values.values()):
+        return None
+    return " ".join(f"{k}={','.join(v)}" for k, v in values.items())
+
+
 def every_job_is(paths: Sequence[str | Path], kind: Callable[[Path], bool]) -> bool:
     """Whether the arguments name job folders and ``kind`` holds for every one (False when they
     name none: the comparison report then gives the clear error)."""

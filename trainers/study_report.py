@@ -31,6 +31,7 @@ from torch_homing.trainers.runs import (
     every_job_is,
     expand_run_dirs,
     load_run,
+    sweep_command,
 )
 
 plt = plots.plt
@@ -241,13 +242,11 @@ def _ci_text(row: dict[str, Any], key: str, confidence: float) -> str:
 
 def _provenance(runs: list[Job]) -> list[str]:
     first = runs[0]
-    overrides = first.path / ".hydra" / "overrides.yaml"
-    command = " ".join(OmegaConf.load(overrides)) if overrides.is_file() else "?"
     commits = sorted({str(r.results.get("commit", "not recorded")) for r in runs})
     seeds = sorted({(int(r.cfg.seed), int(r.cfg.study.seeds_per_alpha)) for r in runs})
     return [
         f"- jobs: {len(runs)} in {first.path.parent}",
-        f"- one job's overrides: `homing-train {command}`",
+        f"- command: `{sweep_command(runs)}`",
         f"- commit: {', '.join(commits)}",
         "- seeds: "
         + "; ".join(
