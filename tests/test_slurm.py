@@ -184,12 +184,21 @@ def test_the_real_cluster_recipe_composes_with_the_same_launcher_keys():
 
 
 def test_slurm_ran_both_array_tasks_to_completion(sweep, cluster):
-    proc = subprocess.run(["squeue", "-t", "all", "-h", "-o", "%i %T %N"], capture_output=True,
-                          text=True, env=cluster, timeout=30)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
     (array,) = {p.parent.name.split("_")[0] for p in (sweep / ".submitit").glob("*/*_result.pkl")}
-    assert sorted(proc.stdout.split("\n")[:-1]) == [f"{array}_{i} COMPLETED localhost"
-                                                    for i in (0, 1)]  # fmt: skip
+    expected = [f"{array}_{i} COMPLETED localhost" for i in (0, 1)]
+    # a task writes its result before slurmd reports its end: on a loaded machine squeue can
+    # still say RUNNING (or COMPLETING) for a moment after the sweep returned, so ask again
+    # for up to 30 s
+    deadline = time.monotonic() + 30
+    while True:
+        proc = subprocess.run(["squeue", "-t", "all", "-h", "-o", "%i %T %N"],
+                              capture_output=True, text=True, env=cluster, timeout=30)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        states = sorted(proc.stdout.split("\n")[:-1])
+        if states == expected or time.monotonic() > deadline:
+            break
+        time.sleep(1)
+    assert states == expected
 
 
 def test_submitit_collected_both_jobs_results(sweep):
