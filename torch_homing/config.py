@@ -240,6 +240,17 @@ def validate(cfg: DictConfig | TrainConfig) -> None:
     device = str(OmegaConf.select(cfg, "device") if isinstance(cfg, DictConfig) else cfg.device)
     if not _is_device(device):
         problems.append(f"device={device!r}: must be cpu, cuda or cuda:N")
+    features, centering = OmegaConf.select(cfg, "env.features"), cfg.get("feature_centering")
+    if (
+        features is not None
+        and features.get("sparse")
+        and (features.get("kind") != "tile_coding" or centering)
+    ):
+        problems.append(
+            f"env.features.sparse=true needs 0/1 inputs: tile coding (env.features.kind="
+            f"tile_coding, got {features.get('kind')}) without centring (feature_centering="
+            f"false, got {centering}); set env.features.sparse=false"
+        )
     if problems:
         raise ConfigError("bad config: " + "; ".join(problems))
 

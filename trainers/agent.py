@@ -11,7 +11,6 @@ import torch
 from omegaconf import DictConfig
 
 from torch_homing import transforms
-from torch_homing.config import ConfigError
 from torch_homing.conj import ConjStep
 from torch_homing.loss import DivergenceError, TDConjLoss, nonfinite_runs, reading_parts
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
@@ -46,13 +45,7 @@ class Agent:
             if phi is not None
             else int(np.prod(vector.observation(space, cfg.env.features_key).shape))
         )
-        sparse = bool(cfg.env.features.get("sparse", False))
-        if sparse and (cfg.env.features.kind != "tile_coding" or cfg.feature_centering):
-            raise ConfigError(
-                f"env.features.sparse=true needs 0/1 inputs: tile coding (env.features.kind="
-                f"tile_coding, got {cfg.env.features.kind}) without centring (feature_centering="
-                f"false, got {cfg.feature_centering}); set env.features.sparse=false"
-            )
+        sparse = bool(cfg.env.features.get("sparse", False))  # checked by config.validate
         q = LinearQNetwork(n_features, n_actions, cfg.runs, bias=cfg.bias, dtype=dtype,
                            device=device, center=cfg.feature_centering,
                            center_bias=cfg.centering_bias)  # fmt: skip
