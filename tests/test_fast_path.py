@@ -183,6 +183,34 @@ def test_binary_inputs_match_the_dense_products(form, trace, reading, bias):
     assert torch.equal(sparse.n_degenerate, dense.n_degenerate)
 
 
+@pytest.mark.parametrize("form,trace,reading,bias", CASES)
+def test_binary_inputs_forward_and_sgd_follow_the_fast_step(form, trace, reading, bias):
+    """With binary_inputs the trainer's step moves θ by one fused multiply-add, so the public
+    path (forward + SGD at lr = 1) gives its numbers to rounding, not to the bit."""
+    pair = []
+    for _ in range(2):
+        q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
+        loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
+                          reading=reading, binary_inputs=True)  # fmt: skip
+        pair.append((q, loss))
+    (q_fast, fast), (q_sgd, slow) = pair
+    opt = torch.optim.SGD(q_sgd.parameters(), lr=1.0)
+    for feats, action, reward, terminated, done, next_feats, next_action, weight in \
+            binary_stream(11):  # fmt: skip
+        with torch.no_grad():
+            u, u_next = q_fast.net_input(feats), q_fast.net_input(next_feats)
+            fast.step_(u, action, reward, terminated, done, q_fast.values(u_next),
+                       next_action, weight)  # fmt: skip
+        opt.zero_grad()
+        slow(transition_td(feats, action, reward, terminated, done, next_feats, next_action,
+                           weight))["loss_td"].backward()  # fmt: skip
+        opt.step()
+    assert q_fast.theta.abs().sum() > 0
+    torch.testing.assert_close(q_sgd.theta, q_fast.theta, rtol=1e-10, atol=1e-12)
+    torch.testing.assert_close(slow.trace, fast.trace, rtol=1e-10, atol=1e-12)
+    assert torch.equal(slow.n_out_of_bounds, fast.n_out_of_bounds)
+
+
 @pytest.mark.parametrize("form,trace", [("hs", "dutch"), ("pr", "accumulating")])
 @torch.no_grad()
 def test_binary_inputs_resume_bit_for_bit(form, trace):

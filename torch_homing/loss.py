@@ -458,7 +458,8 @@ class TDConjLoss(LossModule):
         same θ, ``action``/``next_action`` long ``[runs]``, ``reward`` and ``weight`` ``[runs]``
         in θ's dtype, ``terminated``/``done`` bool ``[runs]``, none of them requiring grad.
         With ``dense=False`` θ moves in place by ``weight`` × the step (SGD at lr = 1 on
-        :meth:`forward`'s ``loss_td`` gives the same bits); with ``dense=True`` θ is left alone
+        :meth:`forward`'s ``loss_td`` gives the same bits, and with ``binary_inputs`` the same
+        to rounding: there θ moves by one fused multiply-add); with ``dense=True`` θ is left alone
         and the step is returned as ``ConjStep.update``, θ-shaped.
         """
         # buffers and θ straight from their dicts: nn.Module's attribute lookup costs µs each
@@ -489,7 +490,12 @@ class TDConjLoss(LossModule):
             c_e, c_g = step_coefficients(kind, delta, q, q_old)
             scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
             torch.neg(c_g, out=b["q_diff"])  # Q_t − Q_old
-        if self.update_rows == "all":
+        if self.update_rows == "all" and active is not None and not dense:
+            # binary inputs (their own bits already): one fused pass over θ, then g's ones
+            theta.addcmul_(trace, scale.view(-1, 1, 1))
+            if kind == "dutch":
+                at.row_add_(theta, g_scale * at.dot_values(u))
+        elif self.update_rows == "all":
             # without dense, the product goes to a reused scratch tensor: a fresh θ-sized one
             # each step costs more in page faults than the arithmetic (same bits either way)
             work = None if dense else self._scratch().view(theta.shape)
@@ -594,6 +600,8 @@ class TDConjLoss(LossModule):
 
     def applied_trace_l1(self) -> Tensor:
         """‖:meth:`applied_trace`‖₁ per run ``[runs]``, without building it."""
+        if self.update_rows == "all" and self.binary_inputs:  # one pass (its own last bits)
+            return torch.linalg.vector_norm(self.trace, 1, dim=-1)
         if self.update_rows == "all":
             return torch.abs(self.trace, out=self._scratch()).sum(-1)
         trace = self.trace.view(self.value_network.theta.shape)
