@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import itertools
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
 
 from torch_homing import LinearQNetwork, TDConjLoss
+from torch_homing.binary_inputs import active_inputs
 from torch_homing.conj import LAMBDA_FORMS, TRACE_KINDS
 from torch_homing.qnet import EnsembleValue
 
@@ -261,3 +263,29 @@ def test_binary_inputs_notice_a_rewritten_input():
         ValueError, match=r"same number of non-zero inputs in every run, got \[3, 1, 2\]"
     ):
         loss.active_of(uneven)
+
+
+@pytest.mark.parametrize("bias", [False, True])
+def test_the_tile_coders_indices_spare_the_search_for_the_ones(bias, monkeypatch):
+    """The trainer hands the loss the tile coder's own indices of u's ones (and the bias
+    input's): the same as searching u for them, so nothing searches u."""
+    from torch_homing import loss as loss_module
+    from torch_homing.policy import GibbsEpsilonGreedy
+    from torch_homing.trainers.agent import Agent
+    from torch_homing.transforms import TileCoding
+
+    runs = 5
+    phi = TileCoding(low=[-1.0, -2.0, 0.0], high=[1.0, 2.0, 3.0], n_tilings=4, tiles=3)
+    q = LinearQNetwork(phi.n_features, ACTIONS, runs, bias=bias, dtype=torch.float64)
+    loss = TDConjLoss(q, form="hs", trace="dutch", alpha=1.0, binary_inputs=True)
+    agent = Agent(q, loss, GibbsEpsilonGreedy(1.0, 0.0, seed=0), phi, phi.n_features, ACTIONS,
+                  torch.device("cpu"), torch.float64)  # fmt: skip
+    obs = np.random.default_rng(0).uniform([-1.5, -2.5, -0.5], [1.5, 2.5, 3.5], (runs, 3))
+    u = agent.net_input(agent.features(obs))
+    searched = active_inputs(u)
+    monkeypatch.setattr(loss_module, "active_inputs", lambda *a: pytest.fail("searched u"))
+    assert torch.equal(loss.active_of(u), searched)
+    assert searched.shape == (runs, 4 + bias)
+    u.add_(0.0)  # written to: the indices no longer count for it
+    with pytest.raises(pytest.fail.Exception):
+        loss.active_of(u)

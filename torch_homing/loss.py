@@ -420,6 +420,13 @@ class TDConjLoss(LossModule):
         self._active_seen = [*self._active_seen[-2:], (u, u._version, active)]
         return active
 
+    def remember_active(self, u: Tensor, active: Tensor) -> None:
+        """With ``binary_inputs``, hand over the indices ``[runs, k]`` of u's ones, ascending,
+        as found where u was made (a tile coder's own indices), so :meth:`active_of` need not
+        search u for them; they count while u is unchanged."""
+        if self.binary_inputs:
+            self._active_seen = [*self._active_seen[-2:], (u, u._version, active)]
+
     def _previous_active(self, active: Tensor | None) -> Tensor | None:
         """The ones of u_{t-1} (binary inputs): kept from the last step, or found in the saved
         u_{t-1} after a load, in ascending order as

@@ -246,16 +246,22 @@ class TileCoding(BoxFeatureTransform):
         stay the shared zero page, so 256 runs × 20,736 features cost ~3 ms, not the ~15-50 ms
         of writing 21 MB of zeros), handed over as a tensor without a copy.
         """
+        return self.features_and_active(obs)[0]
+
+    def features_and_active(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """:meth:`features` and :meth:`active_tiles` of ``obs`` from one index computation: the
+        indices, ascending (tiling t's lie below tiling t + 1's), spare a learner with binary
+        inputs the search of the features for their ones."""
         self._check(obs)
         dtype = _NUMPY_DTYPES.get(self.out_dtype)
         if obs.device.type == "cpu" and self.low.device.type == "cpu" and dtype is not None:
             idx = self._active_numpy(obs)
             out = np.zeros((*idx.shape[:-1], self.n_features), dtype=dtype)
             np.put_along_axis(out, idx, 1.0, axis=-1)
-            return torch.from_numpy(out)
+            return torch.from_numpy(out), torch.from_numpy(idx)
         idx = self.active_tiles(obs)
         out = torch.zeros(*idx.shape[:-1], self.n_features, dtype=self.out_dtype, device=idx.device)
-        return out.scatter_(-1, idx, 1.0)
+        return out.scatter_(-1, idx, 1.0), idx
 
 
 _NUMPY_DTYPES = {torch.float32: np.float32, torch.float64: np.float64, torch.float16: np.float16}

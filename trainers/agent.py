@@ -30,6 +30,8 @@ class Agent:
     n_actions: int
     device: torch.device
     dtype: torch.dtype
+    # binary inputs: the last features() and the tile coder's indices of their ones
+    _ones: tuple[torch.Tensor, torch.Tensor] | None = field(default=None, init=False, repr=False)
 
     @classmethod
     def build(cls, cfg: DictConfig, envs, device: torch.device) -> Agent:
@@ -59,20 +61,37 @@ class Agent:
 
     def features(self, array: np.ndarray) -> torch.Tensor:
         """φ of every run's observation entry, ``[runs, n_features]`` in θ's dtype."""
-        x = torch.as_tensor(array, device=self.device)
-        x = self.phi.features(x) if self.phi is not None else x
-        return x.to(self.dtype).reshape(self.q.num_runs, self.n_features)
+        x, active = torch.as_tensor(array, device=self.device), None
+        if self.phi is not None and self.loss.binary_inputs:  # a tile coder (config.validate)
+            x, active = self.phi.features_and_active(x)
+        elif self.phi is not None:
+            x = self.phi.features(x)
+        x = x.to(self.dtype).reshape(self.q.num_runs, self.n_features)
+        self._ones = None if active is None else (x, active.reshape(self.q.num_runs, -1))
+        return x
+
+    def net_input(self, features: torch.Tensor) -> torch.Tensor:
+        """Q's input u for φ; with binary inputs, the tile coder's indices of the ones of the
+        last :meth:`features` (and the bias input's) go to the loss with it."""
+        u = self.q.net_input(features)
+        if self._ones is not None and self._ones[0] is features:
+            active = self._ones[1]
+            if self.q.has_bias:  # the bias input (≥ 1) is u's last entry
+                bias = active.new_full((active.shape[0], 1), self.n_features)
+                active = torch.cat([active, bias], -1)
+            self.loss.remember_active(u, active)
+        return u
 
     def act(self, u: torch.Tensor, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Each run's action at Q's input ``u`` with its ε, and whether it explored."""
         with torch.no_grad():
-            return self.policy(self.q.values(u), torch.as_tensor(eps, device=self.device,
-                                                                 dtype=self.dtype))  # fmt: skip
+            values = self.q.values(u, self.loss.active_of(u))
+            return self.policy(values, torch.as_tensor(eps, device=self.device, dtype=self.dtype))
 
     def look_ahead(self, features: torch.Tensor, eps: torch.Tensor):
         """At s′: Q's input u′, Q(s′,·) (a DivergenceError where θ is no longer finite), and
         Sarsa's a′ from the θ before this step's update, with whether it explored."""
-        u_next = self.q.net_input(features)
+        u_next = self.net_input(features)
         with torch.no_grad():
             next_values = self.q.values(u_next, self.loss.active_of(u_next))
             if bad := nonfinite_runs(next_values):

@@ -163,7 +163,7 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
             vector.pause(envs, state.completed >= cfg.episodes)
     else:
         state.acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
-        u = agent.q.net_input(state.features)
+        u = agent.net_input(state.features)
         state.action, state.explored = agent.act(u, schedule.epsilon(state.completed + 1))
     return state
 
@@ -191,7 +191,7 @@ class Loop:
         self.progress = _progress(cfg, cfg.runs * cfg.episodes, int(state.completed.sum()))
         self.next_checkpoint = _next_multiple(state.completed.min(), cfg.checkpoint_every)
         self.in_flight = False  # the envs are already stepping with state.action
-        self.u = agent.q.net_input(state.features)  # Q's input for s: φ (centred), bias input
+        self.u = agent.net_input(state.features)  # Q's input for s: φ (centred), bias input
         self.values: EpisodeValues | None = None  # None: an episode ended, look them up again
         self.signal: str | None = None
 
@@ -314,7 +314,7 @@ class Loop:
             s.action, s.explored = next_action, next_explored
             return
         s.features = agent.features(vector.observation(obs, self.fkey))
-        self.u = agent.q.net_input(s.features)
+        self.u = agent.net_input(s.features)
         eps = self.schedule.epsilon(np.minimum(s.completed + 1, self.episodes))
         fresh_action, fresh_explored = agent.act(self.u, eps)
         done_t = torch.as_tensor(done, device=agent.device)
