@@ -67,7 +67,8 @@ def report() -> list[dict]:
 
 def next_alpha(row: dict) -> float | None:
     grid = [float(a) for a in row["alphas"].split()]
-    side = LOWER if row["edge"].startswith("lowest") else UPPER if row["edge"].startswith("highest") else []
+    edge = row["edge"]
+    side = LOWER if edge.startswith("lowest") else UPPER if edge.startswith("highest") else []
     return next((a for a in side if not any(abs(a - g) < 1e-12 for g in grid)), None)
 
 
