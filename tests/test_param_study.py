@@ -214,6 +214,27 @@ def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     assert best["algorithm"] == "TD(0.9)" and best["alphas"] == "0.1 0.2 0.4"
 
 
+def test_the_study_figure_names_every_algorithm_of_every_trace_kind():
+    """A study whose trace kinds ran different algorithms (the homing study's ten pairs) still
+    names each curve: the legend gathers the labels of every column, once each."""
+    from torch_homing.trainers.study_report import StudyPoint, draw
+
+    points = [
+        StudyPoint(algorithm, trace, alpha0, measure, stats.mean_ci([v, v + 10.0]), 0, 2)
+        for algorithm, trace in [("TD(0.9)", "dutch"), ("TD-conj hs [gradient]", "dutch"),
+                                 ("TD(0.5)", "accumulating"), ("TD(0.9)", "accumulating")]
+        for alpha0, v in [(0.005, 700.0), (0.01, 600.0)]
+        for measure in ("return", "steps", "success")
+    ]  # fmt: skip
+    fig = draw(points, "150", 0.95)
+    (legend,) = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "TD(0.9)",
+        "TD-conj hs [gradient]",
+        "TD(0.5)",
+    ]
+
+
 def test_a_study_resumes_exactly_with_its_diverged_runs(tmp_path):
     over = [
         "algo=td_conj_hs",

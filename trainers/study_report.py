@@ -224,7 +224,13 @@ def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
             if i == len(MEASURES) - 1:
                 ax.set_xlabel("α₀ (log scale)")
             ax.grid(True, which="both", alpha=0.3)
-    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    # one entry per algorithm of any column: each trace kind may have run other algorithms
+    entries: dict[str, Any] = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    axes[0, -1].legend(entries.values(), entries.keys(), fontsize=7, loc="upper left",
+                       bbox_to_anchor=(1.01, 1.0))  # fmt: skip
     fig.suptitle(
         f"Parameter study: mean over runs, {100 * confidence:g} % Student-t CI\n"
         "(dashed: the paper's reading; × on the worse edge: an α₀ at which a run diverged)"
