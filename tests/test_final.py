@@ -249,3 +249,19 @@ def test_the_reports_command_comes_from_each_jobs_own_overrides(tmp_path):
     assert sweep_command(grid[:1]) == (
         "homing-train -m +study_algo=td_conj_hs algo.trace=dutch +experiment=final env=mountaincar"
     )
+
+
+def test_reports_name_every_folder_their_jobs_came_from(tmp_path):
+    """A study whose grid was extended into folders of its own names each folder and its jobs."""
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers.runs import Job, job_folders
+
+    def jobs(folder, n):
+        return [Job(tmp_path / folder / f"job{i}", OmegaConf.create({}), []) for i in range(n)]
+
+    main, ext = jobs("study", 3), jobs("study_ext_0.04", 2)
+    assert job_folders(main) == f"3 in `{tmp_path / 'study'}`"
+    assert job_folders(main + ext) == (
+        f"5 in `{tmp_path / 'study'}` (3), `{tmp_path / 'study_ext_0.04'}` (2)"
+    )

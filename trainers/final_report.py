@@ -38,7 +38,14 @@ from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_r
     trace_of,
 )  # fmt: skip
 from torch_homing.trainers.measures import STARTS, has_start
-from torch_homing.trainers.runs import Job, ReportError, load_runs, reading_name, sweep_command
+from torch_homing.trainers.runs import (
+    Job,
+    ReportError,
+    job_folders,
+    load_runs,
+    reading_name,
+    sweep_command,
+)
 from torch_homing.trainers.study_report import study_label
 
 plt = plots.plt
@@ -144,7 +151,7 @@ def provenance(jobs: list[Job]) -> list[str]:
     study_line, study = study_seeds(jobs)
     lines = [
         f"- command: `{command}`",
-        f"- jobs: {len(jobs)} in `{jobs[0].path.parent}`",
+        f"- jobs: {job_folders(jobs)}",
         f"- commit: {', '.join(f'`{c}`' for c in commits)}"
         + (" (they differ between jobs!)" if len(commits) > 1 else ""),
         "- seeds: "

@@ -154,6 +154,17 @@ def read_table(path: Path) -> list[dict[str, Any]]:
                 for row in csv.DictReader(f)]  # fmt: skip
 
 
+def job_folders(jobs: Sequence[Job]) -> str:
+    """``N in `folder``` for the jobs of one sweep folder; with several (a grid extended into
+    folders of its own) each folder with its count, in the order the jobs came."""
+    counts: dict[Path, int] = {}
+    for job in jobs:
+        counts[job.path.parent] = counts.get(job.path.parent, 0) + 1
+    if len(counts) == 1:
+        return f"{len(jobs)} in `{next(iter(counts))}`"
+    return f"{len(jobs)} in " + ", ".join(f"`{d}` ({n})" for d, n in counts.items())
+
+
 def sweep_command(jobs: Sequence[Job]) -> str:
     """The command that made ``jobs``, from each job's own overrides (``.hydra/overrides.yaml``):
     ``homing-train -m`` and the overrides all share, then each job's own ones. Exact also for a

@@ -30,6 +30,7 @@ from torch_homing.trainers.runs import (
     algorithm_label,
     every_job_is,
     expand_run_dirs,
+    job_folders,
     load_run,
     sweep_command,
 )
@@ -247,11 +248,10 @@ def _ci_text(row: dict[str, Any], key: str, confidence: float) -> str:
 
 
 def _provenance(runs: list[Job]) -> list[str]:
-    first = runs[0]
     commits = sorted({str(r.results.get("commit", "not recorded")) for r in runs})
     seeds = sorted({(int(r.cfg.seed), int(r.cfg.study.seeds_per_alpha)) for r in runs})
     return [
-        f"- jobs: {len(runs)} in {first.path.parent}",
+        f"- jobs: {job_folders(runs)}",
         f"- command: `{sweep_command(runs)}`",
         f"- commit: {', '.join(commits)}",
         "- seeds: "
