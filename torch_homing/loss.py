@@ -417,13 +417,13 @@ class TDConjLoss(LossModule):
             if seen is u and version == u._version:  # the same tensor, not written to since
                 return active
         active = active_inputs(u)
-        self._active_seen = [*self._active_seen[-2:], (u, u._version, active)]
+        self.remember_active(u, active)
         return active
 
     def remember_active(self, u: Tensor, active: Tensor) -> None:
         """With ``binary_inputs``, hand over the indices ``[runs, k]`` of u's ones, ascending,
         as found where u was made (a tile coder's own indices), so :meth:`active_of` need not
-        search u for them; they count while u is unchanged."""
+        search u for them; they count while u is unchanged (the last 3 are kept)."""
         if self.binary_inputs:
             self._active_seen = [*self._active_seen[-2:], (u, u._version, active)]
 
