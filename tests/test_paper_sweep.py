@@ -249,3 +249,45 @@ def test_success_share_intervals_stay_inside_zero_one_with_per_run_theta(sweep, 
     assert eval_samples(run, "eval_success_0").tolist() == [0.5, 0.0, 0.0, 0.0]
     ci = summarise(run, share, 2, 0.95)  # a t interval would go below 0 here
     assert ci.mean == 0.125 and ci.n == 4 and 0.0 <= ci.low < ci.mean < ci.high <= 1.0
+
+
+def as_final_job(src: Path, dst: Path, best: Path, trace: str) -> Path:
+    """A copy of a sweep job that reads as a ``+experiment=final`` job (α₀ from ``best``)."""
+    shutil.copytree(src, dst)
+    path = dst / ".hydra" / "config.yaml"
+    cfg = OmegaConf.load(path)
+    cfg.algo.trace = trace
+    cfg.final = {"best": str(best)}
+    cfg.alpha0 = "${final_alpha0:${final.best},${algo}}"
+    OmegaConf.save(cfg, path)
+    return dst
+
+
+def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_path):
+    from torch_homing.trainers.figures import fig9_measures
+
+    best = tmp_path / "study_best.csv"
+    alpha0 = {p: float(load_runs([sweep / p])[0].cfg.alpha0) for p in JOBS}
+    best.write_text("algorithm,trace,best_alpha0,edge\n"
+                    f"TD(0.9),dutch,{alpha0[JOBS[0]]},\nTD(0.9),accumulating,{alpha0[JOBS[0]]},\n"
+                    f"TD-conj hs [gradient],accumulating,{alpha0[JOBS[1]]},\n")  # fmt: skip
+    final_dir = tmp_path / "final"
+    jobs = [as_final_job(sweep / JOBS[0], final_dir / "td09_dutch", best, "dutch"),
+            as_final_job(sweep / JOBS[0], final_dir / "td09_acc", best, "accumulating"),
+            as_final_job(sweep / JOBS[1], final_dir / "hs", best, "accumulating")]  # fmt: skip
+    out = tmp_path / "report"
+    assert main([*map(str, jobs), "--out", str(out)]) == 0
+    md = (out / "final.md").read_text()
+    assert "## The paper's figures on these runs" in md and "](paper/report.md)" in md
+    for name in FIGURES:
+        assert (out / "paper" / f"{name}.png").stat().st_size > 10_000, name
+    paper = (out / "paper" / "report.md").read_text()
+    settings = next(line for line in paper.splitlines() if line.startswith("Settings:"))
+    assert "α₀=" not in settings and "differ" not in settings  # α₀ differ by design in a final
+    assert "α₀: each algorithm's own best" in settings
+    # Fig. 9 joins TD(λ) of one trace kind by a line, not dutch and accumulating together
+    fig = fig9_measures(load_runs(jobs), 1, 0.95)
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert "TD(λ) [accumulating]" in labels and "TD(λ) [dutch]" in labels and "TD(λ)" not in labels
+    single = fig9_measures(load_runs([sweep / p for p in JOBS]), 1, 0.95)
+    assert "TD(λ)" in single.axes[0].get_legend_handles_labels()[1]

@@ -202,6 +202,13 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
     axes = [*top.subplots(2, 3).flat, *np.ravel(bottom.subplots(rows, 3))]
     lambdas = [r for r in jobs if r.is_lambda]
     conj = [r for r in jobs if not r.is_lambda]
+    # one TD(λ) line per trace kind (a final mixes them): a line joins only like with like
+    traces = [r.trace for r in lambdas]
+    kinds = sorted(set(traces), key=lambda t: -traces.count(t))  # the most common first
+    styles = (("tab:blue", "o", "-"), ("tab:green", "D", "--"))
+    groups = [([r for r in lambdas if r.trace == t], colour, marker, line,
+               "TD(λ)" if len(kinds) == 1 else f"TD(λ) [{t}]")
+              for t, (colour, marker, line) in zip(kinds, styles, strict=False)]  # fmt: skip
     # conj runs at the same position (two readings, two traces) side by side, not on top
     beside = {id(r): 0.015 * (1 + [c.position for c in conj[:i]].count(r.position))
               for i, r in enumerate(conj)}  # fmt: skip
@@ -213,7 +220,8 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
     conj_legend = f"TD-conj [{tags.pop()}" if common and conj else "TD-conj"
     ticks = sorted({0.0, 0.4, 0.8, 0.9, 0.95} | {r.position for r in jobs})
     for i, (ax, measure) in enumerate(zip(axes, measures, strict=True)):
-        for group, colour, marker in ((lambdas, "tab:blue", "o"), (conj, "tab:red", "s")):
+        for group, colour, marker, line, label in (*groups, (conj, "tab:red", "s", "none",
+                                                              conj_legend)):  # fmt: skip
             if not group:
                 continue
             cis = [summarise(r, measure, first, confidence) for r in group]
@@ -223,9 +231,8 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
             means = np.array([c.mean for c in cis])
             lo = np.array([c.mean - c.low if math.isfinite(c.low) else np.nan for c in cis])
             hi = np.array([c.high - c.mean if math.isfinite(c.high) else np.nan for c in cis])
-            ax.errorbar(xs, means, yerr=np.vstack([lo, hi]), fmt=marker,
-                        ls="-" if group is lambdas else "none", color=colour, capsize=3,
-                        ms=5, lw=1, label="TD(λ)" if group is lambdas else conj_legend)  # fmt: skip
+            ax.errorbar(xs, means, yerr=np.vstack([lo, hi]), fmt=marker, ls=line, color=colour,
+                        capsize=3, ms=5, lw=1, label=label)  # fmt: skip
             if group is conj:
                 for x, m, r in zip(xs, means, group, strict=True):
                     ax.annotate(conj_names[id(r)], (x, m), fontsize=6, textcoords="offset points",

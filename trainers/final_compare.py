@@ -83,10 +83,6 @@ def finished(job: Job) -> bool:
     return job.results.get("status") == "finished"
 
 
-def trace_of(job: Job) -> str:
-    return str(job.cfg.algo.get("trace", "accumulating"))
-
-
 def episodes_n(jobs: list[Job]) -> int:
     """N: the episodes every job was asked for (the shortest, if they differ)."""
     return min(int(j.cfg.episodes) for j in jobs)
@@ -132,7 +128,7 @@ def summary_rows(jobs: list[Job], n: int, confidence: float) -> list[dict[str, A
     for job in jobs:
         picked = choice(job)
         row: dict[str, Any] = {
-            "algorithm": job.label, "trace": trace_of(job), "folder": job.path.name,
+            "algorithm": job.label, "trace": job.trace, "folder": job.path.name,
             "status": job.results.get("status", "no results.json"), "alpha0": job_alpha0(job),
             "edge": picked.get("edge", ""), "runs": job.runs, "job": job,
         }  # fmt: skip
@@ -165,7 +161,7 @@ def best_of(jobs: list[Job], quantity: Quantity, n: int) -> Job | None:
 def paper_hs(jobs: list[Job]) -> Job | None:
     """The paper's own TD-conj: hs, clipped λ, accumulating traces, ``reading=paper``."""
     mine = [j for j in jobs if j.form == "hs" and str(j.cfg.algo.get("bounds", "clip")) == "clip"
-            and trace_of(j) == "accumulating" and reading_name(j.cfg.algo) == "paper"]  # fmt: skip
+            and j.trace == "accumulating" and reading_name(j.cfg.algo) == "paper"]  # fmt: skip
     return mine[0] if mine else None
 
 
@@ -173,7 +169,7 @@ def control_of(jobs: list[Job], hs: Job | None) -> Job | None:
     """TD(0.5), the control for hs's mean λ, with hs's trace kind and the whole-θ update."""
     if hs is None:
         return None
-    mine = [j for j in jobs if j.is_lambda and j.lam == 0.5 and trace_of(j) == trace_of(hs)
+    mine = [j for j in jobs if j.is_lambda and j.lam == 0.5 and j.trace == hs.trace
             and reading_name(j.cfg.algo) == "gradient"]  # fmt: skip
     return mine[0] if mine else None
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import csv
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +33,9 @@ from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_r
     finished,
     is_final,
     is_homing,
+    paper_hs,
     per_run,
     summary_rows,
-    trace_of,
 )  # fmt: skip
 from torch_homing.trainers.measures import STARTS, has_start
 from torch_homing.trainers.runs import (
@@ -70,7 +70,7 @@ def draw(rows: list[dict[str, Any]], n: int, confidence: float) -> Any:
     jobs = [r["job"] for r in rows]
     homing = any(is_homing(j) for j in jobs)
     quantities = curve_quantities(homing)
-    traces = list(dict.fromkeys(trace_of(j) for j in jobs))
+    traces = list(dict.fromkeys(j.trace for j in jobs))
     bases = list(dict.fromkeys(_base(j) for j in jobs))
     cmap = plt.get_cmap("tab10" if len(bases) <= 10 else "tab20")
     window = max(1, n // 50)  # long runs: a running mean, or 500 noisy points hide the curves
@@ -80,7 +80,7 @@ def draw(rows: list[dict[str, Any]], n: int, confidence: float) -> Any:
     for i, q in enumerate(quantities):
         for k, trace in enumerate(traces):
             ax = axes[i, k]
-            for job in (j for j in jobs if trace_of(j) == trace):
+            for job in (j for j in jobs if j.trace == trace):
                 curve = episode_curve(job, q, n, confidence)
                 mean, low, high = (plots.smooth(c, window) for c in curve)
                 x = np.arange(1, len(mean) + 1)
@@ -263,7 +263,7 @@ ANSWER_NOTE = (
 )
 
 
-def markdown(rows, answers, jobs, n, confidence, figure: str) -> str:
+def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None = None) -> str:
     c = f"{100 * confidence:g} %"
     first = curve_quantities(any(is_homing(j) for j in jobs))[0]
     lines = ["# The final comparison: each algorithm at its own best α₀, on fresh seeds", "",
@@ -287,14 +287,24 @@ def markdown(rows, answers, jobs, n, confidence, figure: str) -> str:
               "evaluation episodes) with Wilson intervals over runs, which stay inside [0, 1]. "
               "`final.csv` holds every cell's mean, interval and n.", "",
               *summary_lines(rows, n, c), ""]  # fmt: skip
+    if paper:
+        lines += ["## The paper's figures on these runs", "",
+                  f"Fig. 5–9 and the paper's table of measures, from the same jobs: "
+                  f"[{paper}]({paper}) (Fig. 9 holds the three after-learning evaluations).",
+                  ""]  # fmt: skip
     return "\n".join(lines)
 
 
 def write_final_report(
-    paths: Sequence[str | Path], out: str | Path | None = None, confidence: float = 0.95
+    paths: Sequence[str | Path],
+    out: str | Path | None = None,
+    confidence: float = 0.95,
+    paper: Callable[[Path, str | None], Path] | None = None,
 ) -> Path:
     """Draw ``final.png`` and write ``final.md``, ``final.csv`` and ``final_answer.csv``;
-    returns the path of ``final.md``."""
+    returns the path of ``final.md``. For the homing world, ``paper(folder, focus)`` also writes
+    the paper's Fig. 5–9 report of the same jobs into ``paper/`` (focus: the paper-faithful hs's
+    folder name), and ``final.md`` links it."""
     if not 0 < confidence < 1:
         raise ReportError(f"--confidence must lie in (0, 1), got {confidence}")
     jobs = load_runs(paths)
@@ -307,6 +317,10 @@ def write_final_report(
     fig.savefig(out / "final.png", dpi=110)
     plt.close(fig)
     write_csvs(rows, answers, out)
+    link = None
+    if paper is not None and all(is_homing(j) for j in jobs):
+        hs = paper_hs(jobs)
+        link = paper(out / "paper", hs.path.name if hs else None).relative_to(out).as_posix()
     path = out / "final.md"
-    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png"))
+    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", link))
     return path

@@ -16,7 +16,8 @@ the random-start and kidnapped evaluations). Statistics: :mod:`.stats`; verdicts
 words ("holds" only at p < 0.05).
 
 Job folders of ``+experiment=param_study`` get the α-study report instead
-(:mod:`.study_report`), those of ``+experiment=final`` the final comparison (:mod:`.final_report`).
+(:mod:`.study_report`), those of ``+experiment=final`` the final comparison (:mod:`.final_report`;
+for the homing world also this report of the same jobs, in its ``paper/`` folder).
 
 This module is the command and its order of work; the parts: :mod:`.runs` (loading the job
 folders), :mod:`.measures` (what is compared, and its intervals), :mod:`.figures` (Fig. 5–9),
@@ -157,7 +158,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if study_report.is_study(args.run_dirs):  # +experiment=param_study jobs: the α study
             path = study_report.write_study_report(args.run_dirs, args.out, args.confidence)
         elif final_report.is_final(args.run_dirs):  # +experiment=final: each at its best α₀
-            path = final_report.write_final_report(args.run_dirs, args.out, args.confidence)
+            path = final_report.write_final_report(
+                args.run_dirs, args.out, args.confidence,
+                paper=lambda out, focus: write_report(
+                    args.run_dirs, out, args.focus or focus, args.first, args.confidence),
+            )  # fmt: skip
         else:
             path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
     except ReportError as err:

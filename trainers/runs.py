@@ -56,6 +56,11 @@ class Job:
         return str(self.cfg.algo.form)
 
     @property
+    def trace(self) -> str:
+        """``accumulating`` or ``dutch`` (the trace kind its runs learned with)."""
+        return str(self.cfg.algo.get("trace", "accumulating"))
+
+    @property
     def is_lambda(self) -> bool:
         return self.form == "fixed"
 

@@ -115,7 +115,7 @@ def study_points(runs: list[Job], first_n: int | None, confidence: float) -> lis
                 f"first_n={n} is more than the {run.cfg.episodes} episodes of {run.path}"
             )
         alpha0 = run_alpha0(run)
-        trace = str(run.cfg.algo.get("trace", "accumulating"))
+        trace = run.trace
         for key, _, _ in (*MEASURES, *TABLE_ONLY):
             means, diverged = per_run_means(run, key, n)
             for a in sorted(set(alpha0.tolist())):

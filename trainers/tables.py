@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from torch_homing.trainers import plots, stats
+from torch_homing.trainers import final, plots, stats
 from torch_homing.trainers.adapters import adapter_for
 from torch_homing.trainers.measures import (
     MEASURES,
@@ -115,8 +115,8 @@ def _shown(path: Path) -> Path:
 def _settings(job: Job) -> str:
     """The constants that decide whether anything learns: Table 1's, or a calibration's."""
     c, kw = job.cfg, job.cfg.env.get("kwargs", {})
-    parts = [f"α₀={c.alpha0:g}", f"ε₀={c.epsilon0:g}", f"Gibbs weight={c.gibbs_weight:g}",
-             f"γ={c.gamma:g}"]  # fmt: skip
+    parts = [] if final.is_final(c) else [f"α₀={c.alpha0:g}"]  # a final's α₀ differ by design
+    parts += [f"ε₀={c.epsilon0:g}", f"Gibbs weight={c.gibbs_weight:g}", f"γ={c.gamma:g}"]
     if "psi_upper" in kw:
         parts.append(f"ψ={kw.psi_upper:g}/{kw.get('psi_lower', math.nan):g}")
     if c.get("feature_centering", False):
@@ -208,7 +208,9 @@ def _provenance_lines(jobs: list[Job]) -> list[str]:
                   "meaningful for one uninterrupted sweep)."]  # fmt: skip
     settings = sorted({_settings(r) for r in jobs})
     lines += ["", "Settings: " + "; ".join(f"`{x}`" for x in settings)
-              + (" (they differ between runs!)" if len(settings) > 1 else ""), ""]  # fmt: skip
+              + (" (they differ between runs!)" if len(settings) > 1 else "")
+              + ("; α₀: each algorithm's own best, from its study (`final_alpha.json`)"
+                 if all(final.is_final(r.cfg) for r in jobs) else ""), ""]  # fmt: skip
     return lines
 
 
