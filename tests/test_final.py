@@ -265,3 +265,44 @@ def test_reports_name_every_folder_their_jobs_came_from(tmp_path):
     assert job_folders(main + ext) == (
         f"5 in `{tmp_path / 'study'}` (3), `{tmp_path / 'study_ext_0.04'}` (2)"
     )
+
+
+def test_versus_tests_the_pairs_a_reader_names(tmp_path):
+    from torch_homing.trainers.final_compare import asked
+    from torch_homing.trainers.runs import ReportError
+
+    rng = np.random.default_rng(1)
+    jobs = [
+        job(tmp_path, "td09", {"form": "fixed", "lam": 0.9}, 200 + rng.normal(0, 5, (30, 3))),
+        job(tmp_path, "td08", {"form": "fixed", "lam": 0.8}, 210 + rng.normal(0, 5, (30, 3))),
+        job(tmp_path, "hs", {"form": "hs"}, 230 + rng.normal(0, 5, (30, 3))),
+    ]
+    jobs[2].results["status"] = "interrupted"
+    pairs = asked(jobs, [("TD(0.9)", "td08"), ("hs", "TD(0.9)")])  # a label, or a folder name
+    assert [(what, a.label, b.label) for what, a, b in pairs] == [
+        ("asked #1", "TD(0.9)", "TD(0.8)"),
+        ("asked #2", "TD-conj hs [gradient]", "TD(0.9)"),
+    ]
+    rows = final_report.answer(jobs, 3, 0.95, pairs)
+    (peak,), (unfinished,) = ([r for r in rows if r["comparison"] == f"asked #{i}"] for i in (1, 2))
+    assert peak["test"]["verdict"] == "holds" and peak["test"]["welch"].p_value < 0.05
+    assert unfinished["test"] is None and unfinished["why"] == "A not finished"
+    with pytest.raises(ReportError, match=r"--versus 'TD\(0.7\)' matches no run: choose one of"):
+        asked(jobs, [("TD(0.7)", "td08")])
+    summary = final_report.summary_rows(jobs, 3, 0.95)
+    md = final_report.markdown(summary, final_report.answer(jobs, 3, 0.95), jobs, 3, 0.95,
+                               "final.png", asked=rows)  # fmt: skip
+    assert "## Asked comparisons" in md and "| asked #1: **TD(0.9)** vs **TD(0.8)** |" in md
+    assert "| A not finished | | | | | | not tested |" in md
+
+
+def test_versus_outside_a_final_is_an_error_that_writes_nothing(tmp_path, capsys):
+    from torch_homing.trainers.report import main
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    with pytest.raises(SystemExit) as exit_:
+        main([str(folder), "--out", str(tmp_path / "out"), "--versus", "a", "b"])
+    assert exit_.value.code == 2
+    assert "--versus compares jobs of a final comparison" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

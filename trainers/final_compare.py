@@ -23,7 +23,7 @@ from omegaconf import OmegaConf
 
 from torch_homing.trainers import final, stats
 from torch_homing.trainers.measures import MEASURES, STARTS, has_start, samples_of, summarise
-from torch_homing.trainers.runs import Job, ReportError, every_job_is, reading_name
+from torch_homing.trainers.runs import Job, ReportError, every_job_is, find_job, reading_name
 from torch_homing.trainers.study_report import per_run_means
 
 
@@ -175,7 +175,7 @@ def control_of(jobs: list[Job], hs: Job | None) -> Job | None:
 
 
 def comparisons(jobs: list[Job], n: int) -> list[tuple[str, Job | None, Job | None]]:
-    """(what is compared, A, B): the claim is "A is better than B"."""
+    """(what is compared, A, B): the claim is "A is better than B". The answer's three."""
     first = curve_quantities(any(is_homing(j) for j in jobs))[0]
     conj = [j for j in jobs if not j.is_lambda]
     lambdas = [j for j in jobs if j.is_lambda]
@@ -218,13 +218,27 @@ def _test(title: str, arrow: str, higher: bool, x: np.ndarray, y: np.ndarray,
             "verdict": stats.verdict(welch.p_value, better)}  # fmt: skip
 
 
-def answer(jobs: list[Job], n: int, confidence: float) -> list[dict[str, Any]]:
-    """The answer's rows: every comparison of :func:`comparisons` and measure of
-    :func:`compare`; a comparison whose A or B is not in the sweep gets one row saying so."""
+def asked(jobs: list[Job], versus: Sequence[tuple[str, str]]) -> list[tuple[str, Job, Job]]:
+    """The comparisons a reader asked for (``--versus A B``: "A is better than B"), by label or
+    folder name; a name that matches no job is a :class:`ReportError` listing the labels."""
+    pairs = [(find_job(jobs, a, "--versus"), find_job(jobs, b, "--versus")) for a, b in versus]
+    return [(f"asked #{i}", a, b) for i, (a, b) in enumerate(pairs, 1)]
+
+
+def answer(
+    jobs: list[Job], n: int, confidence: float,
+    pairs: Sequence[tuple[str, Job | None, Job | None]] | None = None,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """Rows per comparison (default: the answer's, :func:`comparisons`) and measure of
+    :func:`compare`; a comparison whose A or B is not in the sweep, or not finished, gets one row
+    saying so (``why``)."""
     rows = []
-    for what, a, b in comparisons(jobs, n):
-        if a is None or b is None:
-            rows.append({"comparison": what, "a": a, "b": b, "test": None})
+    for what, a, b in comparisons(jobs, n) if pairs is None else pairs:
+        missing = " and ".join(x for x, j in (("A", a), ("B", b)) if j is None)
+        unfinished = " and ".join(x for x, j in (("A", a), ("B", b)) if j and not finished(j))
+        if missing or unfinished:
+            why = f"{missing} not in this sweep" if missing else f"{unfinished} not finished"
+            rows.append({"comparison": what, "a": a, "b": b, "test": None, "why": why})
             continue
         for test in compare(a, b, n, confidence):
             rows.append({"comparison": what, "a": a, "b": b, "test": test})

@@ -27,6 +27,7 @@ from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_r
     SUCCESS,
     Quantity,
     answer,
+    asked,
     choice,
     curve_quantities,
     episodes_n,
@@ -206,8 +207,7 @@ def answer_lines(rows: list[dict[str, Any]], c: str) -> list[str]:
         shown.add(r["comparison"])
         t = r["test"]
         if t is None:
-            missing = " and ".join(x for x, j in (("A", a), ("B", b)) if j is None)
-            lines.append(f"| {what} | {missing} not in this sweep | | | | | | not tested |")
+            lines.append(f"| {what} | {r['why']} | | | | | | not tested |")
             continue
         lines.append(f"| {what} | {t['arrow']} {_md(t['measure'])} | {t['a'].format()} | "
                      f"{t['b'].format()} | {_g(t['difference'])} | {_p(t['welch'].p_value)} | "
@@ -215,7 +215,10 @@ def answer_lines(rows: list[dict[str, Any]], c: str) -> list[str]:
     return lines
 
 
-def write_csvs(rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: Path) -> None:
+def write_csvs(
+    rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: Path,
+    asked: list[dict[str, Any]] | None = None,
+) -> None:  # fmt: skip
     keys = [k for k, v in rows[0].items() if isinstance(v, stats.MeanCI)]
     with open(out / "final.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -229,7 +232,13 @@ def write_csvs(rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: P
                         r["edge"], r["runs"],
                         *[x for k in keys
                           for x in (r[k].mean, r[k].low, r[k].high, r[k].n)]])  # fmt: skip
-    with open(out / "final_answer.csv", "w", newline="") as f:
+    write_answer_csv(answers, out / "final_answer.csv")
+    if asked:
+        write_answer_csv(asked, out / "final_versus.csv")
+
+
+def write_answer_csv(answers: list[dict[str, Any]], path: Path) -> None:
+    with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["comparison", "a", "b", "measure", "a_mean", "a_low", "a_high", "a_n",
                     "b_mean", "b_low", "b_high", "b_n", "difference", "welch_t", "welch_p",
@@ -263,7 +272,8 @@ ANSWER_NOTE = (
 )
 
 
-def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None = None) -> str:
+def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None = None,
+             asked: list[dict[str, Any]] | None = None) -> str:  # fmt: skip
     c = f"{100 * confidence:g} %"
     first = curve_quantities(any(is_homing(j) for j in jobs))[0]
     lines = ["# The final comparison: each algorithm at its own best α₀, on fresh seeds", "",
@@ -280,8 +290,12 @@ def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None 
         names = "; ".join(f"{r['algorithm']} ({r['status']})" for r in unfinished)
         lines += [f"**Not finished:** {names}. They take no part in choosing the best.", ""]
     lines += ["## The answer", "", *answer_lines(answers, c), "",
-              ANSWER_NOTE.format(first=first.title), "",
-              "## Every algorithm", "", f"![final]({figure})", "",
+              ANSWER_NOTE.format(first=first.title), ""]  # fmt: skip
+    if asked:
+        lines += ["## Asked comparisons (`--versus A B`)", "", *answer_lines(asked, c), "",
+                  "The same measures and tests as the answer, for the pairs the command named "
+                  "(`final_versus.csv`).", ""]  # fmt: skip
+    lines += ["## Every algorithm", "", f"![final]({figure})", "",
               f"Mean over runs of each run's mean over episodes 1–{n}, ± {c} Student-t CI over "
               "runs; success shares (of episodes during learning; after learning, of each run's "
               "evaluation episodes) with Wilson intervals over runs, which stay inside [0, 1]. "
@@ -300,27 +314,31 @@ def write_final_report(
     out: str | Path | None = None,
     confidence: float = 0.95,
     paper: Callable[[Path, str | None], Path] | None = None,
+    versus: Sequence[tuple[str, str]] = (),
 ) -> Path:
     """Draw ``final.png`` and write ``final.md``, ``final.csv`` and ``final_answer.csv``;
     returns the path of ``final.md``. For the homing world, ``paper(folder, focus)`` also writes
     the paper's Fig. 5–9 report of the same jobs into ``paper/`` (focus: the paper-faithful hs's
-    folder name), and ``final.md`` links it."""
+    folder name), and ``final.md`` links it. ``versus``: further (A, B) pairs to test, "A is
+    better than B", by label or folder name."""
     if not 0 < confidence < 1:
         raise ReportError(f"--confidence must lie in (0, 1), got {confidence}")
     jobs = load_runs(paths)
     n = episodes_n(jobs)
+    pairs = asked(jobs, versus)  # a name that matches no job stops here, before anything is written
     out = Path(out) if out else jobs[0].path.parent / "report"
     out.mkdir(parents=True, exist_ok=True)
     rows = summary_rows(jobs, n, confidence)
     answers = answer(jobs, n, confidence)
+    versus_rows = answer(jobs, n, confidence, pairs) if pairs else None
     fig = draw(rows, n, confidence)
     fig.savefig(out / "final.png", dpi=110)
     plt.close(fig)
-    write_csvs(rows, answers, out)
+    write_csvs(rows, answers, out, versus_rows)
     link = None
     if paper is not None and all(is_homing(j) for j in jobs):
         hs = paper_hs(jobs)
         link = paper(out / "paper", hs.path.name if hs else None).relative_to(out).as_posix()
     path = out / "final.md"
-    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", link))
+    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", link, versus_rows))
     return path

@@ -153,8 +153,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="first episode used (default 2: the paper leaves out episode 1)",
     )
     parser.add_argument("--confidence", type=float, default=0.95)
+    parser.add_argument("--versus", nargs=2, action="append", default=[], metavar=("A", "B"),
+                        help='final comparisons: also test "A is better than B" (labels or '
+                        "folder names); repeatable")  # fmt: skip
     args = parser.parse_args(argv)
     try:
+        if args.versus and not final_report.is_final(args.run_dirs):
+            raise ReportError(
+                "--versus compares jobs of a final comparison "
+                "(+experiment=final); these folders hold none: leave it out"
+            )
         if study_report.is_study(args.run_dirs):  # +experiment=param_study jobs: the α study
             path = study_report.write_study_report(args.run_dirs, args.out, args.confidence)
         elif final_report.is_final(args.run_dirs):  # +experiment=final: each at its best α₀
@@ -162,6 +170,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.run_dirs, args.out, args.confidence,
                 paper=lambda out, focus: write_report(
                     args.run_dirs, out, args.focus or focus, args.first, args.confidence),
+                versus=[tuple(pair) for pair in args.versus],
             )  # fmt: skip
         else:
             path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)

@@ -283,15 +283,20 @@ def load_runs(paths: Sequence[str | Path]) -> list[Job]:
     return sorted(jobs, key=lambda r: r.sort_key)
 
 
+def find_job(jobs: list[Job], name: str, option: str) -> Job:
+    """The job a command-line ``option`` names, by its label, folder name or algo name."""
+    for r in jobs:
+        if name in (r.label, r.path.name, str(r.cfg.algo.get("name", ""))):
+            return r
+    raise ReportError(f"{option} {name!r} matches no run: choose one of "
+                      f"{[r.label for r in jobs]} or a folder name")  # fmt: skip
+
+
 def find_focus(jobs: list[Job], name: str | None) -> Job:
     if name is None:
         hs = [r for r in jobs if r.form == "hs" and r.cfg.algo.bounds == "clip"]
         return hs[0] if hs else jobs[0]
-    for r in jobs:
-        if name in (r.label, r.path.name, str(r.cfg.algo.name)):
-            return r
-    raise ReportError(f"--focus {name!r} matches no run: choose one of "
-                      f"{[r.label for r in jobs]} or a folder name")  # fmt: skip
+    return find_job(jobs, name, "--focus")
 
 
 # -- one value per run ---------------------------------------------------------------------------
