@@ -291,3 +291,15 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     assert "TD(λ) [accumulating]" in labels and "TD(λ) [dutch]" in labels and "TD(λ)" not in labels
     single = fig9_measures(load_runs([sweep / p for p in JOBS]), 1, 0.95)
     assert "TD(λ)" in single.axes[0].get_legend_handles_labels()[1]
+
+
+def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
+    from torch_homing.trainers.runs import expand_run_dirs
+
+    report = tmp_path / "report"
+    report.mkdir()
+    (report / "final.md").write_text("# a report\n")
+    jobs = [sweep / p for p in JOBS]
+    assert expand_run_dirs([*jobs, report]) == [p.resolve() for p in jobs]  # sweep/*/
+    with pytest.raises(ReportError, match=r"is a report homing-report wrote \(final.md\), not a"):
+        expand_run_dirs([report])

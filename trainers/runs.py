@@ -212,8 +212,14 @@ def every_job_is(paths: Sequence[str | Path], kind: Callable[[Path], bool]) -> b
     return bool(dirs) and all(kind(d) for d in dirs)
 
 
+#: What homing-report writes into its output folder: such a folder is passed over, so that
+#: ``sweep/*/`` can name a sweep's jobs beside the report made of them.
+REPORT_FILES = ("report.md", "final.md", "study_best.md")
+
+
 def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
-    """Job folders from the arguments: a job folder itself, or a sweep folder holding some."""
+    """Job folders from the arguments: a job folder itself, or a sweep folder holding some (a
+    folder homing-report wrote is passed over)."""
     if not paths:
         raise ReportError("no run folders given: pass homing-train run folders or a sweep folder")
     found: list[Path] = []
@@ -226,6 +232,14 @@ def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
         if (path / "episodes.csv").is_file():
             found.append(path)
             continue
+        report = next((name for name in REPORT_FILES if (path / name).is_file()), None)
+        if report and len(paths) > 1:
+            continue  # a report of these runs, e.g. sweep/report among sweep/*/
+        if report:
+            raise ReportError(
+                f"{path} is a report homing-report wrote ({report}), not a run: pass the run "
+                "folders or the sweep folder it was made from"
+            )
         children = sorted(p.parent for p in path.glob("*/episodes.csv"))
         if not children:
             raise ReportError(
