@@ -264,7 +264,7 @@ def as_final_job(src: Path, dst: Path, best: Path, trace: str) -> Path:
 
 
 def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_path):
-    from torch_homing.trainers.figures import fig9_measures
+    from torch_homing.trainers.figures import fig9_measures, plt
 
     best = tmp_path / "study_best.csv"
     alpha0 = {p: float(load_runs([sweep / p])[0].cfg.alpha0) for p in JOBS}
@@ -291,6 +291,8 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     assert "TD(λ) [accumulating]" in labels and "TD(λ) [dutch]" in labels and "TD(λ)" not in labels
     single = fig9_measures(load_runs([sweep / p for p in JOBS]), 1, 0.95)
     assert "TD(λ)" in single.axes[0].get_legend_handles_labels()[1]
+    plt.close(fig)
+    plt.close(single)
 
 
 def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
