@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One entry point for a fresh Linux machine: install everything into .venv, then run a job.
-#   bash scripts/run.sh train [hydra overrides...]   # the default Sarsa-conj(0) training
+#   bash scripts/run.sh train [hydra overrides...]   # the default training: Sarsa(0.98), dutch traces
 #   bash scripts/run.sh test  [pytest args...]       # the test suite (what .ci/run calls)
 set -euo pipefail
 cd "$(dirname "$0")/.."
