@@ -5,7 +5,8 @@
    finished, or its queue has handed out its last job and at most one still runs (so no core
    idles through the final's last job). Exits if the final's queue is gone unfinished.
 2. The α study (run_acrobot_study.sh: 24 jobs x 9 α₀ x 20 seeds, seed 0), then its report.
-3. SPEC §6's bracket: wherever a best α₀ sits on an end of the grid, the next α₀ beyond it
+3. SPEC §6's bracket: wherever a best α₀ sits on an end of the grid (or every α₀ diverged: below
+   it), the next α₀ beyond it
    (x√2 steps) for that algorithm and trace, same seeds, one folder per α₀
    (outputs/param_study/acrobot_ext_<α₀>); repeats until no best α₀ is at an open edge.
 4. The final: every algorithm at its best α₀, 30 runs on fresh seeds (seed 1000), then its report.
@@ -94,7 +95,8 @@ def study_algo(label: str) -> str:
 
 def next_alpha(row: dict) -> float | None:
     grid = [float(a) for a in row["alphas"].split()]
-    side = {"lowest": LOWER, "highest": UPPER}.get(row["edge"].split(" ")[0], [])
+    # every α₀ diverged: the optimum lies below the grid, as for a best α₀ at its lowest
+    side = {"lowest": LOWER, "all": LOWER, "highest": UPPER}.get(row["edge"].split(" ")[0], [])
     return next((a for a in side if not any(abs(a - g) < 1e-12 for g in grid)), None)
 
 
