@@ -14,6 +14,7 @@ import pickle
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -305,3 +306,34 @@ def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
     assert expand_run_dirs([*jobs, report]) == [p.resolve() for p in jobs]  # sweep/*/
     with pytest.raises(ReportError, match=r"is a report homing-report wrote \(final.md\), not a"):
         expand_run_dirs([report])
+
+
+def test_status_says_how_far_each_job_is_and_writes_nothing(sweep, tmp_path, capsys):
+    from torch_homing.trainers.progress import job_progress
+
+    stopped = tmp_path / "stopped"
+    shutil.copytree(sweep / JOBS[0], stopped)
+    table = stopped / "episodes.csv"
+    lines = table.read_text().splitlines()
+    header, rows = lines[0], [line.split(",") for line in lines[1:]]
+    run, episode, wall = (header.split(",").index(k) for k in ("run", "episode", "wall_time"))
+    kept = [r for r in rows if int(r[episode]) <= 1]  # every run one episode in, of 4
+    for r in kept:
+        r[wall] = "30.0"
+    table.write_text("\n".join([header, *(",".join(r) for r in kept)]) + "\n")
+    results = json.loads((stopped / "results.json").read_text())
+    (stopped / "results.json").write_text(json.dumps({**results, "status": "interrupted"}))
+    old = time.time() - 3600
+    os.utime(table, (old, old))
+    p = job_progress(stopped)
+    assert (p.status, p.logged, p.planned) == ("interrupted", 2, 8)  # 2 runs x 4 episodes
+    assert p.left_s == pytest.approx(3 * 30.0)  # 3 episodes left at 30 s each
+    assert job_progress(stopped, now=old + 5).status == "running"  # its table grew 5 s ago
+    done = job_progress(sweep / JOBS[1])
+    assert (done.status, done.logged, done.left_s) == ("finished", 8, 0.0)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert main(["--status", str(stopped), str(sweep / JOBS[1])]) == 0
+    out = capsys.readouterr().out
+    assert "| TD(0.9) | `stopped` | interrupted | 2 / 8 (25 %) | 1 h 00 min ago | 2 min |" in out
+    assert "| finished | 8 / 8 (100 %) |" in out and "1 of 2 jobs done" in out
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written

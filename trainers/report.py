@@ -19,6 +19,8 @@ Job folders of ``+experiment=param_study`` get the α-study report instead
 (:mod:`.study_report`), those of ``+experiment=final`` the final comparison (:mod:`.final_report`;
 for the homing world also this report of the same jobs, in its ``paper/`` folder).
 
+``--status`` prints how far each job is instead (:mod:`.progress`).
+
 This module is the command and its order of work; the parts: :mod:`.runs` (loading the job
 folders), :mod:`.measures` (what is compared, and its intervals), :mod:`.figures` (Fig. 5–9),
 :mod:`.tables` (``table.csv`` and ``report.md``).
@@ -32,7 +34,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from torch_homing.trainers import final_report, study_report
+from torch_homing.trainers import final_report, progress, study_report
 from torch_homing.trainers.adapters import adapter_for
 from torch_homing.trainers.figures import (
     fig5_learning,
@@ -156,8 +158,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--versus", nargs=2, action="append", default=[], metavar=("A", "B"),
                         help='final comparisons: also test "A is better than B" (labels or '
                         "folder names); repeatable")  # fmt: skip
+    parser.add_argument("--status", action="store_true",
+                        help="print how far each job is (episodes, time left) and exit; draws "
+                        "and writes nothing")  # fmt: skip
     args = parser.parse_args(argv)
     try:
+        if args.status:  # checking on a long sweep while it runs
+            print("\n".join(progress.status_lines(args.run_dirs)))
+            return 0
         if args.versus and not final_report.is_final(args.run_dirs):
             raise ReportError(
                 "--versus compares jobs of a final comparison "

@@ -1,0 +1,95 @@
+"""``homing-report --status``: how far each job of a long sweep is, read from its files alone.
+
+For checking on background runs (a study or a final that takes hours): per job, its status,
+the episodes logged of those asked for, when its table last grew, and an estimate of the time
+left from the wall time of each run's last episodes. Nothing is drawn or written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from torch_homing.trainers.runs import ReportError, algorithm_label, expand_run_dirs, read_table
+
+#: a table written to within this many seconds belongs to a job that is running now
+LIVE_S = 600.0
+#: the last episodes of a run whose wall times give its pace
+PACE_EPISODES = 10
+
+
+@dataclass(frozen=True)
+class Progress:
+    label: str
+    folder: Path
+    status: str  # finished, diverged, running, interrupted, stopped, ...
+    logged: int  # episode rows in episodes.csv
+    planned: int  # runs x episodes
+    idle_s: float  # seconds since episodes.csv last changed
+    left_s: float  # estimated seconds of training left (NaN: unknown)
+
+
+def job_progress(path: Path, now: float | None = None) -> Progress:
+    """One job folder's progress (``now``: the clock to measure idleness against)."""
+    config = path / ".hydra" / "config.yaml"
+    if not config.is_file():
+        raise ReportError(f"{path} has no .hydra/config.yaml: is it a homing-train run folder?")
+    cfg = OmegaConf.load(config)
+    runs, episodes = int(cfg.runs), int(cfg.episodes)
+    table = path / "episodes.csv"
+    rows = read_table(table)
+    results = json.loads(r.read_text()) if (r := path / "results.json").is_file() else {}
+    idle = (time.time() if now is None else now) - table.stat().st_mtime
+    status = str(results.get("status", "stopped"))
+    if status not in ("finished", "diverged") and idle < LIVE_S:
+        status = "running"
+    diverged = np.asarray(results.get("diverged_at") or [0] * runs) > 0
+    left = 0.0 if status in ("finished", "diverged") else _time_left(rows, runs, episodes, diverged)
+    return Progress(algorithm_label(cfg), path, status, len(rows), runs * episodes, idle, left)
+
+
+def _time_left(rows: list[dict], runs: int, episodes: int, diverged: np.ndarray) -> float:
+    """The slowest run's episodes left × the mean wall time of its last episodes (the runs of a
+    job step together, so the job ends with its slowest run)."""
+    left = [0.0]
+    for r in range(runs):
+        if diverged[r]:
+            continue
+        mine = [row for row in rows if int(row["run"]) == r]
+        remaining = episodes - len(mine)
+        if remaining <= 0:
+            continue
+        walls = [float(row.get("wall_time", math.nan)) for row in mine[-PACE_EPISODES:]]
+        pace = float(np.mean(walls)) if walls else math.nan
+        left.append(remaining * pace)
+    return max(left)
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "–"
+    minutes = round(seconds / 60)
+    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
+
+
+def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[str]:
+    """The ``--status`` table: a line per job, then the total."""
+    jobs = [job_progress(p, now) for p in expand_run_dirs(paths)]
+    lines = ["| job | folder | status | episodes logged | last row | training left (est.) |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for j in jobs:
+        share = j.logged / j.planned if j.planned else math.nan
+        lines.append(f"| {j.label} | `{j.folder.name}` | {j.status} | {j.logged} / {j.planned} "
+                     f"({100 * share:.0f} %) | {_duration(j.idle_s)} ago | "
+                     f"{_duration(j.left_s)} |")  # fmt: skip
+    done = sum(j.status in ("finished", "diverged") for j in jobs)
+    lines += ["", f"{done} of {len(jobs)} jobs done; the estimates count training only (an "
+              "evaluation follows it) at each run's recent pace."]  # fmt: skip
+    return lines
