@@ -289,3 +289,29 @@ def test_the_tile_coders_indices_spare_the_search_for_the_ones(bias, monkeypatch
     u.add_(0.0)  # written to: the indices no longer count for it
     with pytest.raises(pytest.fail.Exception):
         loss.active_of(u)
+
+
+@pytest.mark.parametrize("form,trace,reading,bias", CASES)
+@torch.no_grad()
+def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
+    """theta_change_bound ≥ max|Δθ| of every in-place step, dense and binary inputs, with episode
+    ends: the trainer's divergence check relies on it to skip reading θ."""
+    streams = ((False, episode_stream(5)), (True, binary_stream(5, features=N, ones=2)))
+    for binary, stream in streams:
+        q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
+        loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
+                          reading=reading, binary_inputs=binary)  # fmt: skip
+        slack = []
+        for feats, action, reward, terminated, done, next_feats, next_action, weight in stream:
+            before = q.theta.clone()
+            loss.step_(q.net_input(feats), action, reward, terminated, done,
+                       q.values(q.net_input(next_feats)), next_action, 4 * weight)  # fmt: skip
+            change = (q.theta - before).abs().flatten(1).amax(1)
+            bound = loss.theta_change_bound(loss.applied_trace_l1())
+            assert bound is not None and torch.isfinite(bound).all()
+            assert (change <= bound * (1 + 1e-12)).all(), (change, bound)
+            slack.append((bound - change).sum())
+        assert sum(slack) > 0  # (a bound, not the change itself: ‖e‖₁ ≥ ‖e‖∞)
+        loss(transition_td(feats, action, reward, terminated, done, next_feats, next_action,
+                           weight))  # fmt: skip
+        assert loss.theta_change_bound(loss.applied_trace_l1()) is None  # θ moves by SGD now

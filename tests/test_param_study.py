@@ -281,3 +281,28 @@ def test_a_tiny_homing_study_trains(tmp_path):
         (0, 1e-4),
         (1, 1e-3),
     ]
+
+
+def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(tmp_path, monkeypatch):
+    """θ is read only when the bound on max|θ| could pass study.divergence_bound: the rows, the
+    steps at which runs stop and θ equal a check that reads θ at every step."""
+    from torch_homing.trainers import train as train_module
+
+    over = ["algo=sarsa_lambda", "algo.lam=0.9", "runs=8", "study.alphas=[0.07,0.1,0.14,0.2]",
+            "study.seeds_per_alpha=2", "episodes=8", "env.kwargs.max_episode_steps=300",
+            "checkpoint_every=1"]  # fmt: skip
+    reads = []
+    extent = study.theta_extent
+    monkeypatch.setattr(study, "theta_extent", lambda w: reads.append(1) or extent(w))
+    rare = train(config(*over), tmp_path / "rare")
+    rare_reads, reads[:] = len(reads), []
+    monkeypatch.setattr(train_module, "EXTENT_MARGIN", -1.0)  # no bound is ever below: read θ
+    always = train(config(*over), tmp_path / "always")
+    assert len(reads) == always["total_steps"] and rare_reads < 0.1 * len(reads)
+    assert rare["diverged_at"] == always["diverged_at"]
+    assert 0 < max(rare["diverged_at"]) and min(rare["diverged_at"]) == 0  # some α diverged
+    def numbers(run):  # every column but the wall time
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows(tmp_path / run)]
+
+    assert numbers("rare") == numbers("always")
+    assert torch.equal(theta(tmp_path / "rare"), theta(tmp_path / "always"))

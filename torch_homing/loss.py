@@ -262,6 +262,9 @@ class TDConjLoss(LossModule):
             raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
         self.binary_inputs = bool(binary_inputs)
         self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
+        # |weight·c_e| and |weight·c_g| (or None) of the last in-place step_: θ moved by c_e·e
+        # (+ c_g·u in row a_t, dutch); None where θ moved otherwise (theta_change_bound)
+        self._moved_by: tuple[Tensor, Tensor | None] | None = None
         # the last three (u, its version, its ones): u′ of one step is u of the next
         self._active_seen: list[tuple[Tensor, int, Tensor]] = []
         self.register_buffer("trace", zeros.clone())
@@ -380,6 +383,7 @@ class TDConjLoss(LossModule):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         net = self.value_network
+        self._moved_by = None  # θ moves by the caller's optimizer, not here
         features, action, reward, next_features, next_action, done, terminated, weight = (
             self._read_transition(tensordict)
         )
@@ -492,11 +496,13 @@ class TDConjLoss(LossModule):
         )  # fmt: skip
         if kind != "dutch":
             scale = weight * delta
+            self._moved_by = None if dense else (scale, None)
         else:
             q_old = torch.where(first, q, b["q_old"])
             c_e, c_g = step_coefficients(kind, delta, q, q_old)
             scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
             torch.neg(c_g, out=b["q_diff"])  # Q_t − Q_old
+            self._moved_by = None if dense else (scale, g_scale)
         if self.update_rows == "all" and active is not None and not dense:
             # binary inputs (their own bits already): one fused pass over θ, then g's ones
             theta.addcmul_(trace, scale.view(-1, 1, 1))
@@ -575,6 +581,7 @@ class TDConjLoss(LossModule):
 
         θ ← θ + α δ_t e_t; for dutch traces θ ← θ + α(δ_t + Q_t − Q_old) e_t − α(Q_t − Q_old) g_t.
         """
+        self._moved_by = None
         net = self.value_network
         flat = net.flat_params().detach().clone()
         alpha = torch.as_tensor(alpha, dtype=flat.dtype, device=flat.device)
@@ -613,6 +620,21 @@ class TDConjLoss(LossModule):
             return torch.abs(self.trace, out=self._scratch()).sum(-1)
         trace = self.trace.view(self.value_network.theta.shape)
         return trace[self._rows, self.a_prev].abs().sum(-1)
+
+    def theta_change_bound(self, trace_l1: Tensor) -> Tensor | None:
+        """Per run, an upper bound on max|Δθ| of the last in-place :meth:`step_` ``[runs]``:
+        |w c_e|·‖e‖₁ (+ |w c_g|·‖u‖∞ for dutch traces), with ``trace_l1`` the caller's
+        :meth:`applied_trace_l1`. None when the last step did not move θ itself. It lets a
+        caller watch max|θ| without reading θ every step (the trainer's divergence check)."""
+        if self._moved_by is None:
+            return None
+        scale, g_scale = self._moved_by
+        bound = scale.abs() * trace_l1
+        if g_scale is None:
+            return bound
+        u = self._buffers["u_prev"]  # the u of that step
+        u_max = 1.0 if self.binary_inputs else u.abs().amax(-1)
+        return bound + g_scale.squeeze(-1).abs() * u_max
 
     def _scratch(self) -> Tensor:
         """A trace-shaped work tensor reused between steps (not state: never saved or loaded)."""

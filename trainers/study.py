@@ -66,11 +66,11 @@ def run_seeds(cfg: DictConfig) -> list[int]:
     return [cfg.seed * 10_007 + r % per for r in range(cfg.runs)]
 
 
-def diverged_runs(weight: torch.Tensor, bound: float) -> np.ndarray:
-    """Per run, whether θ left the finite numbers or passed ``bound`` in absolute value."""
-    flat = weight.detach().flatten(1)  # max |θ| from amax and amin: no θ-sized |θ| per step
-    inside = (flat.amax(1) <= bound) & (flat.amin(1) >= -bound)
-    return (~inside).cpu().numpy()  # NaN compares false: diverged too
+def theta_extent(weight: torch.Tensor) -> torch.Tensor:
+    """Per run, max|θ| ``[runs]`` (NaN where θ holds a NaN): from amax and amin, so no θ-sized
+    |θ| is built."""
+    flat = weight.detach().flatten(1)
+    return torch.maximum(flat.amax(1), flat.amin(1).neg())
 
 
 @torch.no_grad()

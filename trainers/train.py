@@ -50,6 +50,9 @@ from torch_homing.trainers.state import TrainState
 from torch_homing.trainers.summary import print_summary
 
 log = logging.getLogger("torch_homing.train")
+#: below this share of study.divergence_bound, the bound on max|θ| needs no read of θ (the
+#: margin covers the rounding of the bound's sums and of θ's updates over any run length)
+EXTENT_MARGIN = 0.999
 
 
 class TrainingStopped(Exception):
@@ -191,6 +194,7 @@ class Loop:
         self.progress = _progress(cfg, cfg.runs * cfg.episodes, int(state.completed.sum()))
         self.next_checkpoint = _next_multiple(state.completed.min(), cfg.checkpoint_every)
         self.in_flight = False  # the envs are already stepping with state.action
+        self.theta_extent: torch.Tensor | None = None  # ≥ max|θ| per run (a study; None: unknown)
         self.u = agent.net_input(state.features)  # Q's input for s: φ (centred), bias input
         self.values: EpisodeValues | None = None  # None: an episode ended, look them up again
         self.signal: str | None = None
@@ -241,14 +245,17 @@ class Loop:
         # -- learn: one TD-conj step per run, θ in place (a frozen run has weight 0) ----------
         step = agent.learn(self.u, s.action, reward, terminated, done, next_values, next_action,
                            ep.weight)  # fmt: skip
-        active = self._stop_diverged(ep.active) if self.in_study else ep.active
+        trace_l1 = agent.loss.applied_trace_l1()  # ‖e‖₁ θ moved along: Σ|Δθ| and the bound
+        active = ep.active
+        if self.in_study and (still := self._stop_diverged(ep.active, trace_l1)) is not None:
+            active, trace_l1 = still, agent.loss.applied_trace_l1()  # stopped runs' e are 0 now
         s.total_steps += 1
         agent.q.observe_features(s.features, ep.counted)
 
         # -- measure: sums per run, read where an episode ends --------------------------------
         measures = self.adapter.step_info(info, done)
-        s.acc.add_step(step, ep.weight, agent.loss.applied_trace_l1(), s.explored, reward,
-                       measures, active, ep.active_t)  # fmt: skip
+        s.acc.add_step(step, ep.weight, trace_l1, s.explored, reward, measures, active,
+                       ep.active_t)  # fmt: skip
         episode = s.completed + 1
         if sampling := [r for r in self.sample_runs if active[r] and episode[r] in self.sample_eps]:
             append_samples(s.samples, sampling, episode, s.acc.steps, ep.alpha, ep.eps, step,
@@ -261,13 +268,23 @@ class Loop:
             self._end_episodes(ended, terminated, ep)
         self._advance(obs, done, next_feats, u_next, next_action, next_explored)
 
-    def _stop_diverged(self, active: np.ndarray) -> np.ndarray:
-        """A diverging α is a result of the study: its run stops, the rest go on."""
-        s, q = self.state, self.agent.q
-        gone = study.diverged_runs(q.theta, self.cfg.study.divergence_bound) & active
+    def _stop_diverged(self, active: np.ndarray, trace_l1: torch.Tensor) -> np.ndarray | None:
+        """A diverging α is a result of the study: its run stops, the rest go on (the runs
+        still active where one stopped, else None). max|θ| is read (a pass over θ) only where
+        a bound on it, grown by each step's bound on |Δθ|, could have passed the divergence
+        bound, so the same runs stop at the same step as with a read every step."""
+        s, q, limit = self.state, self.agent.q, self.cfg.study.divergence_bound
+        change = self.agent.loss.theta_change_bound(trace_l1)
+        if self.theta_extent is not None and change is not None:
+            self.theta_extent += change
+            if bool((self.theta_extent <= EXTENT_MARGIN * limit).all()):  # (NaN: read θ)
+                return None
+        self.theta_extent = study.theta_extent(q.theta)
+        gone = (~(self.theta_extent <= limit)).cpu().numpy() & active  # NaN: diverged too
         if not gone.any():
-            return active
+            return None
         study.freeze_runs(q, self.agent.loss, gone)
+        self.theta_extent[torch.as_tensor(gone, device=q.theta.device)] = 0.0  # θ zeroed
         s.diverged_at[gone], s.completed[gone] = s.completed[gone] + 1, self.episodes
         active = s.completed < self.episodes
         self.values = None  # the stopped runs' weight is 0 from the next step on
