@@ -301,6 +301,7 @@ def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(tmp_pat
     assert len(reads) == always["total_steps"] and rare_reads < 0.1 * len(reads)
     assert rare["diverged_at"] == always["diverged_at"]
     assert 0 < max(rare["diverged_at"]) and min(rare["diverged_at"]) == 0  # some α diverged
+
     def numbers(run):  # every column but the wall time
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows(tmp_path / run)]
 
