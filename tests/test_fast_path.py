@@ -301,7 +301,6 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
         q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
         loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
                           reading=reading, binary_inputs=binary)  # fmt: skip
-        slack = []
         for feats, action, reward, terminated, done, next_feats, next_action, weight in stream:
             before = q.theta.clone()
             loss.step_(q.net_input(feats), action, reward, terminated, done,
@@ -310,8 +309,9 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
             bound = loss.theta_change_bound(loss.applied_trace_l1())
             assert bound is not None and torch.isfinite(bound).all()
             assert (change <= bound * (1 + 1e-12)).all(), (change, bound)
-            slack.append((bound - change).sum())
-        assert sum(slack) > 0  # (a bound, not the change itself: ‖e‖₁ ≥ ‖e‖∞)
+            if trace != "dutch":  # then the bound is ‖Δθ‖₁ itself, not an inflated one
+                total = (q.theta - before).abs().flatten(1).sum(1)
+                torch.testing.assert_close(bound, total, rtol=1e-9, atol=1e-300)
         loss(transition_td(feats, action, reward, terminated, done, next_feats, next_action,
                            weight))  # fmt: skip
         assert loss.theta_change_bound(loss.applied_trace_l1()) is None  # θ moves by SGD now

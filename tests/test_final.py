@@ -289,6 +289,12 @@ def test_versus_tests_the_pairs_a_reader_names(tmp_path):
     assert unfinished["test"] is None and unfinished["why"] == "A not finished"
     with pytest.raises(ReportError, match=r"--versus 'TD\(0.7\)' matches no run: choose one of"):
         asked(jobs, [("TD(0.7)", "td08")])
+    for j in jobs[:2]:  # two TD(λ) of one algo name: the name alone is no choice
+        j.cfg.algo.name = "sarsa_lambda"
+    with pytest.raises(ReportError, match=r"'sarsa_lambda' names 2 runs: choose one of"):
+        asked(jobs, [("sarsa_lambda", "hs")])
+    ((_, a, b),) = asked(jobs, [("td09", "hs")])  # folder names still choose one each
+    assert (a.label, b.label) == ("TD(0.9)", "TD-conj hs [gradient]")
     summary = final_report.summary_rows(jobs, 3, 0.95)
     md = final_report.markdown(summary, final_report.answer(jobs, 3, 0.95), jobs, 3, 0.95,
                                "final.png", asked=rows)  # fmt: skip

@@ -271,15 +271,22 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     alpha0 = {p: float(load_runs([sweep / p])[0].cfg.alpha0) for p in JOBS}
     best.write_text("algorithm,trace,best_alpha0,edge\n"
                     f"TD(0.9),dutch,{alpha0[JOBS[0]]},\nTD(0.9),accumulating,{alpha0[JOBS[0]]},\n"
+                    f"TD(0.9),replacing,{alpha0[JOBS[0]]},\n"
                     f"TD-conj hs [gradient],accumulating,{alpha0[JOBS[1]]},\n")  # fmt: skip
     final_dir = tmp_path / "final"
     jobs = [as_final_job(sweep / JOBS[0], final_dir / "td09_dutch", best, "dutch"),
             as_final_job(sweep / JOBS[0], final_dir / "td09_acc", best, "accumulating"),
+            as_final_job(sweep / JOBS[0], final_dir / "td09_repl", best, "replacing"),
             as_final_job(sweep / JOBS[1], final_dir / "hs", best, "accumulating")]  # fmt: skip
     out = tmp_path / "report"
-    assert main([*map(str, jobs), "--out", str(out)]) == 0
+    assert main([*map(str, jobs), "--out", str(out), "--versus", "TD(0.9) [dutch]", "hs"]) == 0
     md = (out / "final.md").read_text()
     assert "## The paper's figures on these runs" in md and "](paper/report.md)" in md
+    assert "| asked #1: **TD(0.9) [dutch]** vs **TD-conj hs [gradient]** |" in md
+    assert (out / "final_versus.csv").is_file()
+    assert main([str(final_dir), "--out", str(out)]) == 0  # again, without --versus
+    assert not (out / "final_versus.csv").exists()
+    assert "asked #1" not in (out / "final.md").read_text()
     for name in FIGURES:
         assert (out / "paper" / f"{name}.png").stat().st_size > 10_000, name
     paper = (out / "paper" / "report.md").read_text()
@@ -289,11 +296,20 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     # Fig. 9 joins TD(λ) of one trace kind by a line, not dutch and accumulating together
     fig = fig9_measures(load_runs(jobs), 1, 0.95)
     labels = fig.axes[0].get_legend_handles_labels()[1]
-    assert "TD(λ) [accumulating]" in labels and "TD(λ) [dutch]" in labels and "TD(λ)" not in labels
+    assert {"TD(λ) [accumulating]", "TD(λ) [dutch]", "TD(λ) [replacing]"} <= set(labels)
+    assert "TD(λ)" not in labels
     single = fig9_measures(load_runs([sweep / p for p in JOBS]), 1, 0.95)
     assert "TD(λ)" in single.axes[0].get_legend_handles_labels()[1]
     plt.close(fig)
     plt.close(single)
+    # the paper's report failing leaves final.md whole, and says why
+    from torch_homing.trainers.final_report import write_final_report
+
+    def broken(folder, focus):
+        raise ReportError("no figure today")
+
+    md = write_final_report(jobs, tmp_path / "broken", paper=broken).read_text()
+    assert "## The answer" in md and "Fig. 5–9 were not drawn: no figure today." in md
 
 
 def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
@@ -324,16 +340,45 @@ def test_status_says_how_far_each_job_is_and_writes_nothing(sweep, tmp_path, cap
     results = json.loads((stopped / "results.json").read_text())
     (stopped / "results.json").write_text(json.dumps({**results, "status": "interrupted"}))
     old = time.time() - 3600
-    os.utime(table, (old, old))
+    for f in stopped.iterdir():
+        os.utime(f, (old, old))
     p = job_progress(stopped)
     assert (p.status, p.logged, p.planned) == ("interrupted", 2, 8)  # 2 runs x 4 episodes
     assert p.left_s == pytest.approx(3 * 30.0)  # 3 episodes left at 30 s each
-    assert job_progress(stopped, now=old + 5).status == "running"  # its table grew 5 s ago
+    assert job_progress(stopped, now=old + 5).status == "running"  # it wrote 5 s ago
+    # a study's run stopped by divergence: its log says so before results.json does
+    with open(stopped / "train.log", "a") as f:
+        f.write("[...][torch_homing.train][WARNING] - runs [1] diverged (alpha0 [4.0]): stopped\n")
+    os.utime(stopped / "train.log", (old, old))
+    p = job_progress(stopped)
+    assert p.diverged == 1 and p.left_s == pytest.approx(3 * 30.0)  # run 0 is what is left
     done = job_progress(sweep / JOBS[1])
     assert (done.status, done.logged, done.left_s) == ("finished", 8, 0.0)
+    evaluating = tmp_path / "evaluating"  # every episode logged, no results.json yet
+    shutil.copytree(sweep / JOBS[1], evaluating)
+    (evaluating / "results.json").unlink()
+    assert job_progress(evaluating).status == "evaluating"
+    shutil.rmtree(evaluating)
     before = sorted(p.name for p in tmp_path.rglob("*"))
     assert main(["--status", str(stopped), str(sweep / JOBS[1])]) == 0
     out = capsys.readouterr().out
-    assert "| TD(0.9) | `stopped` | interrupted | 2 / 8 (25 %) | 1 h 00 min ago | 2 min |" in out
+    line = "| TD(0.9) | `stopped` | interrupted (1 run diverged) | 2 / 8 (25 %) | 1 h 00 min ago |"
+    assert f"{line} 2 min |" in out
     assert "| finished | 8 / 8 (100 %) |" in out and "1 of 2 jobs done" in out
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
+
+
+def test_a_sweep_folder_with_a_report_inside_is_still_a_sweep(sweep, tmp_path):
+    from torch_homing.trainers.runs import expand_run_dirs
+
+    copy = tmp_path / "sweep"
+    for job in JOBS:
+        shutil.copytree(sweep / job, copy / job)
+    (copy / "report.md").write_text("# a report written with --out into the sweep\n")
+    assert [p.name for p in expand_run_dirs([copy])] == JOBS
+    only = tmp_path / "reports"
+    for name in ("a", "b"):
+        (only / name).mkdir(parents=True)
+        (only / name / "final.md").write_text("# a report\n")
+    with pytest.raises(ReportError, match="no run folders among .*: only reports"):
+        expand_run_dirs([only / "a", only / "b"])

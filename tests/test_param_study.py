@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import subprocess
 import sys
 
@@ -283,14 +284,33 @@ def test_a_tiny_homing_study_trains(tmp_path):
     ]
 
 
-def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(tmp_path, monkeypatch):
+DIVERGING = {  # (overrides, runs): studies in which some α diverge, over the update paths
+    "dense, TD(0.9), accumulating": (["algo=sarsa_lambda", "algo.lam=0.9",
+                                      "study.alphas=[0.07,0.1,0.14,0.2]", "episodes=8"], 8),
+    "binary inputs, hs, dutch": (["env=acrobot", "+study_algo=td_conj_hs", "algo.trace=dutch",
+                                  "study.alphas=[0.05,1.0,4.0]", "episodes=3"], 6),
+    "binary inputs, hs [paper], θ(a_t) only": (["env=acrobot", "+study_algo=td_conj_hs_paper",
+                                                "study.alphas=[0.05,4.0]", "episodes=3"], 4),
+}  # fmt: skip
+
+
+def test_theta_extent_is_max_abs_theta_per_run():
+    theta = torch.tensor([[[1.0, -5.0], [2.0, 3.0]], [[0.5, 0.25], [-0.5, 4.0]]])
+    assert study.theta_extent(theta).tolist() == [5.0, 4.0]
+    assert study.theta_extent(torch.tensor([[[1.0, math.nan]]])).isnan().all()
+
+
+@pytest.mark.parametrize("case", list(DIVERGING))
+def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(
+    case, tmp_path, monkeypatch
+):
     """θ is read only when the bound on max|θ| could pass study.divergence_bound: the rows, the
     steps at which runs stop and θ equal a check that reads θ at every step."""
     from torch_homing.trainers import train as train_module
 
-    over = ["algo=sarsa_lambda", "algo.lam=0.9", "runs=8", "study.alphas=[0.07,0.1,0.14,0.2]",
-            "study.seeds_per_alpha=2", "episodes=8", "env.kwargs.max_episode_steps=300",
-            "checkpoint_every=1"]  # fmt: skip
+    overrides, runs = DIVERGING[case]
+    over = [*overrides, f"runs={runs}", "study.seeds_per_alpha=2",
+            "env.kwargs.max_episode_steps=300", "checkpoint_every=1"]  # fmt: skip
     reads = []
     extent = study.theta_extent
     monkeypatch.setattr(study, "theta_extent", lambda w: reads.append(1) or extent(w))

@@ -204,11 +204,12 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
     conj = [r for r in jobs if not r.is_lambda]
     # one TD(λ) line per trace kind (a final mixes them): a line joins only like with like
     traces = [r.trace for r in lambdas]
-    kinds = sorted(set(traces), key=lambda t: -traces.count(t))  # the most common first
-    styles = (("tab:blue", "o", "-"), ("tab:green", "D", "--"))
-    groups = [([r for r in lambdas if r.trace == t], colour, marker, line,
+    kinds = sorted(dict.fromkeys(traces), key=lambda t: -traces.count(t))  # most common first
+    styles = (("tab:blue", "o", "-"), ("tab:green", "D", "--"), ("tab:purple", "^", ":"))
+    # one style per TraceKind (three)
+    groups = [([r for r in lambdas if r.trace == t], *styles[i],
                "TD(λ)" if len(kinds) == 1 else f"TD(λ) [{t}]")
-              for t, (colour, marker, line) in zip(kinds, styles, strict=False)]  # fmt: skip
+              for i, t in enumerate(kinds)]  # fmt: skip
     # conj runs at the same position (two readings, two traces) side by side, not on top
     beside = {id(r): 0.015 * (1 + [c.position for c in conj[:i]].count(r.position))
               for i, r in enumerate(conj)}  # fmt: skip

@@ -235,6 +235,8 @@ def write_csvs(
     write_answer_csv(answers, out / "final_answer.csv")
     if asked:
         write_answer_csv(asked, out / "final_versus.csv")
+    else:  # (not one of an earlier report's)
+        (out / "final_versus.csv").unlink(missing_ok=True)
 
 
 def write_answer_csv(answers: list[dict[str, Any]], path: Path) -> None:
@@ -273,7 +275,8 @@ ANSWER_NOTE = (
 
 
 def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None = None,
-             asked: list[dict[str, Any]] | None = None) -> str:  # fmt: skip
+             asked: list[dict[str, Any]] | None = None,
+             paper_error: str | None = None) -> str:  # fmt: skip
     c = f"{100 * confidence:g} %"
     first = curve_quantities(any(is_homing(j) for j in jobs))[0]
     lines = ["# The final comparison: each algorithm at its own best α₀, on fresh seeds", "",
@@ -301,7 +304,10 @@ def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None 
               "evaluation episodes) with Wilson intervals over runs, which stay inside [0, 1]. "
               "`final.csv` holds every cell's mean, interval and n.", "",
               *summary_lines(rows, n, c), ""]  # fmt: skip
-    if paper:
+    if paper_error:
+        lines += ["## The paper's figures on these runs", "",
+                  f"Fig. 5–9 were not drawn: {_md(paper_error)}.", ""]  # fmt: skip
+    elif paper:
         lines += ["## The paper's figures on these runs", "",
                   f"Fig. 5–9 and the paper's table of measures, from the same jobs: "
                   f"[{paper}]({paper}) (Fig. 9 holds the three after-learning evaluations).",
@@ -335,10 +341,15 @@ def write_final_report(
     fig.savefig(out / "final.png", dpi=110)
     plt.close(fig)
     write_csvs(rows, answers, out, versus_rows)
-    link = None
-    if paper is not None and all(is_homing(j) for j in jobs):
-        hs = paper_hs(jobs)
-        link = paper(out / "paper", hs.path.name if hs else None).relative_to(out).as_posix()
     path = out / "final.md"
-    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", link, versus_rows))
+    path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", None, versus_rows))
+    if paper is not None and all(is_homing(j) for j in jobs):  # after final.md: it stands alone
+        hs = paper_hs(jobs)
+        link = error = None
+        try:
+            link = paper(out / "paper", hs.path.name if hs else None).relative_to(out).as_posix()
+        except ReportError as err:
+            error = str(err)
+        path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", link,
+                                 versus_rows, error))  # fmt: skip
     return path

@@ -1,14 +1,16 @@
 """``homing-report --status``: how far each job of a long sweep is, read from its files alone.
 
 For checking on background runs (a study or a final that takes hours): per job, its status,
-the episodes logged of those asked for, when its table last grew, and an estimate of the time
-left from the wall time of each run's last episodes. Nothing is drawn or written.
+the episodes logged of those asked for, when it last wrote a file, and an estimate of the
+training time left from the wall time of each run's last episodes (runs a study stopped for
+divergence left out). Nothing is drawn or written.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,17 +25,31 @@ from torch_homing.trainers.runs import ReportError, algorithm_label, expand_run_
 LIVE_S = 600.0
 #: the last episodes of a run whose wall times give its pace
 PACE_EPISODES = 10
+#: what a job writes as it goes: training, evaluation, its log, its checkpoints
+WRITTEN = ("episodes.csv", "eval_episodes.csv", "train.log", "checkpoint.pt", "results.json")
 
 
 @dataclass(frozen=True)
 class Progress:
     label: str
     folder: Path
-    status: str  # finished, diverged, running, interrupted, stopped, ...
+    status: str  # finished, diverged, running, evaluating, interrupted, stopped, ...
     logged: int  # episode rows in episodes.csv
     planned: int  # runs x episodes
-    idle_s: float  # seconds since episodes.csv last changed
+    diverged: int  # runs stopped by divergence (a study's)
+    idle_s: float  # seconds since the job last wrote a file
     left_s: float  # estimated seconds of training left (NaN: unknown)
+
+
+def diverged_runs(path: Path, results: dict) -> set[int]:
+    """The runs a study stopped: from ``results.json`` once it is written, and from the
+    trainer's log lines while the job runs (``runs [4, 5] diverged ...``)."""
+    runs = {r for r, at in enumerate(results.get("diverged_at") or []) if at > 0}
+    log = path / "train.log"
+    if log.is_file():
+        for found in re.findall(r"runs \[([\d, ]+)\] diverged", log.read_text()):
+            runs |= {int(r) for r in found.split(",")}
+    return runs
 
 
 def job_progress(path: Path, now: float | None = None) -> Progress:
@@ -43,25 +59,26 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
         raise ReportError(f"{path} has no .hydra/config.yaml: is it a homing-train run folder?")
     cfg = OmegaConf.load(config)
     runs, episodes = int(cfg.runs), int(cfg.episodes)
-    table = path / "episodes.csv"
-    rows = read_table(table)
+    rows = read_table(path / "episodes.csv")
     results = json.loads(r.read_text()) if (r := path / "results.json").is_file() else {}
-    idle = (time.time() if now is None else now) - table.stat().st_mtime
+    written = [f.stat().st_mtime for f in map(path.joinpath, WRITTEN) if f.is_file()]
+    idle = (time.time() if now is None else now) - max(written)
+    diverged = diverged_runs(path, results)
+    left = _time_left(rows, runs, episodes, diverged)
     status = str(results.get("status", "stopped"))
     if status not in ("finished", "diverged") and idle < LIVE_S:
-        status = "running"
-    diverged = np.asarray(results.get("diverged_at") or [0] * runs) > 0
-    left = 0.0 if status in ("finished", "diverged") else _time_left(rows, runs, episodes, diverged)
-    return Progress(algorithm_label(cfg), path, status, len(rows), runs * episodes, idle, left)
+        status = "evaluating" if left == 0.0 else "running"
+    if status in ("finished", "diverged"):
+        left = 0.0
+    return Progress(algorithm_label(cfg), path, status, len(rows), runs * episodes,
+                    len(diverged), idle, left)  # fmt: skip
 
 
-def _time_left(rows: list[dict], runs: int, episodes: int, diverged: np.ndarray) -> float:
+def _time_left(rows: list[dict], runs: int, episodes: int, diverged: set[int]) -> float:
     """The slowest run's episodes left × the mean wall time of its last episodes (the runs of a
-    job step together, so the job ends with its slowest run)."""
+    job step together, so the job ends with its slowest run); stopped runs do not count."""
     left = [0.0]
-    for r in range(runs):
-        if diverged[r]:
-            continue
+    for r in set(range(runs)) - diverged:
         mine = [row for row in rows if int(row["run"]) == r]
         remaining = episodes - len(mine)
         if remaining <= 0:
@@ -82,11 +99,13 @@ def _duration(seconds: float) -> str:
 def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[str]:
     """The ``--status`` table: a line per job, then the total."""
     jobs = [job_progress(p, now) for p in expand_run_dirs(paths)]
-    lines = ["| job | folder | status | episodes logged | last row | training left (est.) |",
+    lines = ["| job | folder | status | episodes logged | last written | training left (est.) |",
              "|---|---|---|---|---|---|"]  # fmt: skip
     for j in jobs:
         share = j.logged / j.planned if j.planned else math.nan
-        lines.append(f"| {j.label} | `{j.folder.name}` | {j.status} | {j.logged} / {j.planned} "
+        runs = f"{j.diverged} run{'s' if j.diverged > 1 else ''} diverged"
+        status = j.status + (f" ({runs})" if j.diverged else "")
+        lines.append(f"| {j.label} | `{j.folder.name}` | {status} | {j.logged} / {j.planned} "
                      f"({100 * share:.0f} %) | {_duration(j.idle_s)} ago | "
                      f"{_duration(j.left_s)} |")  # fmt: skip
     done = sum(j.status in ("finished", "diverged") for j in jobs)

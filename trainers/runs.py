@@ -57,7 +57,7 @@ class Job:
 
     @property
     def trace(self) -> str:
-        """``accumulating`` or ``dutch`` (the trace kind its runs learned with)."""
+        """The trace kind its runs learned with (``accumulating``, ``replacing`` or ``dutch``)."""
         return str(self.cfg.algo.get("trace", "accumulating"))
 
     @property
@@ -232,15 +232,15 @@ def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
         if (path / "episodes.csv").is_file():
             found.append(path)
             continue
+        children = sorted(p.parent for p in path.glob("*/episodes.csv"))
         report = next((name for name in REPORT_FILES if (path / name).is_file()), None)
-        if report and len(paths) > 1:
-            continue  # a report of these runs, e.g. sweep/report among sweep/*/
-        if report:
+        if report and not children:
+            if len(paths) > 1:
+                continue  # a report of these runs, e.g. sweep/report among sweep/*/
             raise ReportError(
                 f"{path} is a report homing-report wrote ({report}), not a run: pass the run "
                 "folders or the sweep folder it was made from"
             )
-        children = sorted(p.parent for p in path.glob("*/episodes.csv"))
         if not children:
             raise ReportError(
                 f"{path} has no episodes.csv, and no sub-folder has one: pass the folder of a "
@@ -248,6 +248,8 @@ def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
                 "runs (logger.csv=false writes no table the report can read)"
             )
         found.extend(children)
+    if not found:
+        raise ReportError(f"no run folders among {[str(p) for p in paths]}: only reports")
     unique = list(dict.fromkeys(p.resolve() for p in found))
     return unique
 
@@ -298,12 +300,15 @@ def load_runs(paths: Sequence[str | Path]) -> list[Job]:
 
 
 def find_job(jobs: list[Job], name: str, option: str) -> Job:
-    """The job a command-line ``option`` names, by its label, folder name or algo name."""
-    for r in jobs:
-        if name in (r.label, r.path.name, str(r.cfg.algo.get("name", ""))):
-            return r
-    raise ReportError(f"{option} {name!r} matches no run: choose one of "
-                      f"{[r.label for r in jobs]} or a folder name")  # fmt: skip
+    """The job a command-line ``option`` names: by its label or folder name, else by its algo
+    name if that names one job only."""
+    exact = [r for r in jobs if name in (r.label, r.path.name)]
+    named = exact or [r for r in jobs if name == str(r.cfg.algo.get("name", ""))]
+    if len(named) == 1:
+        return named[0]
+    which = "matches no run" if not named else f"names {len(named)} runs"
+    raise ReportError(f"{option} {name!r} {which}: choose one of "
+                      f"{[r.label for r in (named or jobs)]} or a folder name")  # fmt: skip
 
 
 def find_focus(jobs: list[Job], name: str | None) -> Job:

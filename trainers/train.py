@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import signal
 import sys
 import time
@@ -195,6 +196,7 @@ class Loop:
         self.next_checkpoint = _next_multiple(state.completed.min(), cfg.checkpoint_every)
         self.in_flight = False  # the envs are already stepping with state.action
         self.theta_extent: torch.Tensor | None = None  # ≥ max|θ| per run (a study; None: unknown)
+        self._infinity = torch.tensor(math.inf, dtype=agent.dtype, device=agent.device)
         self.u = agent.net_input(state.features)  # Q's input for s: φ (centred), bias input
         self.values: EpisodeValues | None = None  # None: an episode ended, look them up again
         self.signal: str | None = None
@@ -276,7 +278,8 @@ class Loop:
         s, q, limit = self.state, self.agent.q, self.cfg.study.divergence_bound
         change = self.agent.loss.theta_change_bound(trace_l1)
         if self.theta_extent is not None and change is not None:
-            self.theta_extent += change
+            # one ulp up per step: θ's fused updates may round up by that much
+            self.theta_extent = torch.nextafter(self.theta_extent + change, self._infinity)
             if bool((self.theta_extent <= EXTENT_MARGIN * limit).all()):  # (NaN: read θ)
                 return None
         self.theta_extent = study.theta_extent(q.theta)
