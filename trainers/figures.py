@@ -206,9 +206,9 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
     traces = [r.trace for r in lambdas]
     kinds = sorted(dict.fromkeys(traces), key=lambda t: -traces.count(t))  # most common first
     styles = (("tab:blue", "o", "-"), ("tab:green", "D", "--"), ("tab:purple", "^", ":"))
-    # one style per TraceKind (three)
+    # one style per TraceKind (three), each kind a little left of the last: side by side
     groups = [([r for r in lambdas if r.trace == t], *styles[i],
-               "TD(λ)" if len(kinds) == 1 else f"TD(λ) [{t}]")
+               "TD(λ)" if len(kinds) == 1 else f"TD(λ) [{t}]", -0.01 * i)
               for i, t in enumerate(kinds)]  # fmt: skip
     # conj runs at the same position (two readings, two traces) side by side, not on top
     beside = {id(r): 0.015 * (1 + [c.position for c in conj[:i]].count(r.position))
@@ -221,12 +221,13 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
     conj_legend = f"TD-conj [{tags.pop()}" if common and conj else "TD-conj"
     ticks = sorted({0.0, 0.4, 0.8, 0.9, 0.95} | {r.position for r in jobs})
     for i, (ax, measure) in enumerate(zip(axes, measures, strict=True)):
-        for group, colour, marker, line, label in (*groups, (conj, "tab:red", "s", "none",
-                                                              conj_legend)):  # fmt: skip
+        for group, colour, marker, line, label, shift in (
+            *groups, (conj, "tab:red", "s", "none", conj_legend, 0.0)
+        ):  # fmt: skip
             if not group:
                 continue
             cis = [summarise(r, measure, first, confidence) for r in group]
-            xs = np.array([r.position for r in group])
+            xs = np.array([r.position for r in group]) + shift
             if group is conj:  # beside, not on top of, the TD(λ) point it is compared with
                 xs = xs + np.array([beside[id(r)] for r in group])
             means = np.array([c.mean for c in cis])
