@@ -2,8 +2,8 @@
 
 For checking on background runs (a study or a final that takes hours): per job, its status,
 the episodes logged of those asked for, when it last wrote a file, and an estimate of the
-training time left from the wall time of each run's last episodes (runs a study stopped for
-divergence left out). Nothing is drawn or written.
+training time left from the median wall time of each run's last episodes (runs a study
+stopped for divergence left out). Nothing is drawn or written.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
 
 
 def _time_left(rows: list[dict], runs: int, episodes: int, diverged: set[int]) -> float:
-    """The slowest run's episodes left × the mean wall time of its last episodes (the runs of a
+    """The slowest run's episodes left × the median wall time of its last episodes (the runs of a
     job step together, so the job ends with its slowest run); stopped runs do not count."""
     left = [0.0]
     for r in set(range(runs)) - diverged:
@@ -84,7 +84,7 @@ def _time_left(rows: list[dict], runs: int, episodes: int, diverged: set[int]) -
         if remaining <= 0:
             continue
         walls = [float(row.get("wall_time", math.nan)) for row in mine[-PACE_EPISODES:]]
-        pace = float(np.mean(walls)) if walls else math.nan
+        pace = float(np.median(walls)) if walls else math.nan  # (an episode paused is long)
         left.append(remaining * pace)
     return max(left)
 
