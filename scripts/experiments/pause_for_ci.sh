@@ -33,6 +33,7 @@ signal_all() {  # $1 STOP or CONT
 
 trap '[ "$paused" = 1 ] && signal_all CONT; exit 0' TERM INT
 echo "$(date -Is) watching (pid $$)" >> "$LOG"
+signal_all CONT  # a watcher killed while the runs were paused leaves them stopped
 while true; do
   if tests_alive; then
     [ "$paused" = 0 ] && { signal_all STOP; paused=1; }

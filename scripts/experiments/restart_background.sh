@@ -7,7 +7,7 @@
 # 3. Acrobot's chain (/work/exp4/acrobot_chain.py): study, grid edges and final, once the homing
 #    final no longer fills both cores
 # 4. pause_for_ci.sh: pauses all of them while a test run (.ci/run, pytest) is alive
-if ! pgrep -f pause_for_ci.sh > /dev/null; then
+if ! pgrep -f pause_for_ci.sh > /dev/null; then  # (it resumes whatever a dead one left paused)
   (cd / && setsid nohup /work/wt/notes/pause_for_ci.sh > /dev/null 2>&1 &)
   echo "started: pause_for_ci.sh"
 fi
