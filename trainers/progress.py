@@ -77,13 +77,16 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
 def _time_left(rows: list[dict], runs: int, episodes: int, diverged: set[int]) -> float:
     """The slowest run's episodes left × the median wall time of its last episodes (the runs of a
     job step together, so the job ends with its slowest run); stopped runs do not count."""
+    walls_of: dict[int, list[float]] = {r: [] for r in range(runs)}  # one pass over the rows
+    for row in rows:
+        walls_of.setdefault(int(row["run"]), []).append(float(row.get("wall_time", math.nan)))
     left = [0.0]
     for r in set(range(runs)) - diverged:
-        mine = [row for row in rows if int(row["run"]) == r]
+        mine = walls_of[r]
         remaining = episodes - len(mine)
         if remaining <= 0:
             continue
-        walls = [float(row.get("wall_time", math.nan)) for row in mine[-PACE_EPISODES:]]
+        walls = mine[-PACE_EPISODES:]
         pace = float(np.median(walls)) if walls else math.nan  # (an episode paused is long)
         left.append(remaining * pace)
     return max(left)
