@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Lets the long runs of issue 13 go on across a session's stop without slowing its CI: while a
+# Keeps the long runs of issue 13 from slowing the tests run beside them: while a
 # test run is alive anywhere on this machine (`.ci/run` or pytest, outside the worktrees), every
 # process working in a worktree (/work/exp*) is paused with SIGSTOP, and resumed with SIGCONT
 # when the tests end. The runs are niced already; this keeps the CI's time what it is on an idle
