@@ -2,7 +2,8 @@
 # A finished final into docs (issue 13): copy its small files to docs/data/final_<world>/ (no
 # checkpoints, no TensorBoard or CSV-logger folders) and write its report, with the asked pairs
 # of docs/results.md's claims table, from that copy into docs/figures/final_<world>/.
-# Run from main's checkout once every job of the final says "finished" in --status.
+# Run from main's checkout once every job of the final has ended ("finished", or "diverged", which
+# the report shows as such) in --status.
 #   usage: scripts/experiments/report_finals.sh homing|acrobot [SOURCE] (JOBS=n: a smaller final)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -24,9 +25,9 @@ esac
 jobs=${JOBS:-$jobs}
 [ -f "$src/multirun.yaml" ] || { echo "$0: $src holds no multirun.yaml: not a final's sweep folder" >&2; exit 2; }
 .venv/bin/homing-report --status "$src"
-finished=$(grep -l '"status": "finished"' "$src"/*/results.json 2>/dev/null | wc -l)
-if [ "$finished" -ne "$jobs" ]; then
-  echo "$0: $finished of the final's $jobs jobs are finished in $src (above): no report yet" >&2
+ended=$(grep -lE '"status": "(finished|diverged)"' "$src"/*/results.json 2>/dev/null | wc -l)
+if [ "$ended" -ne "$jobs" ]; then
+  echo "$0: $ended of the final's $jobs jobs have ended in $src (above): no report yet" >&2
   exit 1
 fi
 data=docs/data/$name
