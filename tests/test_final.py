@@ -267,6 +267,23 @@ def test_reports_name_every_folder_their_jobs_came_from(tmp_path):
     )
 
 
+def test_a_job_still_running_is_not_a_second_commit(tmp_path):
+    """A job without results.json yet has recorded no commit: the report says so instead of
+    warning that the jobs' commits differ; two recorded commits are still flagged."""
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers.runs import Job, commits_text
+
+    def job(name, **results):
+        return Job(tmp_path / name, OmegaConf.create({}), [], results=results)
+
+    done, running, other = job("a", commit="abc"), job("b"), job("c", commit="def")
+    assert commits_text([done, done]) == "`abc`"
+    assert commits_text([done, running]) == "`abc` (1 of 2 jobs have no results.json yet)"
+    assert commits_text([done, other]) == "`abc`, `def` (they differ between jobs!)"
+    assert commits_text([running]) == "not recorded"
+
+
 def test_versus_tests_the_pairs_a_reader_names(tmp_path):
     from torch_homing.trainers.final_compare import asked
     from torch_homing.trainers.runs import ReportError

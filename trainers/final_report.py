@@ -42,6 +42,7 @@ from torch_homing.trainers.measures import STARTS, has_start
 from torch_homing.trainers.runs import (
     Job,
     ReportError,
+    commits_text,
     job_folders,
     load_runs,
     reading_name,
@@ -146,15 +147,13 @@ def study_seeds(jobs: list[Job]) -> tuple[str, set[int]]:
 def provenance(jobs: list[Job]) -> list[str]:
     """The command, the commits, the seeds, and where the α₀ came from."""
     command = sweep_command(jobs)
-    commits = sorted({str(j.results.get("commit", "not recorded")) for j in jobs})
     seeds = sorted({(int(j.cfg.seed), j.runs) for j in jobs})
     sources = sorted({str(choice(j).get("study_best", j.cfg.final.get("best"))) for j in jobs})
     study_line, study = study_seeds(jobs)
     lines = [
         f"- command: `{command}`",
         f"- jobs: {job_folders(jobs)}",
-        f"- commit: {', '.join(f'`{c}`' for c in commits)}"
-        + (" (they differ between jobs!)" if len(commits) > 1 else ""),
+        f"- commit: {commits_text(jobs)}",
         "- seeds: "
         + "; ".join(f"seed={s} (env seeds {s * 10_007}..{s * 10_007 + r - 1})" for s, r in seeds),
         f"- α₀ of each algorithm: its best on the study seeds ({study_line}), from "

@@ -170,6 +170,19 @@ def job_folders(jobs: Sequence[Job]) -> str:
     return f"{len(jobs)} in " + ", ".join(f"`{d}` ({n})" for d, n in counts.items())
 
 
+def commits_text(jobs: Sequence[Job]) -> str:
+    """The commits the jobs recorded (results.json), flagging a mix; a job still running has none
+    yet, which is said as such instead of counting as a commit of its own."""
+    recorded = sorted({str(j.results["commit"]) for j in jobs if "commit" in j.results})
+    missing = sum("commit" not in j.results for j in jobs)
+    text = ", ".join(f"`{c}`" for c in recorded) or "not recorded"
+    if len(recorded) > 1:
+        text += " (they differ between jobs!)"
+    if recorded and missing:
+        text += f" ({missing} of {len(jobs)} jobs have no results.json yet)"
+    return text
+
+
 def sweep_command(jobs: Sequence[Job]) -> str:
     """The command that made ``jobs``, from each job's own overrides (``.hydra/overrides.yaml``):
     ``homing-train -m`` and the overrides all share, then each job's own ones. Exact also for a

@@ -28,6 +28,7 @@ from torch_homing.trainers import plots, stats
 from torch_homing.trainers.runs import (
     Job,
     algorithm_label,
+    commits_text,
     every_job_is,
     expand_run_dirs,
     job_folders,
@@ -248,12 +249,11 @@ def _ci_text(row: dict[str, Any], key: str, confidence: float) -> str:
 
 
 def _provenance(runs: list[Job]) -> list[str]:
-    commits = sorted({str(r.results.get("commit", "not recorded")) for r in runs})
     seeds = sorted({(int(r.cfg.seed), int(r.cfg.study.seeds_per_alpha)) for r in runs})
     return [
         f"- jobs: {job_folders(runs)}",
         f"- command: `{sweep_command(runs)}`",
-        f"- commit: {', '.join(commits)}",
+        f"- commit: {commits_text(runs)}",
         "- seeds: "
         + "; ".join(
             f"seed={s} (env seeds {s * 10_007}..{s * 10_007 + k - 1}, {k} per α₀)" for s, k in seeds
