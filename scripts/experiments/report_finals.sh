@@ -11,7 +11,8 @@ world=${1:?"usage: $0 homing|acrobot [SOURCE]: which final to report"}
 case $world in
   homing) src=${2:-/work/exp3/outputs/final/khepera_homing}; name=final_khepera_homing; jobs=10
     pairs=(--versus "TD(0.9) [dutch]" "TD(0.8) [dutch]" --versus "TD(0.9) [dutch]" "TD(0.95) [dutch]"
-      --versus td_conj_hs_paper_accumulating "TD(0.5)" --versus td_conj_hs_dutch "TD(0.9) [dutch]"
+      --versus "TD(0.95) [dutch]" "TD(0.4) [dutch]"
+      --versus td_conj_hs_paper_accumulating "TD(0.5)" --versus td_conj_hs_dutch "TD(0.95) [dutch]"
       --versus td_conj_hs_paper_accumulating td_conj_hs_dutch
       --versus td_conj_fr_accumulating "TD(0.5)" --versus td_conj_pr_paper_dutch "TD(0) [dutch]") ;;
   acrobot) src=${2:-/work/exp4/outputs/final/acrobot}; name=final_acrobot; jobs=24
