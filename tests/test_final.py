@@ -284,6 +284,25 @@ def test_a_job_still_running_is_not_a_second_commit(tmp_path):
     assert commits_text([running]) == "not recorded"
 
 
+def test_runs_past_the_studys_divergence_bound_are_flagged_in_the_final(tmp_path):
+    """A final does not stop a run whose θ explodes (only a study does); its report names the
+    runs whose max|θ| at the end passed study.divergence_bound (NaN counts as past it)."""
+    steady = job(tmp_path, "steady", {"form": "fixed", "lam": 0.9}, np.full((3, 4), 100.0))
+    wild = job(tmp_path, "wild", {"form": "fr"}, np.full((3, 4), 90.0))
+    wild.cfg.study = {"divergence_bound": 1.0e12}
+    steady.results["theta_extent"] = [80.0, 120.0, 95.0]
+    wild.results["theta_extent"] = [4.0e3, 1.2e13, float("nan")]
+    assert final_report.past_divergence_bound(steady) == []
+    assert final_report.past_divergence_bound(wild) == [1, 2]
+    del wild.results["theta_extent"]  # a job made before the trainer recorded it
+    assert final_report.past_divergence_bound(wild) == []
+    wild.results["theta_extent"] = [4.0e3, 1.2e13, 1.0]
+    rows = final_report.summary_rows([steady, wild], 4, 0.95)
+    table = "\n".join(final_report.summary_lines(rows, 4, "95 %"))
+    assert table.count("divergence bound") == 1
+    assert "passed the study's divergence bound in runs [1]" in table
+
+
 def test_versus_tests_the_pairs_a_reader_names(tmp_path):
     from torch_homing.trainers.final_compare import asked
     from torch_homing.trainers.runs import ReportError

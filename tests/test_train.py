@@ -66,6 +66,8 @@ def test_end_to_end_training_writes_every_output(tmp_path):
     assert (tmp_path / "plots" / "trajectories.png").stat().st_size > 0
     assert (tmp_path / "samples" / "run0_episode1.csv").exists()
     assert (tmp_path / "checkpoint.pt").exists()
+    theta = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["q"]["theta"]
+    assert results["theta_extent"] == theta.abs().flatten(1).amax(1).tolist()  # per run, at the end
     # the run's flush-to-zero of subnormals does not outlive it (it is process-wide)
     assert float(torch.tensor([1e-40]) * 1.0) > 0.0
     ev = json.loads((tmp_path / "eval.json").read_text())

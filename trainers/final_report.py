@@ -19,7 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from omegaconf import OmegaConf
 
+from torch_homing.config import StudyConfig
 from torch_homing.trainers import plots, stats
 from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_run, STEPS: re-exported)
     AFTER,
@@ -169,6 +171,15 @@ def _ci(ci: stats.MeanCI) -> str:
     return ci.format() if isinstance(ci, stats.MeanCI) else "–"
 
 
+def past_divergence_bound(job: Job) -> list[int]:
+    """The runs whose max|θ| at the end passed ``study.divergence_bound``: a study would have
+    stopped them as diverged, a final lets them run (its results.json records the extent)."""
+    extent = job.results.get("theta_extent")
+    default = StudyConfig.divergence_bound
+    bound = OmegaConf.select(job.cfg, "study.divergence_bound", default=default)
+    return [] if extent is None else [r for r, x in enumerate(extent) if not x <= bound]
+
+
 def summary_lines(rows: list[dict[str, Any]], n: int, c: str) -> list[str]:
     jobs = [r["job"] for r in rows]
     homing = any(is_homing(j) for j in jobs)
@@ -185,6 +196,8 @@ def summary_lines(rows: list[dict[str, Any]], n: int, c: str) -> list[str]:
             note.append(f"**α₀ at the {r['edge']}**")
         if r["status"] != "finished":
             note.append(f"**{r['status']}**")
+        if past := past_divergence_bound(r["job"]):
+            note.append(f"**max\\|θ\\| passed the study's divergence bound in runs {past}**")
         cells = [_md(r["algorithm"]), f"{r['alpha0']:g}", str(r["runs"]),
                  *(_ci(r[q.key]) for q in quantities), *(_ci(r[AFTER[s].column]) for s in starts),
                  "; ".join(note)]  # fmt: skip

@@ -130,7 +130,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     path = run_dir / CHECKPOINT_NAME
     if status == "finished":
         state.save(path)
-    results = _results(cfg, state, status, path)
+    results = _results(cfg, state, status, path, agent.q.theta)
 
     # -- after learning: evaluation, plots, the logger's summary -----------------------------
     if status == "finished":
@@ -368,11 +368,15 @@ def _resume_source(resume: str | None, run_dir: Path) -> str | Path | None:
     return resume
 
 
-def _results(cfg: DictConfig, state: TrainState, status: str, path: Path) -> dict[str, Any]:
+def _results(cfg: DictConfig, state: TrainState, status: str, path: Path,
+             theta: torch.Tensor) -> dict[str, Any]:  # fmt: skip
+    """The job's record. ``theta_extent`` (each run's max|θ| at the end) lets a report hold any
+    job to the study's divergence bound, which only a study enforces while it runs."""
     wall = state.wall_time(time.perf_counter())
     return {"status": status, "total_steps": state.total_steps, "wall_time": wall,
             "steps_per_second": state.total_steps / max(wall, 1e-9),  # over every session
             "checkpoint": str(path), "completed": state.completed.tolist(),
+            "theta_extent": study.theta_extent(theta).tolist(),
             "commit": source_commit(), **({"diverged_at": state.diverged_at.tolist()}
                                           if study.is_study(cfg) else {})}  # fmt: skip
 

@@ -35,5 +35,6 @@ data=docs/data/$name
 rm -rf "$data" && mkdir -p "$data"
 tar -C "$src" --exclude=checkpoint.pt --exclude=csv_logs --exclude=tb --exclude=report -cf - . |
   tar -C "$data" -xf -
+.venv/bin/python scripts/experiments/theta_extent_from_checkpoints.py "$src" "$data"
 .venv/bin/homing-report "$data" --out "docs/figures/$name" "${pairs[@]}"
 echo "data: $data ($(du -sh "$data" | cut -f1)); report: docs/figures/$name/final.md"
