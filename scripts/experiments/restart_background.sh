@@ -19,8 +19,13 @@ fi
 cd /work/exp2 && setsid nohup flock outputs/extend.lock .venv/bin/python extend_edges.py \
   >> outputs/extend_edges.out 2>&1 &
 sleep 5  # the lock is taken before the final's hs [paper] job asks for it
-cd /work/exp3 && setsid nohup ./run_homing_final.sh > /dev/null 2>&1 &
-sleep 2
+final=/work/exp3/outputs/final/khepera_homing
+if [ "$(grep -l '"status": "finished"' $final/*/results.json 2>/dev/null | wc -l)" -lt 10 ]; then
+  cd /work/exp3 && setsid nohup ./run_homing_final.sh > /dev/null 2>&1 &
+  sleep 2
+else
+  echo "the homing final is complete (10 of 10 finished): not restarted"
+fi
 cd /work/exp4 && setsid nohup .venv/bin/python acrobot_chain.py >> outputs/acrobot_chain.out 2>&1 &
 echo "started: extend_edges, the homing final, Acrobot's chain"
 echo "logs: /work/exp3/outputs/homing_final.log, /work/exp3/outputs/homing_final_<algo>_<trace>.log,"
