@@ -318,7 +318,9 @@ def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(
     rare_reads, reads[:] = len(reads), []
     monkeypatch.setattr(train_module, "EXTENT_MARGIN", -1.0)  # no bound is ever below: read θ
     always = train(config(*over), tmp_path / "always")
-    assert len(reads) == always["total_steps"] and rare_reads < 0.1 * len(reads)
+    # one read per step, and one for the results record's theta_extent at the end
+    assert len(reads) == always["total_steps"] + 1 and rare_reads < 0.1 * len(reads)
+    assert rare["theta_extent"] == always["theta_extent"]
     assert rare["diverged_at"] == always["diverged_at"]
     assert 0 < max(rare["diverged_at"]) and min(rare["diverged_at"]) == 0  # some α diverged
 
