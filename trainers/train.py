@@ -370,8 +370,9 @@ def _resume_source(resume: str | None, run_dir: Path) -> str | Path | None:
 
 def _results(cfg: DictConfig, state: TrainState, status: str, path: Path,
              theta: torch.Tensor) -> dict[str, Any]:  # fmt: skip
-    """The job's record. ``theta_extent`` (each run's max|θ| at the end) lets a report hold any
-    job to the study's divergence bound, which only a study enforces while it runs."""
+    """The job's record. ``theta_extent`` (each run's max|θ| at the end; 0 for a study's
+    diverged runs, whose θ is zeroed) lets a report hold any job to the study's divergence
+    bound, which only a study enforces while it runs."""
     wall = state.wall_time(time.perf_counter())
     return {"status": status, "total_steps": state.total_steps, "wall_time": wall,
             "steps_per_second": state.total_steps / max(wall, 1e-9),  # over every session
