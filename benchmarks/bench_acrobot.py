@@ -4,18 +4,26 @@
 bias, 9 α₀ x 20 seeds = 180 runs in one batch), TD-conj hs with dutch traces, one episode of
 ``--steps`` steps, with ``env.features.sparse=false`` (every product over all features) and
 ``true`` (over the 17 ones of u, ``TDConjLoss(binary_inputs=True)``), ``--rounds`` times each in
-turns: wall seconds per batched step (the loop's own ``wall_time``, set-up not counted).
+turns: wall seconds per batched step of the loop (set-up and the final checkpoint not counted).
 
     python benchmarks/bench_acrobot.py [--steps 60] [--rounds 2]
+    python benchmarks/bench_acrobot.py --baseline REV [--steps 60] [--rounds 3]
 
-``benchmarks/run_all.py`` runs it and prints the ratio binary / dense.
+``benchmarks/run_all.py`` runs it and prints the ratio binary / dense. With ``--baseline``, the
+binary-input step of this code against an older commit's (``git archive``, first on
+``PYTHONPATH``, as :mod:`bench_default` does), each a fresh process, in turns.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 import tempfile
+import time
+from pathlib import Path
 
 import numpy as np
 from hydra import compose, initialize_config_module
@@ -25,7 +33,10 @@ from torch_homing.trainers.train import train
 
 
 def study_step(sparse: bool, steps: int) -> float:
-    """Wall seconds per batched step of one Acrobot study job (180 runs)."""
+    """Wall seconds per batched step of one Acrobot study job (180 runs): the loop alone
+    (``Loop.run``), not the set-up nor the final checkpoint."""
+    from torch_homing.trainers import train as train_module
+
     register_configs()
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
         cfg = compose("config", overrides=[
@@ -33,9 +44,22 @@ def study_step(sparse: bool, steps: int) -> float:
             "algo.trace=dutch", "episodes=1", f"env.kwargs.max_episode_steps={steps}",
             f"env.features.sparse={str(sparse).lower()}", "checkpoint_every=0",
         ])  # fmt: skip
-    with tempfile.TemporaryDirectory() as tmp:
-        out = train(cfg, tmp)
-    return out["wall_time"] / out["total_steps"]
+    run, loop_s = train_module.Loop.run, []
+
+    def timed_run(loop) -> str:
+        start = time.perf_counter()
+        try:
+            return run(loop)
+        finally:
+            loop_s.append(time.perf_counter() - start)
+
+    train_module.Loop.run = timed_run
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = train(cfg, tmp)
+    finally:
+        train_module.Loop.run = run
+    return loop_s[0] / out["total_steps"]
 
 
 def binary_vs_dense(steps: int = 60, rounds: int = 2) -> dict:
@@ -50,12 +74,55 @@ def binary_vs_dense(steps: int = 60, rounds: int = 2) -> dict:
             "ratio_binary_to_dense": median["binary"] / median["dense"]}  # fmt: skip
 
 
+def _step_in_process(pythonpath: Path | None, steps: int) -> float:
+    """:func:`study_step` (binary inputs) in a fresh process, with ``pythonpath`` first."""
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    if pythonpath is not None:
+        env["PYTHONPATH"] = str(pythonpath)
+    out = subprocess.run([sys.executable, __file__, "--one", "--steps", str(steps)], env=env,
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def versus(baseline: str, steps: int = 60, rounds: int = 3) -> dict:
+    """Seconds per binary-input study step of ``baseline`` and of this code, in turns."""
+    from bench_default import baseline_tree
+
+    times: dict[str, list[float]] = {"before": [], "after": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = baseline_tree(baseline, Path(tmp))
+        for _ in range(rounds):
+            times["before"].append(_step_in_process(tree, steps))
+            times["after"].append(_step_in_process(None, steps))
+    median = {k: float(np.median(v)) for k, v in times.items()}
+    ratio = median["after"] / median["before"]
+    return {"baseline": baseline, "runs": 180, "steps": steps, "rounds": times,
+            "median_s": median, "ratio_after_to_before": ratio}  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=60)
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--json", default=None)
+    p.add_argument("--baseline", default=None, help="an older commit to time against")
+    p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # (a versus round)
     args = p.parse_args()
+    if args.one:
+        import torch
+
+        torch.set_num_threads(1)
+        print(study_step(True, args.steps))
+        return
+    if args.baseline:
+        r = versus(args.baseline, args.steps, args.rounds)
+        m = r["median_s"]
+        print(f"Acrobot study step, 180 runs, binary inputs: {args.baseline} "
+              f"{m['before'] * 1e3:.1f} ms, this code {m['after'] * 1e3:.1f} ms, ratio "
+              f"{r['ratio_after_to_before']:.2f} (rounds: {r['rounds']})")  # fmt: skip
+        if args.json:
+            Path(args.json).write_text(json.dumps(r, indent=2))
+        return
     r = binary_vs_dense(args.steps, args.rounds)
     m = r["median_s"]
     print(f"Acrobot study step, 180 runs: dense {m['dense'] * 1e3:.1f} ms, binary inputs "

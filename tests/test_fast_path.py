@@ -315,3 +315,36 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
         loss(transition_td(feats, action, reward, terminated, done, next_feats, next_action,
                            weight))  # fmt: skip
         assert loss.theta_change_bound(loss.applied_trace_l1()) is None  # θ moves by SGD now
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+@pytest.mark.parametrize("form,trace,reading,bias", CASES)
+@torch.no_grad()
+def test_binary_inputs_keep_the_trace_norm_the_trainer_reads(form, trace, reading, bias, dtype):
+    """With binary_inputs the loss keeps ‖e(a)‖₁ per row as the trace changes (k entries a
+    step): applied_trace_l1 equals the norm of applied_trace after every step, to rounding
+    (a float32 trace's own: its entries round at each decay), and is found again after any
+    other write to the trace (a frozen run, a load)."""
+    rtol = 1e-12 if dtype == torch.float64 else 1e-5
+    q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype)
+    bounds = "none" if form == "hs" else "clip"  # raw λ: negative decays too
+    loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, bounds=bounds,
+                      reading=reading, binary_inputs=True)  # fmt: skip
+    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in \
+            enumerate(binary_stream(11)):  # fmt: skip
+        loss.step_(q.net_input(feats), action, reward.to(dtype), terminated, done,
+                   q.values(q.net_input(next_feats)), next_action, weight.to(dtype))  # fmt: skip
+        exact = loss.applied_trace().double().abs().sum(-1).to(dtype)
+        torch.testing.assert_close(loss.applied_trace_l1(), exact, rtol=rtol, atol=1e-12)
+        if i == 100:  # as study.freeze_runs does: the kept norms are stale, and found again
+            loss.trace[1] = 0.0
+            assert loss.applied_trace_l1()[1] == 0.0
+    assert loss.applied_trace_l1().sum() > 0
+    other = TDConjLoss(LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype),
+                       form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, bounds=bounds,
+                       reading=reading, binary_inputs=True)  # fmt: skip
+    other.applied_trace_l1()  # (norms of its zero trace, kept)
+    other.load_state_dict(loss.state_dict())
+    exact = loss.applied_trace().double().abs().sum(-1).to(dtype)
+    assert exact.min() > 0  # (so kept norms of the zero trace would fail)
+    torch.testing.assert_close(other.applied_trace_l1(), exact, rtol=min(rtol, 1e-7), atol=0)

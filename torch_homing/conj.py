@@ -354,6 +354,7 @@ def linear_conj_step_(
     rows: Tensor | None = None,
     active: Tensor | None = None,
     active_prev: Tensor | None = None,
+    row_l1: Tensor | None = None,
 ) -> ConjStep:
     """:func:`conj_trace_step` for a per-action linear Q, updating ``trace`` in place.
 
@@ -372,6 +373,10 @@ def linear_conj_step_(
             ones of u_t and u_{t-1} (:mod:`torch_homing.binary_inputs`): every product with u
             then reads k entries, not m. The sums run in another order, so the last bits
             differ from the dense path's.
+        row_l1: with ``active``, ‖e_{t-1}(a)‖₁ per run and row ``[runs, A]``, replaced by
+            ‖e_t(a)‖₁: the decay scales every row's norm by |γλ_t| and only the k entries of
+            row a_t change otherwise, so the norm costs k entries, not a pass over the trace
+            (equal to the norm of the trace to rounding).
     """
     if rows is None:
         rows = torch.arange(trace.shape[0], device=trace.device)
@@ -405,9 +410,11 @@ def linear_conj_step_(
     step = _bounded(spec, *lambda_from_dots(spec, delta, delta_prev, **dots), first)
     gl = spec.gamma * step.lam
     decay = gl.view(-1, 1, 1)
+    before = None  # row a_t's k entries after the decay (row_l1)
     if kind == "accumulating":
         _decay_(trace, decay, first)
         if sparse:
+            before = at.row_values(trace) if row_l1 is not None else None
             at.row_add_(trace, at.dot_values(u))
         else:
             trace.index_put_((rows, action), u, accumulate=True)
@@ -415,6 +422,7 @@ def linear_conj_step_(
         if sparse:  # u is 0 off its ones: only they can replace a decayed entry
             decayed = gl.unsqueeze(-1) * at.row_values(trace)
             _decay_(trace, decay, first)
+            before = at.row_values(trace) if row_l1 is not None else None
             ones = at.dot_values(u)
             new = torch.where(ones.abs() >= decayed.abs(), ones, decayed)
             at.row_set_(trace, torch.where(first.unsqueeze(-1), ones, new))
@@ -431,10 +439,24 @@ def linear_conj_step_(
         coef = torch.where(first, 1.0, 1.0 - a * gl * e_u)
         _decay_(trace, decay, first)
         if sparse:
+            before = at.row_values(trace) if row_l1 is not None else None
             at.row_add_(trace, coef.unsqueeze(-1) * at.dot_values(u))
         else:
             trace.index_put_((rows, action), coef.unsqueeze(-1) * u, accumulate=True)
     else:
         check_trace_kind(kind)
+    if row_l1 is not None and sparse:
+        _track_row_l1_(row_l1, gl, first, action, before, at.row_values(trace))
     step.trace = trace
     return step
+
+
+def _track_row_l1_(row_l1: Tensor, gl: Tensor, first: Tensor, action: Tensor, before: Tensor,
+                   after: Tensor) -> None:  # fmt: skip
+    """‖e(a)‖₁ ``[runs, A]`` after a step: every row scaled by |γλ_t| (0 where an episode
+    starts), then row a_t's change at its k entries, ``before`` (decayed) → ``after``, summed
+    in ``row_l1``'s dtype (float64 keeps a float32 trace's norm from drifting over a long
+    episode)."""
+    row_l1.mul_(gl.abs().unsqueeze(-1)).masked_fill_(first.unsqueeze(-1), 0.0)
+    change = after.abs().sum(-1, dtype=row_l1.dtype) - before.abs().sum(-1, dtype=row_l1.dtype)
+    row_l1.scatter_add_(1, action.unsqueeze(-1), change.unsqueeze(-1)).clamp_min_(0.0)

@@ -267,6 +267,10 @@ class TDConjLoss(LossModule):
         self._moved_by: tuple[Tensor, Tensor | None] | None = None
         # the last three (u, its version, its ones): u′ of one step is u of the next
         self._active_seen: list[tuple[Tensor, int, Tensor]] = []
+        # binary inputs: ‖e(a)‖₁ per run and row, kept by step_ (conj.linear_conj_step_), and
+        # the trace's version it holds for (any other write to the trace: found again, exactly)
+        self._row_l1: Tensor | None = None
+        self._row_l1_of: tuple[Tensor | None, int] = (None, -1)
         self.register_buffer("trace", zeros.clone())
         if self.linear:  # g_{t-1} is u_{t-1} in row a_{t-1}: kept as that pair
             self.register_buffer("u_prev", torch.zeros(runs, net.row_size, dtype=flat.dtype,
@@ -493,7 +497,10 @@ class TDConjLoss(LossModule):
         step = linear_conj_step_(
             spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
             kind, alpha, self.lambda_from, rows, active, self._previous_active(active),
+            None if active is None else self._tracked_row_l1(),
         )  # fmt: skip
+        if active is not None:
+            self._row_l1_of = (b["trace"], trace._version)
         if kind != "dutch":
             scale = weight * delta
             self._moved_by = None if dense else (scale, None)
@@ -612,10 +619,24 @@ class TDConjLoss(LossModule):
         rows = self.value_network.action_rows(self.a_prev)
         return self.trace * rows
 
+    def _tracked_row_l1(self) -> Tensor:
+        """‖e(a)‖₁ ``[runs, A]`` in float64 as :meth:`step_` keeps it (binary inputs), found
+        again from the trace (one pass) wherever something else wrote to the trace since."""
+        trace = self._buffers["trace"]
+        if self._row_l1_of[0] is not trace or self._row_l1_of[1] != trace._version:
+            rows = trace.view(self.value_network.theta.shape)
+            self._row_l1 = torch.linalg.vector_norm(rows, 1, dim=-1, dtype=torch.float64)
+            self._row_l1_of = (trace, trace._version)
+        return self._row_l1
+
     def applied_trace_l1(self) -> Tensor:
-        """‖:meth:`applied_trace`‖₁ per run ``[runs]``, without building it."""
-        if self.update_rows == "all" and self.binary_inputs:  # one pass (its own last bits)
-            return torch.linalg.vector_norm(self.trace, 1, dim=-1)
+        """‖:meth:`applied_trace`‖₁ per run ``[runs]``, without building it (with binary inputs,
+        from the rows' norms :meth:`step_` keeps: k entries a step, not a pass over e)."""
+        if self.binary_inputs:
+            row_l1, dtype = self._tracked_row_l1(), self._buffers["trace"].dtype
+            if self.update_rows == "all":
+                return row_l1.sum(-1).to(dtype)
+            return row_l1.gather(-1, self._buffers["a_prev"].unsqueeze(-1)).squeeze(-1).to(dtype)
         if self.update_rows == "all":
             return torch.abs(self.trace, out=self._scratch()).sum(-1)
         trace = self.trace.view(self.value_network.theta.shape)
