@@ -32,7 +32,7 @@ from torch_homing.config import register_configs
 from torch_homing.trainers.train import train
 
 
-def study_step(sparse: bool, steps: int) -> float:
+def study_step(sparse: bool, steps: int, algo: str = "td_conj_hs", trace: str = "dutch") -> float:
     """Wall seconds per batched step of one Acrobot study job (180 runs): the loop alone
     (``Loop.run``), not the set-up nor the final checkpoint."""
     from torch_homing.trainers import train as train_module
@@ -40,8 +40,8 @@ def study_step(sparse: bool, steps: int) -> float:
     register_configs()
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
         cfg = compose("config", overrides=[
-            "+experiment=param_study", "env=acrobot", "+study_algo=td_conj_hs",
-            "algo.trace=dutch", "episodes=1", f"env.kwargs.max_episode_steps={steps}",
+            "+experiment=param_study", "env=acrobot", f"+study_algo={algo}",
+            f"algo.trace={trace}", "episodes=1", f"env.kwargs.max_episode_steps={steps}",
             f"env.features.sparse={str(sparse).lower()}", "checkpoint_every=0",
         ])  # fmt: skip
     run, loop_s = train_module.Loop.run, []
@@ -74,17 +74,19 @@ def binary_vs_dense(steps: int = 60, rounds: int = 2) -> dict:
             "ratio_binary_to_dense": median["binary"] / median["dense"]}  # fmt: skip
 
 
-def _step_in_process(pythonpath: Path | None, steps: int) -> float:
+def _step_in_process(pythonpath: Path | None, steps: int, algo: str, trace: str) -> float:
     """:func:`study_step` (binary inputs) in a fresh process, with ``pythonpath`` first."""
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     if pythonpath is not None:
         env["PYTHONPATH"] = str(pythonpath)
-    out = subprocess.run([sys.executable, __file__, "--one", "--steps", str(steps)], env=env,
-                         capture_output=True, text=True, check=True)  # fmt: skip
+    cmd = [sys.executable, __file__, "--one", "--steps", str(steps), "--algo", algo,
+           "--trace", trace]  # fmt: skip
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def versus(baseline: str, steps: int = 60, rounds: int = 3) -> dict:
+def versus(baseline: str, steps: int = 60, rounds: int = 3, algo: str = "td_conj_hs",
+           trace: str = "dutch") -> dict:  # fmt: skip
     """Seconds per binary-input study step of ``baseline`` and of this code, in turns."""
     from bench_default import baseline_tree
 
@@ -92,11 +94,12 @@ def versus(baseline: str, steps: int = 60, rounds: int = 3) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tree = baseline_tree(baseline, Path(tmp))
         for _ in range(rounds):
-            times["before"].append(_step_in_process(tree, steps))
-            times["after"].append(_step_in_process(None, steps))
+            times["before"].append(_step_in_process(tree, steps, algo, trace))
+            times["after"].append(_step_in_process(None, steps, algo, trace))
     median = {k: float(np.median(v)) for k, v in times.items()}
     ratio = median["after"] / median["before"]
-    return {"baseline": baseline, "runs": 180, "steps": steps, "rounds": times,
+    return {"baseline": baseline, "algo": algo, "trace": trace, "runs": 180, "steps": steps,
+            "rounds": times,
             "median_s": median, "ratio_after_to_before": ratio}  # fmt: skip
 
 
@@ -106,18 +109,20 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--json", default=None)
     p.add_argument("--baseline", default=None, help="an older commit to time against")
+    p.add_argument("--algo", default="td_conj_hs", help="+study_algo (with --baseline)")
+    p.add_argument("--trace", default="dutch", help="algo.trace (with --baseline)")
     p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # (a versus round)
     args = p.parse_args()
     if args.one:
         import torch
 
         torch.set_num_threads(1)
-        print(study_step(True, args.steps))
+        print(study_step(True, args.steps, args.algo, args.trace))
         return
     if args.baseline:
-        r = versus(args.baseline, args.steps, args.rounds)
+        r = versus(args.baseline, args.steps, args.rounds, args.algo, args.trace)
         m = r["median_s"]
-        print(f"Acrobot study step, 180 runs, binary inputs: {args.baseline} "
+        print(f"Acrobot study step, 180 runs, {args.algo} {args.trace}: {args.baseline} "
               f"{m['before'] * 1e3:.1f} ms, this code {m['after'] * 1e3:.1f} ms, ratio "
               f"{r['ratio_after_to_before']:.2f} (rounds: {r['rounds']})")  # fmt: skip
         if args.json:

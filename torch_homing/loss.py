@@ -528,14 +528,19 @@ class TDConjLoss(LossModule):
                 step.update = update
             else:
                 theta.add_(update)
-        else:  # only θ(a_t) moves (eq. 53/56)
+        elif dense:  # only θ(a_t) moves (eq. 53/56)
             row = trace[rows, action] * scale.unsqueeze(-1)
             if kind == "dutch":
                 row = row + g_scale * u
-            if dense:
-                step.update = torch.zeros_like(theta).index_put_((rows, action), row)
-            else:
-                theta.index_put_((rows, action), row, accumulate=True)
+            step.update = torch.zeros_like(theta).index_put_((rows, action), row)
+        else:  # the same in place: rows a_t of θ's [runs·A, m] view, through a reused row buffer
+            taken = rows * theta.shape[1] + action
+            m = theta.shape[-1]
+            row = torch.index_select(trace.view(-1, m), 0, taken, out=self._row_scratch())
+            row.mul_(scale.unsqueeze(-1))
+            if kind == "dutch":
+                row.add_(g_scale * u)
+            theta.view(-1, m).index_add_(0, taken, row)
         b["q_old"].copy_(q_next)
         b["u_prev"].copy_(u)
         self._active_prev = active
@@ -664,6 +669,16 @@ class TDConjLoss(LossModule):
         if work is None or work.shape != trace.shape or work.dtype != trace.dtype \
                 or work.device != trace.device:  # fmt: skip
             work = self.__dict__["_work"] = torch.empty_like(trace)
+        return work
+
+    def _row_scratch(self) -> Tensor:
+        """A ``[runs, m]`` work tensor (one row of θ per run) reused between steps."""
+        theta = self._modules["value_network"]._parameters["theta"]
+        work = self.__dict__.get("_row_work")
+        shape = (theta.shape[0], theta.shape[-1])
+        if work is None or work.shape != shape or work.dtype != theta.dtype \
+                or work.device != theta.device:  # fmt: skip
+            work = self.__dict__["_row_work"] = theta.new_empty(shape)
         return work
 
     def out_of_bounds_share(self) -> Tensor:
