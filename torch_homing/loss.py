@@ -536,7 +536,7 @@ class TDConjLoss(LossModule):
         else:  # the same in place: rows a_t of θ's [runs·A, m] view, through a reused row buffer
             taken = rows * theta.shape[1] + action
             m = theta.shape[-1]
-            row = torch.index_select(trace.view(-1, m), 0, taken, out=self._row_scratch())
+            row = torch.index_select(trace.view(-1, m), 0, taken, out=self._scratch(rows_only=True))
             row.mul_(scale.unsqueeze(-1))
             if kind == "dutch":
                 row.add_(g_scale * u)
@@ -662,23 +662,16 @@ class TDConjLoss(LossModule):
         u_max = 1.0 if self.binary_inputs else u.abs().amax(-1)
         return bound + g_scale.squeeze(-1).abs() * u_max
 
-    def _scratch(self) -> Tensor:
-        """A trace-shaped work tensor reused between steps (not state: never saved or loaded)."""
+    def _scratch(self, rows_only: bool = False) -> Tensor:
+        """A work tensor reused between steps (not state: never saved or loaded): trace-shaped,
+        or ``[runs, m]`` (one row of θ per run) with ``rows_only``."""
         trace = self._buffers["trace"]
-        work = self.__dict__.get("_work")
-        if work is None or work.shape != trace.shape or work.dtype != trace.dtype \
+        shape = (trace.shape[0], self.value_network.theta.shape[-1]) if rows_only else trace.shape
+        key = "_row_work" if rows_only else "_work"
+        work = self.__dict__.get(key)
+        if work is None or work.shape != shape or work.dtype != trace.dtype \
                 or work.device != trace.device:  # fmt: skip
-            work = self.__dict__["_work"] = torch.empty_like(trace)
-        return work
-
-    def _row_scratch(self) -> Tensor:
-        """A ``[runs, m]`` work tensor (one row of θ per run) reused between steps."""
-        theta = self._modules["value_network"]._parameters["theta"]
-        work = self.__dict__.get("_row_work")
-        shape = (theta.shape[0], theta.shape[-1])
-        if work is None or work.shape != shape or work.dtype != theta.dtype \
-                or work.device != theta.device:  # fmt: skip
-            work = self.__dict__["_row_work"] = theta.new_empty(shape)
+            work = self.__dict__[key] = trace.new_empty(shape)
         return work
 
     def out_of_bounds_share(self) -> Tensor:
