@@ -11,7 +11,7 @@
    (outputs/param_study/acrobot_ext_<α₀>); repeats until no best α₀ is at an open edge.
 4. The final: every algorithm at its best α₀, 30 runs on fresh seeds (seed 1000), then its report.
 Every step is resume=auto: rerun this to continue; nothing finished is redone. Runs with this
-worktree's code (f076e75 since session 9; c59488c before, no job had run). Log: outputs/acrobot_chain.log.
+worktree's code: f076e75 since session 9 (c59488c before, no job had run), af13d3d from 23:35 UTC and 8bcfa6d from 01:24 UTC in session 12 (the same bits; outputs/commits_acrobot_study.log). Log: outputs/acrobot_chain.log.
 """
 
 import csv
