@@ -20,7 +20,11 @@ case $world in
       --versus "TD(0.9)" "TD(0.8)" --versus "TD(0.9)" "TD(0.95)"
       --versus td_conj_hs_accumulating "TD(0.5)" --versus td_conj_hs_dutch "TD(0.5) [dutch]"
       --versus td_conj_hs_paper_accumulating "TD(0.5)"
-      --versus td_conj_hs_paper_accumulating td_conj_hs_accumulating) ;;
+      --versus td_conj_hs_paper_accumulating td_conj_hs_accumulating
+      --versus td_conj_fr_accumulating "TD(0.5)" --versus "TD(0.9)" "TD(0.5)"
+      --versus "TD(0.9) [dutch]" "TD(0.5) [dutch]"
+      --versus td_conj_fr_paper_accumulating td_conj_fr_accumulating
+      --versus td_conj_pr_paper_accumulating td_conj_pr_accumulating) ;;
   *) echo "$0: unknown world '$world': choose homing or acrobot" >&2; exit 2 ;;
 esac
 jobs=${JOBS:-$jobs}

@@ -1,0 +1,289 @@
+hydra:
+  run:
+    dir: ${resume_run_dir:${resume},'outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}'}
+  sweep:
+    dir: /work/exp4/outputs/final/acrobot
+    subdir: ${algo.name}_${algo.trace}
+  launcher:
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: -1
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: auto
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
+  sweeper:
+    _target_: hydra._internal.core_plugins.basic_sweeper.BasicSweeper
+    max_batch_size: null
+    params:
+      +study_algo: sarsa_lambda_0,sarsa_lambda_0.4,sarsa_lambda_0.5,sarsa_lambda_0.8,sarsa_lambda_0.9,sarsa_lambda_0.95,td_conj_hs,td_conj_fr,td_conj_pr,td_conj_hs_paper,td_conj_fr_paper,td_conj_pr_paper
+      algo.trace: accumulating,dutch
+  help:
+    app_name: ${hydra.job.name}
+    header: '${hydra.help.app_name} is powered by Hydra.
+
+      '
+    footer: 'Powered by Hydra (https://hydra.cc)
+
+      Use --hydra-help to view Hydra specific help
+
+      '
+    template: '${hydra.help.header}
+
+      == Configuration groups ==
+
+      Compose your configuration from those groups (group=option)
+
+
+      $APP_CONFIG_GROUPS
+
+
+      == Config ==
+
+      Override anything in the config (foo.bar=value)
+
+
+      $CONFIG
+
+
+      ${hydra.help.footer}
+
+      '
+  hydra_help:
+    template: 'Hydra (${hydra.runtime.version})
+
+      See https://hydra.cc for more info.
+
+
+      == Flags ==
+
+      $FLAGS_HELP
+
+
+      == Configuration groups ==
+
+      Compose your configuration from those groups (For example, append hydra/job_logging=disabled
+      to command line)
+
+
+      $HYDRA_CONFIG_GROUPS
+
+
+      Use ''--cfg hydra'' to Show the Hydra config.
+
+      '
+    hydra_help: ???
+  hydra_logging:
+    version: 1
+    formatters:
+      simple:
+        format: '[%(asctime)s][HYDRA] %(message)s'
+    handlers:
+      console:
+        class: logging.StreamHandler
+        formatter: simple
+        stream: ext://sys.stdout
+    root:
+      level: INFO
+      handlers:
+      - console
+    loggers:
+      logging_example:
+        level: DEBUG
+    disable_existing_loggers: false
+  job_logging:
+    version: 1
+    formatters:
+      simple:
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+    handlers:
+      console:
+        class: logging.StreamHandler
+        formatter: simple
+        stream: ext://sys.stdout
+      file:
+        class: logging.FileHandler
+        formatter: simple
+        filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
+    root:
+      level: INFO
+      handlers:
+      - console
+      - file
+    disable_existing_loggers: false
+  env: {}
+  mode: MULTIRUN
+  searchpath: []
+  callbacks:
+    preflight:
+      _target_: torch_homing.trainers.launch.Preflight
+    final:
+      _target_: torch_homing.trainers.final.FinalCheck
+  output_subdir: ${resume_hydra_subdir:${resume},${hydra.runtime.output_dir}}
+  overrides:
+    hydra:
+    - hydra.sweep.dir=/work/exp4/outputs/final/acrobot
+    - hydra.mode=MULTIRUN
+    task:
+    - +experiment=final
+    - env=acrobot
+    - final.best=/work/exp4/outputs/param_study/acrobot/report/study_best.csv
+    - checkpoint_every=5
+    - resume=auto
+  job:
+    name: train
+    chdir: false
+    override_dirname: +experiment=final,checkpoint_every=5,env=acrobot,final.best=/work/exp4/outputs/param_study/acrobot/report/study_best.csv,resume=auto
+    id: ???
+    num: ???
+    config_name: config
+    env_set: {}
+    env_copy: []
+    config:
+      override_dirname:
+        kv_sep: '='
+        item_sep: ','
+        exclude_keys: []
+  runtime:
+    version: 1.3.8
+    version_base: '1.3'
+    cwd: /work/exp4
+    config_sources:
+    - path: hydra.conf
+      schema: pkg
+      provider: hydra
+    - path: torch_homing.conf
+      schema: pkg
+      provider: main
+    - path: ''
+      schema: structured
+      provider: schema
+    output_dir: ???
+    choices:
+      experiment: final
+      preset: default
+      env: acrobot
+      tuning: none
+      logger: csv
+      algo: td_conj_hs
+      hydra/env: default
+      hydra/callbacks: null
+      hydra/job_logging: default
+      hydra/hydra_logging: default
+      hydra/hydra_help: default
+      hydra/help: default
+      hydra/sweeper: basic
+      hydra/launcher: joblib
+      hydra/output: default
+  verbose: false
+algo:
+  name: td_conj_hs
+  form: hs
+  lam: 0.0
+  bounds: clip
+  xi: 0.01
+  trace: accumulating
+  reading: gradient
+  lambda_from: null
+  update_rows: null
+env:
+  name: acrobot
+  id: torch_homing/Acrobot-v1
+  homing: false
+  features_key: observation
+  features:
+    kind: tile_coding
+    n_tilings: 16
+    tiles:
+    - 2
+    - 2
+    - 2
+    - 2
+    - 3
+    - 3
+    centers:
+    - 5
+    sigma: null
+    low: null
+    high: null
+    sparse: true
+  kwargs:
+    max_episode_steps: ${final.domains.${env.name}.max_episode_steps}
+  eval_kwargs: {}
+logger:
+  name: csv
+  backend: csv
+  csv: true
+  project: torch-homing
+  offline: false
+  tracking_uri: null
+  sample_episodes:
+  - 1
+  - -2
+  - -1
+  sample_runs: []
+  plots: false
+eval:
+  episodes: ${final.domains.${env.name}.eval_episodes}
+  epsilon: null
+  random_starts: true
+  theta: per_run
+  best_window: 50
+  success_steps:
+  - 175
+  - 185
+  kidnap_step: 60
+study:
+  alphas: []
+  seeds_per_alpha: 1
+  divergence_bound: 1000000000000.0
+  domains: {}
+final:
+  best: /work/exp4/outputs/param_study/acrobot/report/study_best.csv
+  domains:
+    mountaincar:
+      runs: 30
+      episodes: 50
+      max_episode_steps: 1000
+      vector: native
+      eval_episodes: 0
+    acrobot:
+      runs: 30
+      episodes: 50
+      max_episode_steps: 500
+      vector: native
+      eval_episodes: 0
+    khepera_homing:
+      runs: 10
+      episodes: 500
+      max_episode_steps: 1000
+      vector: sync
+      eval_episodes: 100
+episodes: ${final.domains.${env.name}.episodes}
+runs: ${final.domains.${env.name}.runs}
+seed: 1000
+device: cpu
+dtype: float32
+alpha0: ${final_alpha0:${final.best},${algo}}
+n0: 0.75
+epsilon0: 0.0
+n0_epsilon: 0.5
+tau: 1.0
+gamma: 1.0
+gibbs_weight: 0.0
+bias: false
+feature_centering: false
+centering_bias: rms
+vector: ${final.domains.${env.name}.vector}
+vector_workers: 0
+pipeline: true
+torch_threads: 1
+checkpoint_every: 5
+resume: auto
+stop_after_episodes: null
+progress: false
