@@ -329,3 +329,28 @@ def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(
 
     assert numbers("rare") == numbers("always")
     assert torch.equal(theta(tmp_path / "rare"), theta(tmp_path / "always"))
+
+
+def test_the_study_report_orders_td_lambda_by_lambda(tmp_path):
+    """Folder names sort sarsa_lambda_0.95 before sarsa_lambda_0.9; the report's rows and legend
+    go by λ, as the final's report does."""
+    from omegaconf import OmegaConf
+
+    from torch_homing.trainers.study_report import write_study_report
+
+    for lam in (0.95, 0.9, 0.0):
+        job = tmp_path / "sweep" / f"sarsa_lambda_{lam}_dutch"
+        (job / ".hydra").mkdir(parents=True)
+        cfg = {
+            "runs": 2, "episodes": 1, "seed": 0, "eval": {"episodes": 0},
+            "algo": {"name": "sarsa_lambda", "form": "fixed", "lam": lam, "trace": "dutch"},
+            "study": {"alphas": [0.1, 0.2], "seeds_per_alpha": 1},
+        }  # fmt: skip
+        OmegaConf.save(OmegaConf.create(cfg), job / ".hydra" / "config.yaml")
+        with open(job / "episodes.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["run", "episode", "return", "steps", "success", "alpha0"])
+            w.writerows([[0, 1, -100, 100, 1, 0.1], [1, 1, -200, 200, 1, 0.2]])
+    write_study_report([tmp_path / "sweep"], tmp_path / "report")
+    with open(tmp_path / "report" / "study_best.csv") as f:
+        assert [r["algorithm"] for r in csv.DictReader(f)] == ["TD(0)", "TD(0.9)", "TD(0.95)"]

@@ -279,6 +279,8 @@ def write_study_report(
     """Draw ``study.png`` and write the tables; returns the path of ``study_best.md``."""
     runs = [load_run(p) for p in expand_run_dirs(paths)]
     out = Path(out) if out else runs[0].path.parent / "report"
+    # TD(λ) by λ, then the conj forms, as the final's report: folder names sort TD(0.95) first
+    runs.sort(key=lambda r: r.sort_key)
     out.mkdir(parents=True, exist_ok=True)
     points = study_points(runs, first_n, confidence)
     n_label = str(first_n) if first_n else "/".join(sorted({str(r.cfg.episodes) for r in runs}))
