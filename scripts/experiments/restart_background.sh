@@ -7,6 +7,12 @@
 # 3. Acrobot's chain (/work/exp4/acrobot_chain.py): study, grid edges and final, once the homing
 #    final no longer fills both cores
 # 4. pause_for_ci.sh: pauses all of them while a test run (.ci/run, pytest) is alive
+done_in() { grep -l '"status": "finished"' "$1"/*/results.json 2>/dev/null | wc -l; }
+if [ "$(done_in /work/exp3/outputs/final/khepera_homing)" -ge 10 ] &&
+   [ "$(done_in /work/exp4/outputs/final/acrobot)" -ge 24 ]; then
+  echo "issue 13's runs are complete (homing final 10 of 10, Acrobot final 24 of 24): nothing to start"
+  exit 0
+fi
 if ! pgrep -f pause_for_ci.sh > /dev/null; then  # (it resumes whatever a dead one left paused)
   (cd / && setsid nohup /work/wt/notes/pause_for_ci.sh > /dev/null 2>&1 &)
   echo "started: pause_for_ci.sh"
