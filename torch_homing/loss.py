@@ -534,8 +534,8 @@ class TDConjLoss(LossModule):
                 row = row + g_scale * u
             step.update = torch.zeros_like(theta).index_put_((rows, action), row)
         else:  # the same in place: rows a_t of θ's [runs·A, m] view, through a reused row buffer
-            taken = rows * theta.shape[1] + action
-            m = theta.shape[-1]
+            actions, m = theta.shape[1:]
+            taken = rows * actions + action
             row = torch.index_select(trace.view(-1, m), 0, taken, out=self._scratch(rows_only=True))
             row.mul_(scale.unsqueeze(-1))
             if kind == "dutch":

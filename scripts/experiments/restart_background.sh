@@ -26,7 +26,7 @@ cd /work/exp2 && setsid nohup flock outputs/extend.lock .venv/bin/python extend_
   >> outputs/extend_edges.out 2>&1 &
 sleep 5  # the lock is taken before the final's hs [paper] job asks for it
 final=/work/exp3/outputs/final/khepera_homing
-if [ "$(grep -l '"status": "finished"' $final/*/results.json 2>/dev/null | wc -l)" -lt 10 ]; then
+if [ "$(done_in $final)" -lt 10 ]; then
   cd /work/exp3 && setsid nohup ./run_homing_final.sh > /dev/null 2>&1 &
   sleep 2
 else
