@@ -136,11 +136,13 @@ def test_divergence_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path, c
         train(config(*MC, f"resume={tmp_path}"), tmp_path)
     assert (tmp_path / "checkpoint.pt").read_bytes() == before
     assert f"The last good checkpoint, {tmp_path / 'checkpoint.pt'}, is kept" in caplog.text
-    assert "smaller alpha0 than 0.0625, e.g. alpha0=0.00625" in caplog.text
+    # α₀ = 0.0625 was below ½/‖u‖² (8 tilings: ‖u‖² = 8), so the suggestion halves it
+    assert "smaller alpha0 than 0.0625, e.g. alpha0=0.031" in caplog.text
     caplog.clear()
     with pytest.raises(DivergenceError):  # diverges before its first checkpoint
         train(config(*MC, "alpha0=1e30", "checkpoint_every=0"), tmp_path / "fresh")
     assert "No checkpoint was written before (checkpoint_every=0)" in caplog.text
+    assert "e.g. alpha0=0.062 " in caplog.text  # ½/‖u‖², not 1e29
     assert "last good checkpoint" not in caplog.text
 
 

@@ -1,6 +1,12 @@
 """Checkpoints that lose nothing: written atomically, read safely, checked before use, and
 holding every env's simulation state (:func:`get_states`), so a resumed run goes on exactly.
 
+A checkpoint proves its integrity: it is torch's own zip file (``torch.load`` reads it as
+ever) with one more record, the SHA-256 of every other record (:data:`DIGEST_RECORD`), checked
+with each record's CRC-32 on load; a changed byte is a :class:`CheckpointError` naming the
+file and the previous checkpoint (``checkpoint.previous.pt``, kept by each save) if that one
+verifies.
+
 A resumed run must compute what the saved one would have: its fingerprint is the whole resolved
 config, less :data:`RESUMABLE` — the keys that say where and how a run executes or reports,
 never what it computes.
@@ -8,8 +14,10 @@ never what it computes.
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
-import tempfile
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,6 +30,8 @@ if TYPE_CHECKING:
 
 FORMAT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pt"
+PREVIOUS_NAME = "checkpoint.previous.pt"  # the one before, kept by each save
+DIGEST_RECORD = ".data/torch_homing_sha256"  # inside torch's archive folder of the zip
 # May differ on resume (a key here covers its sub-keys). device is here because resuming a GPU
 # run on a CPU node (or back) is a real need; the numbers then differ by rounding only.
 RESUMABLE = (
@@ -35,25 +45,58 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be used: missing, corrupt, or from another configuration."""
 
 
+def _records_digest(archive: zipfile.ZipFile) -> tuple[str | None, str]:
+    """The digest record's text (None: none) and the SHA-256 of every other record, read
+    through ``zipfile`` (which checks each record's CRC-32: ``zipfile.BadZipFile`` if one
+    differs)."""
+    saved, digest = None, hashlib.sha256()
+    for info in archive.infolist():
+        data = archive.read(info)
+        if info.filename.endswith("/" + DIGEST_RECORD):
+            saved = data.decode("ascii", "replace").strip()
+            continue
+        digest.update(f"{info.filename}\0{len(data)}\0".encode())
+        digest.update(data)
+    return saved, digest.hexdigest()
+
+
+def serialize(payload: dict[str, Any]) -> bytes:
+    """``torch.save(payload)`` with the SHA-256 of its records added as :data:`DIGEST_RECORD`."""
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    with zipfile.ZipFile(buffer, "a") as archive:
+        prefix = archive.infolist()[0].filename.split("/", 1)[0]
+        archive.writestr(f"{prefix}/{DIGEST_RECORD}", _records_digest(archive)[1])
+    return buffer.getvalue()
+
+
 def save_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
     """Write ``payload`` to ``path`` atomically: a crash mid-write leaves the old file intact.
 
-    The file is written next to its destination, flushed to disk, then renamed over it.
+    The file is written next to its destination, flushed to disk, then renamed over it; the
+    checkpoint it replaces stays as :data:`PREVIOUS_NAME`.
+
+    Raises:
+        RunIOError: the disk is full, the folder is read-only, ... (the path named).
     """
+    from torch_homing.trainers.atomic import named, write_atomic
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"format_version": FORMAT_VERSION, **payload}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise named(err, path.parent) from err
+    data = serialize({"format_version": FORMAT_VERSION, **payload})
+    if _verifies(path):  # keep the one it replaces (a hard link: no copy, and atomic)
+        previous = path.with_name(PREVIOUS_NAME)
+        link = previous.with_name(f".{PREVIOUS_NAME}.link.tmp")
+        try:
+            link.unlink(missing_ok=True)
+            os.link(path, link)
+            os.replace(link, previous)
+        except OSError:  # a file system without hard links: no previous copy
+            link.unlink(missing_ok=True)
+    return write_atomic(path, data)
 
 
 def resolve_checkpoint(path: str | Path) -> Path:
@@ -156,6 +199,46 @@ def check_fingerprint(
     )
 
 
+def verify(path: str | Path) -> None:
+    """A :class:`CheckpointError` unless every record of the checkpoint at ``path`` has its
+    CRC-32 and their SHA-256 is the one saved with them (a file written before checkpoints
+    held a digest is checked by its CRCs only). A file that is not a zip (cut short, foreign)
+    is left to ``torch.load``'s own error."""
+    path = resolve_checkpoint(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            saved, digest = _records_digest(archive)
+    except zipfile.BadZipFile as err:
+        if "not a zip file" in str(err):
+            return  # cut short or foreign: torch.load says so
+        why = f"a record fails its check ({err})"
+    except (OSError, EOFError, ValueError) as err:
+        why = f"its records cannot be read ({type(err).__name__}: {err})"
+    else:
+        if saved is None or saved == digest:
+            return
+        why = f"its SHA-256 is {digest[:16]}…, not the {saved[:16]}… it was saved with"
+    raise CheckpointError(f"checkpoint {path} is damaged: {why}; a byte changed after it was "
+                          f"written. {_last_good(path)}")  # fmt: skip
+
+
+def _verifies(path: Path) -> bool:
+    try:
+        verify(path)
+    except CheckpointError:
+        return False
+    return True
+
+
+def _last_good(path: Path) -> str:
+    """Which copy to resume from instead of a damaged ``path``."""
+    previous = path.with_name(PREVIOUS_NAME)
+    if previous != path and _verifies(previous):
+        return (f"The previous checkpoint, {previous}, verifies: resume={previous} goes on "
+                    "from there (the episodes after it are played again)")  # fmt: skip
+    return "No good copy is kept: start afresh without resume= (or restore the file)"
+
+
 def load_checkpoint(
     path: str | Path,
     fingerprint: Mapping[str, Any] | None = None,
@@ -170,6 +253,7 @@ def load_checkpoint(
         defaults: the schema defaults, for keys the saved run did not have yet.
     """
     path = resolve_checkpoint(path)
+    verify(path)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for truncated or foreign files

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import functools
 import json
+import signal
 import sys
+import threading
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
@@ -33,12 +35,63 @@ from torch_homing.trainers.checkpoint import (
 
 class ExitCode(IntEnum):
     """``homing-train``'s exit status (one run; a ``-m`` sweep exits 0 and records each job's
-    status in its ``results.json``). Hydra itself exits 1 on a misspelt key or group option."""
+    status in its ``results.json``). Hydra itself exits 1 on a misspelt key or group option,
+    and so does an unexpected error (a bug: its traceback is printed)."""
 
     FINISHED = 0
-    BAD_INPUT = 2  # a value out of range, a resume that does not match, no checkpoint there
-    INTERRUPTED = 3  # SIGINT/SIGTERM or stop_after_episodes: resume=<folder> continues it
+    # a value out of range, a resume that does not match, no checkpoint there, a damaged
+    # checkpoint, a run folder another process writes, a sweep with a bad job
+    BAD_INPUT = 2
+    # SIGINT/SIGTERM (in training, evaluation or while writing) or stop_after_episodes:
+    # resume=<folder> continues it
+    INTERRUPTED = 3
     DIVERGED = 4  # θ became non-finite; results.json says so and resume=auto will not rerun it
+    IO_ERROR = 5  # the disk is full, a folder is read-only or not a folder: the path is named
+
+
+class Interrupted(Exception):
+    """SIGINT/SIGTERM outside the training loop (the evaluation, the writing of the results)."""
+
+
+class StopSignals:
+    """SIGINT and SIGTERM over a whole run, so that every signal ends it with a named exit.
+
+    In the training loop (:attr:`deferred`) a signal is only recorded: the loop checkpoints at
+    its next step. Elsewhere the first one raises :class:`Interrupted`. Once a stop is under
+    way, a second signal is reported and otherwise ignored, so the stop finishes its work.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self.deferred = False
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, _frame) -> None:
+        name = signal.Signals(signum).name
+        if self.received is not None:
+            print(f"{name}: already stopping after {self.received}; please wait",
+                  file=sys.stderr)  # fmt: skip
+            return
+        self.received = name
+        if not self.deferred:
+            raise Interrupted(name)
+
+    def __enter__(self) -> StopSignals:
+        self.received, self.deferred = None, False
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
+
+
+#: the signals of the run in progress (signals are the process's, so there is one)
+STOP = StopSignals()
 
 
 def source_commit() -> str:

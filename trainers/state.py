@@ -8,6 +8,7 @@ through :mod:`~torch_homing.trainers.checkpoint`.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +18,7 @@ import numpy as np
 import torch
 from gymnasium.vector import VectorEnv
 
-from torch_homing.loss import TDConjLoss
+from torch_homing.loss import DivergenceError, TDConjLoss
 from torch_homing.policy import GibbsEpsilonGreedy
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers.checkpoint import (
@@ -27,6 +28,7 @@ from torch_homing.trainers.checkpoint import (
     set_states,
 )
 from torch_homing.trainers.metrics import EpisodeAccumulator
+from torch_homing.trainers.study import theta_extent
 
 # the checkpoint's entries, in the order written (plus checkpoint.py's format_version)
 KEYS = (
@@ -51,6 +53,7 @@ class TrainState:
         samples: the sample episodes being recorded (``"run:episode"`` → rows).
         rows: every finished episode's row (the logger appends to it).
         started: this session's ``time.perf_counter()`` at the start of the loop.
+        divergence_bound: ``study.divergence_bound``; no checkpoint holds a θ past it.
     """
 
     q: LinearQNetwork
@@ -70,6 +73,7 @@ class TrainState:
     samples: dict[str, list[dict[str, float]]] = field(default_factory=dict)
     rows: list[dict[str, Any]] = field(default_factory=list)
     started: float = field(default_factory=time.perf_counter)
+    divergence_bound: float = math.inf
 
     def running(self, episodes: int) -> bool:
         """Whether any run has episodes left to play."""
@@ -79,8 +83,23 @@ class TrainState:
         """Seconds of training over every session, at ``now`` (``time.perf_counter()``)."""
         return self.wall_before + now - self.started
 
+    def check_bounded(self) -> None:
+        """A :class:`~torch_homing.loss.DivergenceError` naming the runs whose max|θ| is past
+        :attr:`divergence_bound` (or not finite): such a θ is never checkpointed, so the
+        checkpoint kept after a divergence is one that was still bounded."""
+        extent = theta_extent(self.q.theta).double().cpu().numpy()
+        gone = ~(extent <= self.divergence_bound)  # NaN too
+        if gone.any():
+            raise DivergenceError(
+                f"max|θ| of runs {np.flatnonzero(gone).tolist()} is "
+                f"{', '.join(f'{x:.3g}' for x in extent[gone])}, past study.divergence_bound="
+                f"{self.divergence_bound:g}: θ has diverged"
+            )
+
     def save(self, path: str | Path) -> Path:
-        """Write the whole state to ``path`` atomically (:data:`KEYS`)."""
+        """Write the whole state to ``path`` atomically (:data:`KEYS`), once
+        :meth:`check_bounded` found θ bounded."""
+        self.check_bounded()
         now = time.perf_counter()
         return save_checkpoint(path, {
             "fingerprint": self.fingerprint, "config": self.config,

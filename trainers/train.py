@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 import logging
 import math
-import signal
 import sys
 import time
 from pathlib import Path
@@ -39,7 +38,9 @@ from torch_homing.trainers.checkpoint import (
     resume_folder,
 )
 from torch_homing.trainers.evaluate import evaluate
+from torch_homing.trainers.atomic import remove_stale_temps
 from torch_homing.trainers.launch import (
+    STOP,
     ExitCode,
     finished_status,
     register_resolvers,
@@ -47,6 +48,7 @@ from torch_homing.trainers.launch import (
     source_commit,
 )
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger, append_samples
+from torch_homing.trainers.runlock import RunLock
 from torch_homing.trainers.state import TrainState
 from torch_homing.trainers.summary import print_summary
 
@@ -92,6 +94,21 @@ def _flush_denormal(fn):
     return wrapper
 
 
+def _one_writer(fn):
+    """Run ``fn(cfg, run_dir)`` holding ``run_dir``'s lock (:mod:`.runlock`: a second writer is
+    refused) and the run's signal handlers (:data:`~.launch.STOP`), after clearing the temp
+    files a killed writer left there."""
+
+    @functools.wraps(fn)
+    def wrapper(cfg, run_dir, *args, **kwargs):
+        with RunLock(run_dir), STOP:
+            remove_stale_temps(run_dir)
+            return fn(cfg, run_dir, *args, **kwargs)
+
+    return wrapper
+
+
+@_one_writer
 @_flush_denormal
 def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Train ``cfg.runs`` agents for ``cfg.episodes`` episodes each, evaluate, return results."""
@@ -128,8 +145,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         envs.close()
         raise
     path = run_dir / CHECKPOINT_NAME
-    if status == "finished":
-        state.save(path)
     results = _results(cfg, state, status, path, agent.q.theta)
 
     # -- after learning: evaluation, plots, the logger's summary -----------------------------
@@ -159,6 +174,7 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
         features=agent.features(vector.observation(obs, cfg.env.features_key)),
         completed=np.zeros(runs, dtype=np.int64),  # episodes finished, per run
         diverged_at=np.zeros(runs, dtype=np.int64),  # a study's run stopped in this episode
+        divergence_bound=cfg.study.divergence_bound,  # no checkpoint holds a θ past it
     )  # fmt: skip
     if resume:
         state.load(resume, schema_defaults())
@@ -199,28 +215,35 @@ class Loop:
         self._infinity = torch.tensor(math.inf, dtype=agent.dtype, device=agent.device)
         self.u = agent.net_input(state.features)  # Q's input for s: φ (centred), bias input
         self.values: EpisodeValues | None = None  # None: an episode ended, look them up again
-        self.signal: str | None = None
+
+    @property
+    def signal(self) -> str | None:
+        """The signal that asked the run to stop (None: none yet)."""
+        return STOP.received
 
     def run(self) -> str:
         """Step until every run has played its episodes (``finished``) or a signal or
-        ``stop_after_episodes`` stops it (``interrupted``, the state saved)."""
-        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        ``stop_after_episodes`` stops it (``interrupted``, the state saved); the state of a
+        finished run is saved too. A signal here is recorded (:data:`~.launch.STOP`) and
+        acted on after the step it came in."""
+        STOP.deferred = True
         try:
-            while self.state.running(self.episodes):
-                self.step()
-                self.checkpoint_or_stop()
-        except TrainingStopped as why:
-            path = self.state.save(self.run_dir / CHECKPOINT_NAME)
-            log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path,
-                        self.run_dir)  # fmt: skip
-            return "interrupted"
+            try:
+                while self.state.running(self.episodes):
+                    self.step()
+                    self.checkpoint_or_stop()
+            except TrainingStopped as why:
+                path = self.state.save(self.run_dir / CHECKPOINT_NAME)
+                log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path,
+                            self.run_dir)  # fmt: skip
+                return "interrupted"
+            self.state.save(self.run_dir / CHECKPOINT_NAME)
         except DivergenceError as err:
-            advice = _divergence_advice(self.cfg, self.run_dir, self.state.completed)
+            advice = _divergence_advice(self.cfg, self.run_dir, self.state.completed, self.u)
             log.error("DivergenceError: %s. %s", err, advice)
             raise
         finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
+            STOP.deferred = False  # a first signal from here on raises launch.Interrupted
             self.progress.close()
         return "finished"
 
@@ -353,9 +376,6 @@ class Loop:
         if stop_after is not None and s.completed.min() >= stop_after:
             raise TrainingStopped(f"stop_after_episodes={stop_after}")
 
-    def _on_signal(self, signum, _frame) -> None:
-        self.signal = signal.Signals(signum).name
-
 
 def _resume_source(resume: str | None, run_dir: Path) -> str | Path | None:
     """The checkpoint ``resume=`` names: ``auto`` is the run's own folder where it holds one."""
@@ -387,7 +407,18 @@ def _other_folder(resume: str, run_dir: Path) -> bool:
     return folder is not None and folder.resolve() != run_dir.resolve()
 
 
-def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray) -> str:
+def suggested_alpha0(alpha0: float, u: torch.Tensor | None) -> float:
+    """A smaller α₀ to try after a divergence: the normalised step α₀·‖u‖² (u: Q's input,
+    largest over the runs' current states) is what overshoots the TD target once it passes 1,
+    so the suggestion is ½/max‖u‖² where α₀ was above that, else α₀/2; two significant digits."""
+    norm2 = math.nan if u is None else float(u.detach().double().square().sum(-1).max())
+    target = 0.5 / norm2 if math.isfinite(norm2) and norm2 > 0 else math.inf
+    alpha = min(alpha0 / 2, target)
+    return float(f"{alpha:.2g}")
+
+
+def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray,
+                       u: torch.Tensor | None = None) -> str:  # fmt: skip
     """What a diverged run left behind, and what to do next."""
     path = run_dir / CHECKPOINT_NAME
     kept = (
@@ -399,7 +430,8 @@ def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray) ->
     )
     return (
         f"{kept}. Start a new run (without resume=) with a smaller alpha0 than "
-        f"{cfg.alpha0:g}, e.g. alpha0={cfg.alpha0 / 10:g}, or check the rewards' scale"
+        f"{cfg.alpha0:g}, e.g. alpha0={suggested_alpha0(cfg.alpha0, u):g} (the rule: "
+        "docs/runs.md, Divergence), or check the rewards' scale"
     )
 
 
