@@ -230,6 +230,24 @@ class TrainConfig:
     progress: bool = True
 
 
+#: env arguments that are sizes (pixels, bins, views, physics steps): whole numbers ≥ 1, checked
+#: here since a 0 fails only deep in the renderer (with a misleading EGL message)
+ENV_SIZES = ("camera_width", "camera_height", "render_width", "render_height", "bin_size",
+             "n_views", "frame_skip")  # fmt: skip
+
+
+def _env_size_problems(cfg: Any) -> list[str]:
+    problems = []
+    for group in ("kwargs", "eval_kwargs"):
+        given = OmegaConf.select(cfg, f"env.{group}") if isinstance(cfg, DictConfig) else None
+        for name in ENV_SIZES:
+            value = (given or {}).get(name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                      or value < 1):  # fmt: skip
+                problems.append(f"env.{group}.{name}={value!r}: must be a whole number >= 1")
+    return problems
+
+
 def validate(cfg: DictConfig | TrainConfig) -> None:
     """Check every choice and range of the schema (and ``device``) in one pass.
 
@@ -251,6 +269,7 @@ def validate(cfg: DictConfig | TrainConfig) -> None:
             f"tile_coding, got {features.get('kind')}) without centring (feature_centering="
             f"false, got {centering}); set env.features.sparse=false"
         )
+    problems += _env_size_problems(cfg)
     if problems:
         raise ConfigError("bad config: " + "; ".join(problems))
 

@@ -9,9 +9,12 @@ the new one, never half of one. A writer killed mid-write leaves only such a tem
 
 from __future__ import annotations
 
+import csv
 import errno
+import io
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 TEMP_SUFFIX = ".tmp"
@@ -84,7 +87,18 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
     return path
 
 
-def remove_stale_temps(folder: str | Path, subfolders: tuple[str, ...] = ("samples",)) -> list[Path]:
+def write_csv_atomic(path: str | Path, columns: Sequence[str], rows: Iterable[dict]) -> Path:
+    """A CSV table (a header of ``columns``, then ``rows``; other keys left out), atomically."""
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=list(columns), extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    return write_atomic(path, text.getvalue())
+
+
+def remove_stale_temps(
+    folder: str | Path, subfolders: tuple[str, ...] = ("samples",)
+) -> list[Path]:
     """Delete the temp files a killed writer left in ``folder`` (and its ``subfolders``).
 
     Call it only while holding the folder's lock (:mod:`.runlock`): a live writer's temp file

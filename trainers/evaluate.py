@@ -10,7 +10,6 @@ random free pose at step ``eval.kidnap_step``; an episode that is home by then i
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +26,7 @@ from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import vector
 from torch_homing.trainers.adapters import EnvAdapter, EvalMeasures
+from torch_homing.trainers.atomic import write_atomic, write_csv_atomic
 
 
 def check_theta(theta: str) -> None:
@@ -202,8 +202,5 @@ def evaluate(
 
 
 def _write(run_dir: Path, results: dict[str, Any], rows: list[dict[str, Any]]) -> None:
-    (run_dir / "eval.json").write_text(json.dumps(results, indent=2))
-    with open(run_dir / "eval_episodes.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_atomic(run_dir / "eval.json", json.dumps(results, indent=2))
+    write_csv_atomic(run_dir / "eval_episodes.csv", list(rows[0]), rows)

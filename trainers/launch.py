@@ -10,8 +10,11 @@ folder, so a rejected command leaves no trace.
 
 from __future__ import annotations
 
+import errno
 import functools
+import importlib.util
 import json
+import os
 import signal
 import sys
 import threading
@@ -20,9 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from torch_homing.config import ConfigError, TrainConfig, validate
+from torch_homing.trainers.atomic import RunIOError
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
@@ -31,6 +35,7 @@ from torch_homing.trainers.checkpoint import (
     load_checkpoint,
     resume_folder,
 )
+from torch_homing.trainers.runlock import FolderBusy, check_free
 
 
 class ExitCode(IntEnum):
@@ -59,6 +64,7 @@ class StopSignals:
     In the training loop (:attr:`deferred`) a signal is only recorded: the loop checkpoints at
     its next step. Elsewhere the first one raises :class:`Interrupted`. Once a stop is under
     way, a second signal is reported and otherwise ignored, so the stop finishes its work.
+    Re-entrant: the outermost ``with`` installs the handlers and puts the old ones back.
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -67,6 +73,7 @@ class StopSignals:
         self.received: str | None = None
         self.deferred = False
         self._previous: dict[int, Any] = {}
+        self._depth = 0
 
     def _handle(self, signum: int, _frame) -> None:
         name = signal.Signals(signum).name
@@ -79,15 +86,19 @@ class StopSignals:
             raise Interrupted(name)
 
     def __enter__(self) -> StopSignals:
-        self.received, self.deferred = None, False
-        if threading.current_thread() is threading.main_thread():
-            self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        if self._depth == 0:
+            self.received, self.deferred = None, False
+            if threading.current_thread() is threading.main_thread():
+                self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        self._depth += 1
         return self
 
     def __exit__(self, *exc) -> None:
-        for s, handler in self._previous.items():
-            signal.signal(s, handler)
-        self._previous = {}
+        self._depth -= 1
+        if self._depth == 0:
+            for s, handler in self._previous.items():
+                signal.signal(s, handler)
+            self._previous = {}
 
 
 #: the signals of the run in progress (signals are the process's, so there is one)
@@ -110,10 +121,27 @@ def source_commit() -> str:
     return commit + ("-dirty" if dirty else "")
 
 
+def read_results(run_dir: Path) -> dict[str, Any]:
+    """The folder's ``results.json`` ({} if none); a :class:`CheckpointError` naming the file
+    where it is cut or damaged."""
+    path = Path(run_dir) / "results.json"
+    if not path.is_file():
+        return {}
+    try:
+        results = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as err:
+        raise CheckpointError(
+            f"{path} is cut or damaged ({err}): it records how the run ended; delete it to "
+            "resume from the checkpoint (resume=auto then continues the run)"
+        ) from None
+    if not isinstance(results, dict):
+        raise CheckpointError(f"{path} holds no record of a run: delete it to resume")
+    return results
+
+
 def finished_status(run_dir: Path) -> str | None:
     """``finished`` or ``diverged`` if the folder's run has ended for good, else None."""
-    path = Path(run_dir) / "results.json"
-    status = json.loads(path.read_text()).get("status") if path.is_file() else None
+    status = read_results(run_dir).get("status")
     return status if status in ("finished", "diverged") else None
 
 
@@ -153,25 +181,84 @@ def register_resolvers() -> None:
             OmegaConf.register_new_resolver(name, fn)
 
 
-def check_before_run(config: DictConfig) -> None:
-    """Every check that needs no env: ranges and choices, and a resume's checkpoint and settings.
+def check_machine(config: DictConfig) -> None:
+    """What the config asks of this machine and its packages, before any folder exists: the
+    env id and its arguments' names, a CUDA GPU, the logger's package.
 
     Raises:
-        ConfigError: a value out of its range or choices, or a final comparison's α₀ not in
-            its study's table.
-        CheckpointError: no checkpoint where ``resume`` points, or one saved with other settings.
+        ConfigError: naming each problem and its fix.
+    """
+    from torch_homing.trainers import vector
+
+    problems = []
+    device = str(config.device)
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            problems.append(f"device={device}: no CUDA GPU is visible: use device=cpu")
+    backend = str(config.logger.backend)
+    if backend in ("wandb", "mlflow") and importlib.util.find_spec(backend) is None:
+        problems.append(f"logger={backend} needs the {backend} package: pip install "
+                        f"'torch-homing[{backend}]', or choose logger=tensorboard")  # fmt: skip
+    try:
+        vector.check_env(config.env, str(config.vector))
+    except ValueError as err:
+        problems.append(str(err))
+    if problems:
+        raise ConfigError("bad config: " + "; ".join(problems))
+
+
+def check_writable(folder: str | Path) -> None:
+    """A :class:`~.atomic.RunIOError` where ``folder`` cannot be made or written (a part of its
+    path is a file, a folder without write permission, a read-only file system), before Hydra
+    tries to make it."""
+    existing = Path(folder).absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        code = errno.ENOTDIR
+    elif not os.access(existing, os.W_OK | os.X_OK):
+        code = errno.EACCES
+    elif os.statvfs(existing).f_flag & os.ST_RDONLY:
+        code = errno.EROFS
+    else:
+        return
+    raise RunIOError(code, os.strerror(code), str(existing))
+
+
+def check_before_run(config: DictConfig, run_dir: str | Path | None = None) -> None:
+    """Every check before anything is written: ranges and choices, what the machine must
+    offer, the run folder (writable, and no other process writing it), and a resume's
+    checkpoint and settings.
+
+    Args:
+        run_dir: the job's folder (None: ``hydra.run.dir``).
+
+    Raises:
+        ConfigError: a value out of its range or choices, a final comparison's α₀ not in its
+            study's table, an env id or argument the env does not take, no GPU, no package.
+        CheckpointError: no checkpoint where ``resume`` points, one saved with other settings,
+            or a damaged one.
+        FolderBusy: another process writes the run folder.
+        RunIOError: the run folder cannot be written.
     """
     from torch_homing.trainers.final import check_final
 
     check_final(config)  # a final comparison's α₀ from its study's table (before validate reads it)
     validate(config)
+    check_machine(config)
     task_keys = [k for k in config if k != "hydra"]
     task = OmegaConf.to_container(OmegaConf.masked_copy(config, task_keys), resolve=True)
+    run_dir = Path(str(OmegaConf.select(config, "hydra.run.dir") if run_dir is None else run_dir))
+    check_writable(run_dir)
     resume = task.get("resume")
+    if resume is not None and resume != "auto":
+        run_dir = resume_folder(resume) or run_dir
+    check_free(run_dir)
     if resume is None:
         return
     if resume == "auto":
-        run_dir = Path(str(OmegaConf.select(config, "hydra.run.dir")))
         if not (run_dir / CHECKPOINT_NAME).is_file() or finished_status(run_dir):
             return  # a fresh start, or nothing to do
         resume = run_dir
@@ -179,13 +266,79 @@ def check_before_run(config: DictConfig) -> None:
     check_fingerprint(resume, payload, config_fingerprint(task), schema_defaults())
 
 
+class SweepError(ValueError):
+    """A ``-m`` sweep with a job that would be refused: no job starts."""
+
+
+def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
+    """Each job's overrides, as Hydra's basic sweeper expands the command line and
+    ``hydra.sweeper.params`` (None: another sweeper, which expands them its own way)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    if OmegaConf.select(config, "hydra.sweeper._target_") != (
+        f"{BasicSweeper.__module__}.{BasicSweeper.__name__}"
+    ):
+        return None
+    params = OmegaConf.select(config, "hydra.sweeper.params") or {}
+    arguments = [f"{k}={v}" for k, v in params.items()]
+    arguments += OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
+    overrides = OverridesParser.create().parse_overrides(arguments)
+    return [job for batch in BasicSweeper.split_arguments(overrides, None) for job in batch]
+
+
+def check_sweep(config: DictConfig) -> int:
+    """Compose every job of a ``-m`` sweep as its launcher will and run
+    :func:`check_before_run` on each, before the first starts; the number of jobs checked.
+
+    Raises:
+        SweepError: naming each refused job's overrides and why (no job has started).
+        RunIOError: the sweep folder cannot be written.
+    """
+    from hydra.core.global_hydra import GlobalHydra
+
+    jobs = sweep_jobs(config)
+    if jobs is None:
+        return 0
+    check_writable(str(config.hydra.sweep.dir))
+    loader = GlobalHydra.instance().config_loader()
+    refused = []
+    for num, overrides in enumerate(jobs):
+        try:
+            job = loader.load_sweep_config(config, list(overrides))
+            with open_dict(job):
+                job.hydra.job.num = job.hydra.job.id = num
+            folder = Path(str(job.hydra.sweep.dir)) / str(job.hydra.sweep.subdir)
+            check_before_run(job, folder)
+        except Exception as err:  # ours (ConfigError, ...), or Hydra's: a misspelt key
+            refused.append(f"job {num} ({' '.join(overrides)}): {type(err).__name__}: {err}")
+    if refused:
+        raise SweepError(
+            f"{len(refused)} of {len(jobs)} jobs of this sweep would be refused, so none "
+            "started and nothing was written:\n  " + "\n  ".join(refused)
+        )
+    return len(jobs)
+
+
 class Preflight(Callback):
-    """Runs :func:`check_before_run` before Hydra makes the run folder or writes ``.hydra/``:
-    a rejected command exits with :attr:`ExitCode.BAD_INPUT` and writes nothing."""
+    """Runs :func:`check_before_run` (a ``-m`` sweep: :func:`check_sweep`, on every job)
+    before Hydra makes a folder or writes ``.hydra/``: a rejected command exits with
+    :attr:`ExitCode.BAD_INPUT` (a folder that cannot be written: :attr:`ExitCode.IO_ERROR`)
+    and writes nothing."""
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        try:
-            check_before_run(config)
-        except (ConfigError, CheckpointError) as err:
-            print(f"{type(err).__name__}: {err}", file=sys.stderr)
-            raise SystemExit(ExitCode.BAD_INPUT) from None
+        _refuse_or_go(check_before_run, config)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _refuse_or_go(check_sweep, config)
+
+
+def _refuse_or_go(check, config: DictConfig) -> None:
+    try:
+        check(config)
+    except RunIOError as err:
+        print(f"I/O error: {err}", file=sys.stderr)
+        raise SystemExit(ExitCode.IO_ERROR) from None
+    except (ConfigError, CheckpointError, FolderBusy, SweepError) as err:
+        print(f"{type(err).__name__}: {err}", file=sys.stderr)
+        raise SystemExit(ExitCode.BAD_INPUT) from None

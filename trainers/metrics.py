@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections.abc import Sequence
@@ -14,6 +15,7 @@ import torch
 
 from torch_homing.config import LoggerBackend
 from torch_homing.conj import check_choice
+from torch_homing.trainers.atomic import write_csv_atomic
 
 if TYPE_CHECKING:
     from torch_homing.conj import ConjStep
@@ -280,10 +282,7 @@ class RunLogger:
         self.columns = list(columns)  # the env adapter's episode_columns
         self.csv_path = self.run_dir / "episodes.csv" if write_csv else None
         if self.csv_path is not None:  # (re)written from the rows kept so far: a resume drops
-            with open(self.csv_path, "w", newline="") as f:  # rows past the checkpoint
-                writer = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
-                writer.writeheader()
-                writer.writerows(kept)
+            write_csv_atomic(self.csv_path, self.columns, kept)  # rows past the checkpoint
         self._pending: dict[int, list[dict[str, Any]]] = {}
         self._clear_backend_files()
         self.logger = make_backend(backend, self.run_dir, project, offline, tracking_uri)
@@ -337,9 +336,11 @@ class RunLogger:
     def log_episode(self, row: dict[str, Any]) -> None:
         row = {k: (float(v) if isinstance(v, np.floating) else v) for k, v in row.items()}
         self.rows.append(row)
-        if self.csv_path is not None:
+        if self.csv_path is not None:  # one line in one write: a reader sees whole rows or a
+            line = io.StringIO(newline="")  # cut last one (homing-report --status drops it)
+            csv.DictWriter(line, fieldnames=self.columns, extrasaction="ignore").writerow(row)
             with open(self.csv_path, "a", newline="") as f:
-                csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore").writerow(row)
+                f.write(line.getvalue())
         self._log_row(row)
 
     def log_scalars(self, prefix: str, values: dict[str, float], step: int = 0) -> None:
@@ -351,10 +352,7 @@ class RunLogger:
         """Per-step α, ε, δ_t, λ_t, pose... of one episode: a CSV file and logged scalars."""
         path = self._sample_path(run, episode)
         path.parent.mkdir(exist_ok=True)
-        with open(path, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=SAMPLE_COLUMNS, extrasaction="ignore")
-            writer.writeheader()
-            writer.writerows(steps)
+        write_csv_atomic(path, SAMPLE_COLUMNS, steps)
         self._log_samples(run, episode, steps)
         return path
 

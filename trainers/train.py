@@ -31,6 +31,12 @@ from torch_homing.loss import DivergenceError
 from torch_homing.trainers import study, vector
 from torch_homing.trainers.adapters import EnvAdapter, adapter_for
 from torch_homing.trainers.agent import Agent, EpisodeValues, Schedule
+from torch_homing.trainers.atomic import (
+    describe_io_error,
+    is_io_error,
+    remove_stale_temps,
+    write_atomic,
+)
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
@@ -38,17 +44,18 @@ from torch_homing.trainers.checkpoint import (
     resume_folder,
 )
 from torch_homing.trainers.evaluate import evaluate
-from torch_homing.trainers.atomic import remove_stale_temps
 from torch_homing.trainers.launch import (
     STOP,
     ExitCode,
+    Interrupted,
     finished_status,
+    read_results,
     register_resolvers,
     schema_defaults,
     source_commit,
 )
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger, append_samples
-from torch_homing.trainers.runlock import RunLock
+from torch_homing.trainers.runlock import FolderBusy, RunLock
 from torch_homing.trainers.state import TrainState
 from torch_homing.trainers.summary import print_summary
 
@@ -449,13 +456,11 @@ def _progress(cfg: DictConfig, total: int, initial: int):
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     import json
 
-    path.write_text(json.dumps(data, indent=2, default=float))
+    write_atomic(path, json.dumps(data, indent=2, default=float))
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    import json
-
-    return json.loads(path.read_text()) if path.is_file() else {}
+    return read_results(path.parent) if path.is_file() else {}
 
 
 register_configs()
@@ -473,14 +478,26 @@ def main(cfg: DictConfig) -> float | None:
     run_dir = Path(hydra_cfg.runtime.output_dir)
     sweep = hydra_cfg.mode == RunMode.MULTIRUN
     try:
-        results = train(cfg, run_dir)
-    except DivergenceError as err:
-        # recorded, so a report shows it and resume=auto does not rerun a deterministic failure
-        _write_json(run_dir / "results.json", {"status": "diverged", "error": str(err)})
-        results = {"status": "diverged"}
-    except (ConfigError, CheckpointError, ValueError, RuntimeError) as err:
+        with STOP:  # every signal from here on ends the run with a named exit
+            results = _train_and_record(cfg, run_dir)
+            return _finish(cfg, run_dir, results, sweep)
+    except Interrupted as why:
+        log.warning("stopped by %s after the training loop (evaluation or writing): the "
+                    "checkpoint %s holds the training; resume=%s evaluates again", why,
+                    run_dir / CHECKPOINT_NAME, run_dir)  # fmt: skip
+        raise SystemExit(ExitCode.INTERRUPTED) from None
+    except OSError as err:
+        if not is_io_error(err):
+            raise
+        log.error("I/O error: %s", describe_io_error(err))
+        raise SystemExit(ExitCode.IO_ERROR) from None
+    except (ConfigError, CheckpointError, FolderBusy, ValueError, RuntimeError) as err:
         log.error("%s: %s", type(err).__name__, err)
         raise SystemExit(ExitCode.BAD_INPUT) from err
+
+
+def _finish(cfg: DictConfig, run_dir: Path, results: dict[str, Any], sweep: bool) -> float | None:
+    """The exit of a job that trained: the summary of a finished one, else its status's code."""
     status = results.get("status")
     if status != "finished":
         if sweep:
@@ -489,6 +506,17 @@ def main(cfg: DictConfig) -> float | None:
     ev = results.get("evaluation") or {}
     print_summary(results, run_dir, adapter_for(cfg.env).goal)  # numbers: results.json
     return ev.get("train_start", {}).get("mean_steps")
+
+
+def _train_and_record(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """:func:`train`; a divergence is recorded in ``results.json`` (so a report shows it and
+    ``resume=auto`` does not rerun a deterministic failure) and returned as its status."""
+    try:
+        return train(cfg, run_dir)
+    except DivergenceError as err:
+        STOP.deferred = True  # a signal now: recorded, the record is still written
+        _write_json(run_dir / "results.json", {"status": "diverged", "error": str(err)})
+        return {"status": "diverged"}
 
 
 if __name__ == "__main__":

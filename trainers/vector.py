@@ -145,6 +145,21 @@ def _check_kwargs(env_id: str, kwargs: dict[str, Any], vector_entry: bool = Fals
         )
 
 
+def check_env(env_cfg: DictConfig, mode: VectorKind = "sync") -> None:
+    """Before anything starts: ``env.id`` is registered, and its constructor (the batched
+    twin's for ``vector=native``) takes every ``env.kwargs`` and ``env.eval_kwargs`` name."""
+    import torch_homing.envs  # noqa: F401  (registers torch_homing/* ids)
+
+    try:
+        spec = gym.spec(env_cfg.id)
+    except gym.error.Error as err:  # unknown id or namespace
+        raise ValueError(f"unknown env id {env_cfg.id!r}: {err}") from err
+    names = {**env_cfg.kwargs, **env_cfg.get("eval_kwargs", {})}
+    names.pop("max_episode_steps", None)
+    native = mode == "native" and spec.vector_entry_point is not None
+    _check_kwargs(env_cfg.id, names, vector_entry=native)
+
+
 def make(
     env_cfg: DictConfig,
     runs: int,
