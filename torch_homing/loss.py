@@ -371,6 +371,10 @@ class TDConjLoss(LossModule):
                 f"('next', {k.features!r}) has shape {tuple(next_features.shape)}, but "
                 f"{k.features!r} has {tuple(features.shape)}"
             )
+        for key, value in ((k.features, features), (("next", k.features), next_features)):
+            if not torch.isfinite(value).all():  # named here, not later as "θ has diverged"
+                bad = (~torch.isfinite(value)).flatten(1).any(1).nonzero().flatten().tolist()
+                raise ValueError(f"non-finite {key!r} for runs {bad}: features must be finite")
         reward = self._per_run(td, ("next", k.reward), "reward").to(self.trace.dtype)
         if not torch.isfinite(reward).all():
             bad = torch.nonzero(~torch.isfinite(reward)).flatten().tolist()

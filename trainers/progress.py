@@ -8,7 +8,6 @@ stopped for divergence left out). Nothing is drawn or written.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
@@ -19,7 +18,13 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from torch_homing.trainers.runs import ReportError, algorithm_label, expand_run_dirs, read_table
+from torch_homing.trainers.runs import (
+    ReportError,
+    algorithm_label,
+    expand_run_dirs,
+    read_json,
+    read_table,
+)
 
 #: a table written to within this many seconds belongs to a job that is running now
 LIVE_S = 600.0
@@ -33,7 +38,7 @@ WRITTEN = ("episodes.csv", "eval_episodes.csv", "train.log", "checkpoint.pt", "r
 class Progress:
     label: str
     folder: Path
-    status: str  # finished, diverged, running, evaluating, interrupted, stopped, ...
+    status: str  # finished, diverged, starting, running, evaluating, interrupted, stopped
     logged: int  # episode rows in episodes.csv
     planned: int  # runs x episodes
     diverged: int  # runs stopped by divergence (a study's)
@@ -59,15 +64,15 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
         raise ReportError(f"{path} has no .hydra/config.yaml: is it a homing-train run folder?")
     cfg = OmegaConf.load(config)
     runs, episodes = int(cfg.runs), int(cfg.episodes)
-    rows = read_table(path / "episodes.csv")
-    results = json.loads(r.read_text()) if (r := path / "results.json").is_file() else {}
+    rows = read_table(path / "episodes.csv", live=True)  # a line being written: left out
+    results = read_json(r) if (r := path / "results.json").is_file() else {}
     written = [f.stat().st_mtime for f in map(path.joinpath, WRITTEN) if f.is_file()]
     idle = (time.time() if now is None else now) - max(written)
     diverged = diverged_runs(path, results)
-    left = _time_left(rows, runs, episodes, diverged)
+    left = _time_left(rows, runs, episodes, diverged) if rows else math.nan
     status = str(results.get("status", "stopped"))
     if status not in ("finished", "diverged") and idle < LIVE_S:
-        status = "evaluating" if left == 0.0 else "running"
+        status = "starting" if not rows else "evaluating" if left == 0.0 else "running"
     if status in ("finished", "diverged"):
         left = 0.0
     return Progress(algorithm_label(cfg), path, status, len(rows), runs * episodes,

@@ -143,20 +143,114 @@ def algorithm_label(cfg: DictConfig) -> str:
 # -- reading ---------------------------------------------------------------------------------------
 
 
-def _number(value: str) -> float | int:
+#: the columns of the trainer's tables that hold names, not numbers
+TEXT_COLUMNS = ("start",)
+
+
+def _number(value: str, where: str, column: str) -> float | int:
+    """A cell as a number; ``""`` (a value the writer left empty) is NaN, and any other text
+    a :class:`ReportError` naming the file, the line and the column."""
     try:
         return int(value)
     except ValueError:
         try:
-            return float(value)
+            return float(value) if value.strip() else math.nan
         except ValueError:
-            return math.nan
+            raise ReportError(
+                f"{where}, column {column!r}: {value[:40]!r} is not a number; the table is "
+                "damaged: leave the job out, or rerun it (resume= from its checkpoint)"
+            ) from None
 
 
-def read_table(path: Path) -> list[dict[str, Any]]:
-    with open(path, newline="") as f:
-        return [{k: _number(v) if k != "start" else v for k, v in row.items()}
-                for row in csv.DictReader(f)]  # fmt: skip
+def read_table(path: Path, live: bool = False) -> list[dict[str, Any]]:
+    """The rows of a table ``homing-train`` wrote, every cell a number (but :data:`TEXT_COLUMNS`).
+
+    Args:
+        live: the table of a job that may be writing it now (``--status``): a last line without
+            its line end is one being written, and is left out. Otherwise such a line is cut.
+
+    Raises:
+        ReportError: binary data, a cut line or one with the wrong number of cells, or a cell
+            that is not a number, naming the file, the line and (a cell) the column.
+    """
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ReportError(
+            f"{path} is not a text table (binary data at byte {err.start}): the file is damaged; "
+            "leave the job out, or rerun it"
+        ) from None
+    lines = text.splitlines(keepends=True)
+    if live and lines and not lines[-1].endswith("\n"):
+        lines.pop()  # being written right now
+    reader = csv.reader(lines)
+    rows: list[dict[str, Any]] = []
+    try:
+        header = next(reader, None)
+        for cells in reader:
+            if not cells:
+                continue
+            where = f"{path}, line {reader.line_num}"
+            if len(cells) != len(header):
+                cut = reader.line_num == len(lines) and not lines[-1].endswith("\n")
+                raise ReportError(
+                    f"{where}: {len(cells)} cells for the {len(header)} columns"
+                    + (" (the line is cut: the writer was stopped mid-line)" if cut else "")
+                    + "; the table is damaged: leave the job out, or rerun it"
+                )
+            rows.append({k: v if k in TEXT_COLUMNS else _number(v, where, k)
+                         for k, v in zip(header, cells, strict=True)})  # fmt: skip
+    except csv.Error as err:
+        raise ReportError(f"{path}, line {reader.line_num}: {err}; the table is damaged") from None
+    return rows
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """A JSON record of a job (``results.json``, ``eval.json``); a :class:`ReportError` naming
+    the file where it is cut or damaged."""
+    try:
+        data = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as err:
+        raise ReportError(
+            f"{path} is cut or damaged ({err}): leave the job out, or rerun it"
+        ) from None
+    if not isinstance(data, dict):
+        raise ReportError(f"{path} holds no record of a job: leave the job out, or rerun it")
+    return data
+
+
+def check_complete(job: Job) -> None:
+    """Hold the table to what the job recorded: each run's episodes once and in order, as many
+    as ``results.json`` says were completed. A table that holds fewer (or a duplicate: two
+    writers) is a :class:`ReportError`; a job still going (or stopped) is marked partial in
+    its label, so no mean of it is silently shorter."""
+    table = job.path / "episodes.csv"
+    seen: dict[int, int] = {}
+    for line, row in enumerate(job.rows, start=2):
+        run, episode = int(row["run"]), int(row["episode"])
+        if episode != seen.get(run, 0) + 1:
+            what = "a second copy of" if episode <= seen.get(run, 0) else "a gap before"
+            raise ReportError(
+                f"{table}, line {line}: {what} run {run}'s episode {episode} (two writers, or "
+                "a damaged table): leave the job out, or rerun it"
+            )
+        seen[run] = episode
+    completed = job.results.get("completed")
+    if completed is not None:
+        stopped = job.results.get("diverged_at") or [0] * len(completed)
+        recorded = [at - 1 if at > 0 else n for n, at in zip(completed, stopped, strict=False)]
+        short = [(r, seen.get(r, 0), n) for r, n in enumerate(recorded) if seen.get(r, 0) < n]
+        if short:
+            r, have, n = short[0]
+            raise ReportError(
+                f"{table} holds {have} episodes of run {r}, but {job.path / 'results.json'} "
+                f"records {n} (and {len(short) - 1} more runs are short): the table is cut; "
+                "leave the job out, or rerun it"
+            )
+    planned = job.runs * int(job.cfg.episodes)
+    if job.results.get("status") != "finished" and len(job.rows) < planned:
+        status = job.results.get("status", "no results.json")
+        job.label += f" (partial: {len(job.rows)} of {planned} episodes, {status})"
 
 
 def job_folders(jobs: Sequence[Job]) -> str:
@@ -283,7 +377,8 @@ def load_run(path: Path) -> Job:
     for key in ("algo", "runs", "episodes", "eval"):
         if key not in cfg:
             raise ReportError(f"{config} has no '{key}': not a homing-train config")
-    rows = read_table(table)
+    results = read_json(path / "results.json") if (path / "results.json").is_file() else {}
+    rows = read_table(table, live=results.get("status") not in ("finished", "diverged"))
     if not rows:
         raise ReportError(f"{table} has no episodes yet (only its header)")
     missing = {"run", "episode", "return", "steps"} - set(rows[0])
@@ -292,14 +387,13 @@ def load_run(path: Path) -> Job:
     for row in rows:
         for key in EPISODE_COLUMNS:
             row.setdefault(key, math.nan)  # a classic-control job has no route errors
-    job = Job(path, cfg, rows)
+    job = Job(path, cfg, rows, results=results)
     if (path / "eval.json").is_file():
-        job.evaluation = json.loads((path / "eval.json").read_text())
+        job.evaluation = read_json(path / "eval.json")
     if (path / "eval_episodes.csv").is_file():
         job.eval_rows = read_table(path / "eval_episodes.csv")
-    if (path / "results.json").is_file():
-        job.results = json.loads((path / "results.json").read_text())
     job.label = algorithm_label(cfg)
+    check_complete(job)
     return job
 
 
