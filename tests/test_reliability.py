@@ -21,6 +21,7 @@ import torch
 from tensordict import TensorDict
 
 from tests.helpers import compose_config, episode_rows
+from tests.test_train import MC as TRAIN_MC
 from torch_homing.config import ConfigError, register_configs
 from torch_homing.loss import DivergenceError, TDConjLoss
 from torch_homing.qnet import LinearQNetwork
@@ -37,13 +38,8 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-# MountainCar in a few hundred steps (as tests/test_train.py's MC)
-MC = [
-    "env=mountaincar", "runs=2", "episodes=4", "eval.episodes=2", "progress=false",
-    "checkpoint_every=1", "logger.plots=false", "env.kwargs.max_episode_steps=30", "vector=sync",
-    "logger=csv",
-]  # fmt: skip
-CLI = [sys.executable, "-m", "torch_homing.trainers.train"]
+# test_train's MountainCar in a few hundred steps, with a short evaluation and a CSV logger
+MC = [*TRAIN_MC, "eval.episodes=2", "logger=csv"]
 
 
 def digests(folder: Path) -> dict[str, str]:

@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from torch_homing.trainers.atomic import named, write_atomic
+
 if TYPE_CHECKING:
     from gymnasium.vector import VectorEnv
 
@@ -79,8 +81,6 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> Path:
     Raises:
         RunIOError: the disk is full, the folder is read-only, ... (the path named).
     """
-    from torch_homing.trainers.atomic import named, write_atomic
-
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
