@@ -138,7 +138,9 @@ def trainer_loop(runs: int, steps: int, vector: str = "native", *overrides: str)
     return cpu, out["total_steps"]
 
 
-def per_agent_step(runs: int, steps: int, vector: str = "native", repeats: int = 2) -> float:
+def per_agent_step(
+    runs: int, steps: int, vector: str = "native", repeats: int = 2, *overrides: str
+) -> float:
     """CPU µs per agent-step of the trainer's loop: the difference of a run of ``2 * steps``
     and one of ``steps`` steps per run, so that the fixed costs (config, envs, the final
     checkpoint) cancel; the least of ``repeats`` such differences. CPU time of this process,
@@ -146,8 +148,8 @@ def per_agent_step(runs: int, steps: int, vector: str = "native", repeats: int =
     time measures the other jobs."""
     best = float("inf")
     for _ in range(repeats):
-        short, n_short = trainer_loop(runs, steps, vector)
-        long, n_long = trainer_loop(runs, 2 * steps, vector)
+        short, n_short = trainer_loop(runs, steps, vector, *overrides)
+        long, n_long = trainer_loop(runs, 2 * steps, vector, *overrides)
         best = min(best, 1e6 * (long - short) / ((n_long - n_short) * runs))
     return best
 

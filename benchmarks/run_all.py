@@ -14,6 +14,8 @@ Measured on whatever machine runs it (all cores = ``os.sched_getaffinity``):
 * the learner's time per agent-step alone: Q(s'), policy, TDConjLoss and SGD, batched at
   runs = 1, 10, 32 and as 10 separate single-run learners (``bench_learner.py``); on CUDA too
   when a GPU is visible (else it says so, in the table and the JSON);
+* one MountainCar agent beside MushroomRL's ``TrueOnlineSARSALambda`` and
+  ``SARSALambdaContinuous`` (``bench_peers.py``; our rows only where MushroomRL is absent);
 * Acrobot's study step (180 runs) with the dense and the binary-input products, in turns
   (``bench_acrobot.py``);
 * the ratios the issue sets targets for, and the projected wall time of the ``paper`` sweep
@@ -49,6 +51,7 @@ import bench_default  # noqa: E402
 import bench_env  # noqa: E402
 import bench_learner  # noqa: E402
 import bench_mountaincar  # noqa: E402
+import bench_peers  # noqa: E402
 import bench_train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -279,6 +282,8 @@ def print_report(r: dict, cores: int) -> None:
     _print_learner(r)
     _print_ratios(r)
     _print_projection(r, cores)
+    print("\none MountainCar agent beside MushroomRL (CPU µs per agent-step):\n")
+    bench_peers.print_table(r["peers"]["rows"])
 
 
 def _print_machine(r: dict) -> None:
@@ -485,6 +490,17 @@ def main() -> None:
     )
     print("[5/5] Acrobot's study step, dense and binary-input products, in turns ...", flush=True)
     r["acrobot"] = bench_acrobot.binary_vs_dense(20 if args.quick else 60, 1 if args.quick else 2)
+    print("[5/5] MountainCar beside MushroomRL, one agent, in turns ...", flush=True)
+    if not bench_peers.mushroom_available():
+        print("  MushroomRL is not installed: only our rows (bench_peers.py says how)", flush=True)
+    peers = bench_peers.measure(
+        3 if args.quick else 50,
+        1 if args.quick else 2,
+        (1, 32) if args.quick else (1, 32, 256),
+        200 if args.quick else 400,
+        0,
+    )
+    r["peers"] = {"rows": peers, "ratios": bench_peers.ratios(peers)}
     if args.baseline:
         print(f"[5/5] the default run against {args.baseline}, in turns ...", flush=True)
         r["default_run"] = bench_default.compare(
