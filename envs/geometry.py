@@ -20,6 +20,7 @@ __all__ = [
     "ROBOT_RADIUS",
     "Obstacle",
     "is_free",
+    "clearance",
     "default_view_angles",
     "stored_view_poses",
     "optimal_route",
@@ -63,6 +64,20 @@ def is_free(obstacles: list[Obstacle], x: float, y: float, clear: float) -> bool
         elif math.hypot(*(p - c)) < clear + s[0]:
             return False
     return True
+
+
+def clearance(obstacles: list[Obstacle], xy: np.ndarray) -> np.ndarray:
+    """Distance (m) from each point of ``xy`` (``[n, 2]``) to the nearest footprint (0 inside);
+    the vectorised form of :func:`is_free` (``is_free`` ⇔ ``clearance >= clear``)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    out = np.full(len(xy), np.inf)
+    for kind, c, s in obstacles:
+        if kind == "box":
+            d = np.linalg.norm(np.maximum(np.abs(xy - c) - s, 0.0), axis=1)
+        else:
+            d = np.maximum(np.linalg.norm(xy - c, axis=1) - s[0], 0.0)
+        np.minimum(out, d, out=out)
+    return out
 
 
 def default_view_angles(m: int) -> tuple[float, ...]:
