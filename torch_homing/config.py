@@ -140,6 +140,19 @@ class LoggerConfig:
 
 
 @dataclass
+class CatchmentConfig:
+    """The catchment evaluation after learning (homing env; ``torch_homing.trainers.catchment``):
+    one episode from every start of a grid over the free floor, with the field's measures."""
+
+    enabled: bool = False
+    spacing: Annotated[float, POSITIVE] = 0.10  # m between grid points
+    headings: Annotated[int, AT_LEAST_ONE] = 8  # per grid point
+    max_steps: Annotated[int, AT_LEAST_ONE] = 500  # a start that is not home by then fails
+    first_move_steps: Annotated[int, AT_LEAST_ONE] = 13  # the first move: ~10 cm of travel
+    region: list[float] | None = None  # [x0, x1, y0, y1]: only this part of the room (tests)
+
+
+@dataclass
 class EvalConfig:
     """After-learning evaluation (SPEC §3): no learning, ε-greedy only, θ = the runs' mean."""
 
@@ -156,6 +169,7 @@ class EvalConfig:
     # kidnapped robot (SPEC §6): from the training start, moved to a random free pose at this
     # step (homing env; null: no kidnapped evaluation)
     kidnap_step: Annotated[int | None, AT_LEAST_ONE] = 60
+    catchment: CatchmentConfig = field(default_factory=CatchmentConfig)
 
 
 @dataclass
@@ -250,6 +264,12 @@ def validate(cfg: DictConfig | TrainConfig) -> None:
             f"env.features.sparse=true needs 0/1 inputs: tile coding (env.features.kind="
             f"tile_coding, got {features.get('kind')}) without centring (feature_centering="
             f"false, got {centering}); set env.features.sparse=false"
+        )
+    catchment = OmegaConf.select(cfg, "eval.catchment.enabled")
+    if catchment and not OmegaConf.select(cfg, "env.homing"):
+        problems.append(
+            f"eval.catchment.enabled=true needs the homing world (env.homing=true), not "
+            f"env={OmegaConf.select(cfg, 'env.name')}; set eval.catchment.enabled=false"
         )
     if problems:
         raise ConfigError("bad config: " + "; ".join(problems))

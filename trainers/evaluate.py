@@ -149,6 +149,13 @@ def _summary(rows: list[dict[str, Any]], epsilon: float, success_steps: list[int
     return summary
 
 
+def epsilon_for(cfg: DictConfig) -> float:
+    """The evaluation's ε: ``eval.epsilon``, or the last training ε when it is null."""
+    if cfg.eval.epsilon is not None:
+        return float(cfg.eval.epsilon)
+    return float(decay_schedule(cfg.epsilon0, cfg.n0_epsilon * cfg.episodes, cfg.episodes))
+
+
 def evaluate(
     cfg: DictConfig, q: LinearQNetwork, train_envs, logger, device, adapter: EnvAdapter
 ) -> dict[str, Any]:
@@ -158,10 +165,7 @@ def evaluate(
     ev = cfg.eval
     if ev.episodes <= 0:
         return {}
-    epsilon = ev.epsilon
-    if epsilon is None:  # the last training ε
-        n0 = cfg.n0_epsilon * cfg.episodes
-        epsilon = float(decay_schedule(cfg.epsilon0, n0, cfg.episodes))
+    epsilon = epsilon_for(cfg)
     check_theta(ev.theta)
     check_kidnap_step(ev.get("kidnap_step"))
     if ev.theta == "mean":  # SPEC §3: θ = the mean of the runs' final θ

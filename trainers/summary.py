@@ -97,6 +97,10 @@ def summary_lines(results: dict[str, Any], run_dir: Path, goal: str = "home") ->
         lines.append(line)
     elif status == "finished":
         lines.append("No after-learning evaluation (eval.episodes=0).")
+    if results.get("catchment"):  # eval.catchment.enabled
+        from torch_homing.trainers.catchment import summary_line
+
+        lines.append(summary_line(results["catchment"]) + f" ({_shown(run_dir / 'catchment')})")
     curve = _curve(run_dir)
     plots = run_dir / "plots"
     if (plots / "learning_curves.png").is_file():

@@ -135,6 +135,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     # -- after learning: evaluation, plots, the logger's summary -----------------------------
     if status == "finished":
         results["evaluation"] = evaluate(cfg, agent.q, envs, logger, device, adapter)
+        if cfg.eval.catchment.enabled:  # the field's measures over a grid of starts
+            from torch_homing.trainers.catchment import after_learning
+
+            results["catchment"] = after_learning(cfg, agent.q, envs, adapter, logger, run_dir)
         if cfg.logger.plots:
             from torch_homing.trainers.plots import write_training_plots
 

@@ -1,0 +1,121 @@
+"""The catchment evaluation (trainers/catchment.py) on a tiny grid, the classical snapshot-homing
+baseline (envs/snapshot_homing.py), and the trainer's and the command's hooks."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import torch_homing.envs  # noqa: F401  (headless GL)
+from torch_homing.config import ConfigError, validate
+from torch_homing.envs import routes
+from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
+from torch_homing.envs.snapshot_homing import RunAndTumble, image_difference
+from torch_homing.trainers import catchment as cm
+from torch_homing.trainers.summary import summary_lines
+from torch_homing.trainers.train import train
+
+#: south of home: a few grid points, the planner in that part only
+REGION = (0.10, 0.50, -0.15, 0.34)
+SIGMA2 = 4.92e-3
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+
+
+@pytest.fixture(scope="module")
+def env():  # the trainer's default world (tuning=default: the paper's ψ 0.96 / 0.94)
+    e = KheperaHomingEnv(psi_upper=0.96, psi_lower=0.94, sigma2_freeze_after=0)
+    e.feature_state = {**e.feature_state, "sigma2": SIGMA2}
+    yield e
+    e.close()
+
+
+def test_tiny_grid_end_to_end(env, tmp_path):
+    settings = cm.CatchmentSettings(spacing=0.1, headings=2, max_steps=250, region=REGION)
+    table = routes.plan_routes(env, bounds=settings.bounds)
+    starts = cm.grid_starts(env, table, settings)
+    assert 3 <= len(starts) <= 40
+    rows = cm.run_catchment(env, routes.PlannerPolicy(table), starts, table, settings)
+    summary = cm.summarise(rows)
+    # the oracle drives the shortest route: home from nearly every start, in about the planned
+    # steps (where it fails, its route skims an obstacle and the IR layer takes over)
+    assert summary["return_ratio"] >= 0.8 and summary["within_125"] >= 0.75
+    assert summary["median_efficiency"] > 0.9 and summary["angular_error_deg"] < 10
+    lo, hi = summary["return_ratio_ci"]
+    assert lo < summary["return_ratio"] <= hi  # Wilson: never proves a share of 1
+    for r in rows:
+        assert r["steps"] >= 1 and r["path_m"] == pytest.approx(0.0075 * r["steps"], rel=0.1)
+    cm.write(tmp_path, "shortest route", rows, summary, env)
+    saved = json.loads((tmp_path / "catchment.json").read_text())
+    assert saved["starts"] == len(starts) and saved["policy"] == "shortest route"
+    png = (tmp_path / "catchment.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(png) < 150_000
+
+
+def test_failures_count_against_every_measure():
+    rows = [{"home": 1, "steps": 100, "shortest": 90.0, "efficiency": 0.9, "within_125": 1,
+             "angle_error_deg": 5.0, "reactive_share": 0.0}] * 3 + [
+            {"home": 0, "steps": 500, "shortest": 90.0, "efficiency": 0.0, "within_125": 0,
+             "angle_error_deg": 95.0, "reactive_share": 0.1}]  # fmt: skip
+    s = cm.summarise(rows)
+    assert s["return_ratio"] == 0.75 and s["within_125"] == 0.75
+    assert s["median_efficiency"] == pytest.approx(0.9) and s["median_steps_home"] == 100
+    assert s["angular_error_deg"] == pytest.approx(27.5)
+    med, lo, hi = cm.median_ci(np.arange(1, 101))
+    assert med == 50.5 and lo < med < hi and (lo, hi) == (40.0, 61.0)  # the order statistics
+
+
+def test_snapshot_homing_homes_from_next_to_home(env):
+    obs, info = env.reset(options={"pose": env.stored_view_poses()[1]})
+    assert image_difference(obs["image"], env.stored_views) == 0.0
+    policy = RunAndTumble(env.stored_views, seed=0)
+    start = (0.30, 0.165, math.pi / 2)  # 3.5 cm south of home, facing the TV
+    obs, info = env.reset(options={"pose": start})
+    policy.reset(obs, info)
+    for _ in range(40):
+        obs, _, terminated, _, info = env.step(policy(obs, info))
+        if terminated:
+            break
+    assert terminated
+
+
+def test_settings_and_config_are_checked():
+    from tests.helpers import compose_config
+
+    with pytest.raises(ValueError, match="spacing"):
+        cm.CatchmentSettings(spacing=0.0)
+    with pytest.raises(ValueError, match="region"):
+        cm.CatchmentSettings(region=(0.5, 0.1, 0.0, 0.3))
+    with pytest.raises(ConfigError, match="eval.catchment.headings"):
+        validate(compose_config("eval.catchment.headings=0"))
+    with pytest.raises(ConfigError, match="needs the homing world"):
+        validate(compose_config("env=mountaincar", "eval.catchment.enabled=true"))
+
+
+@pytest.mark.slow
+def test_trainer_and_command_write_the_catchment(tmp_path):
+    from tests.test_train import config
+
+    region = "[" + ",".join(str(v) for v in REGION) + "]"
+    cfg = config("eval.catchment.enabled=true", "eval.catchment.spacing=0.2",
+                 "eval.catchment.headings=1", "eval.catchment.max_steps=20",
+                 f"eval.catchment.region={region}")  # fmt: skip
+    results = train(cfg, tmp_path)
+    assert results["catchment"]["starts"] >= 1
+    assert json.loads((tmp_path / "eval.json").read_text())["catchment"]["starts"] >= 1
+    assert (tmp_path / "catchment" / "catchment.png").is_file()
+    assert any(line.startswith("Catchment") for line in summary_lines(results, tmp_path))
+    args = [str(tmp_path), "--spacing", "0.2", "--headings", "1", "--max-steps", "20",
+            "--region", *(str(v) for v in REGION)]  # fmt: skip
+    assert cm.main([*args, "--policy", "snapshot"]) == 0
+    assert json.loads((tmp_path / "catchment-snapshot" / "catchment.json").read_text())["starts"]
+    assert cm.main([*args, "--theta", "run", "--run", "1"]) == 0
+    assert (tmp_path / "catchment-run1" / "catchment.csv").is_file()
+    assert cm.main([*args, "--theta", "run", "--run", "7"]) == 2  # a clear error, no files
+    assert not (tmp_path / "catchment-run7").exists()
