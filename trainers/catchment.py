@@ -473,7 +473,8 @@ def evaluate_run_folder(run_dir: Path, settings: CatchmentSettings, theta: str =
         elif policy == "snapshot":
             agent = RunAndTumble(env.stored_views, seed=settings.seed)
         rows, summary = _evaluate(env, agent, settings)
-        own = "catchment" if agent.run is None else f"catchment-run{agent.run}"
+        run = getattr(agent, "run", None)
+        own = "catchment" if run is None else f"catchment-run{run}"
         folder = out or run_dir / (own if policy == "agent" else f"catchment-{policy}")
         write(folder, agent.name, rows, summary, env)
     finally:
