@@ -96,9 +96,10 @@ def test_tables_are_cached(env, near_home):
 @pytest.mark.slow
 def test_shortest_route_from_the_training_start_beats_the_scripted_one(env):
     """The scripted driver takes 162 steps along the designated route (docs/env.md); the
-    shortest route is no longer, and driving the planner's actions gets home in about its count
-    (a 1 cm lattice here, for speed; the catchment uses 5 mm)."""
-    table = routes.plan_routes(env, cell=0.01, cache=False)
+    shortest route (144.6) is no longer, and driving the planner's actions gets home in about
+    its count. The whole room at 5 mm (a 1 cm lattice misses the env's small ψ 0.997 home
+    zone): a few minutes on one core, then cached."""
+    table = routes.plan_routes(env)
     planned = table.steps_home(geo.START_POSE)
     assert 120 < planned <= 162
     taken, reactive = drive(env, routes.PlannerPolicy(table), geo.START_POSE, 250)

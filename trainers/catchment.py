@@ -301,7 +301,7 @@ def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | N
         writer.writerows(rows)
     rr, eff = summary["return_ratio"], summary["median_efficiency"]
     draw_map(rows, env, folder / FILES[2],
-             f"{name}: return ratio {rr:.2f}, median route efficiency {eff:.2f}, "
+             f"{name}\nreturn ratio {rr:.2f}, median route efficiency {eff:.2f}, "
              f"angular error {summary['angular_error_deg']:.0f}°")  # fmt: skip
 
 
