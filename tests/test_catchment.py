@@ -49,8 +49,10 @@ def test_tiny_grid_end_to_end(env, tmp_path):
     assert summary["median_efficiency"] > 0.9 and summary["angular_error_deg"] < 10
     lo, hi = summary["return_ratio_ci"]
     assert lo < summary["return_ratio"] <= hi  # Wilson: never proves a share of 1
-    for r in rows:
-        assert r["steps"] >= 1 and r["path_m"] == pytest.approx(0.0075 * r["steps"], rel=0.1)
+    for r in rows:  # every step drives 7.5 mm, but the IR layer's turns in place
+        assert 0 < r["path_m"] <= 0.0076 * r["steps"]
+        if r["reactive_share"] == 0:
+            assert r["path_m"] == pytest.approx(0.0075 * r["steps"], rel=0.05)
     cm.write(tmp_path, "shortest route", rows, summary, env)
     saved = json.loads((tmp_path / "catchment.json").read_text())
     assert saved["starts"] == len(starts) and saved["policy"] == "shortest route"
