@@ -1,6 +1,12 @@
-"""The learner's cost alone: runs batched in one TDConjLoss vs separate single-run learners.
+"""The learner's cost alone: runs batched in one TDConjLoss vs separate single-run learners,
+and the public TensorDict paths against the trainer's kernel.
 
-Two measures, both as the median over repeats:
+Three measures, each as the median over repeats:
+
+* ``public paths`` (``--public``): per call, at runs = 1, 8, 32, timed in turns in one run,
+  with 1 thread and with torch's default intra-op threads: the trainer's kernel (Q(s', ·) and
+  ``step_`` on raw tensors), ``loss.step(td)`` (the public in-place step: the same kernel
+  behind forward's key reading and checks) and ``loss(td)`` + ``backward()`` + ``SGD.step()``;
 
 * ``update``: TDConjLoss forward + the update (the SGD surrogate path, and the in-place path);
 * ``agent step``: what the trainer does per step besides the env — Q(s') and the policy's a',
@@ -8,6 +14,7 @@ Two measures, both as the median over repeats:
   that many separate single-run learners stepped one after another.
 
     python benchmarks/bench_learner.py [--runs 10] [--features 774] [--device cpu|cuda]
+    python benchmarks/bench_learner.py --public [--features 5000]  # CartPole's tiles
 
 ``benchmarks/run_all.py`` runs the agent step at runs = 1, 10, 32 (and on CUDA when present).
 """
@@ -148,6 +155,83 @@ def batched_vs_separate(runs: int, repeats: int, n: int = 774, device: str = "cp
     return sorted(times[0])[rounds // 2], sorted(times[1])[rounds // 2]
 
 
+#: torch's intra-op threads before anything here sets them (one per core by default)
+DEFAULT_THREADS = torch.get_num_threads()
+PUBLIC_PATHS = ("kernel", "step", "sgd")  # the trainer's kernel | loss.step(td) | loss_td + SGD
+
+
+def public_learner(runs: int, n: int, path: str):
+    """A learner as each path uses it: α = 1 and each run's step size as ``step_weight``
+    (the trainer's convention), so the three move θ alike."""
+    q = LinearQNetwork(n, 3, num_runs=runs)
+    loss = TDConjLoss(q, form="hs", alpha=1.0)
+    return q, loss, torch.optim.SGD(q.parameters(), lr=1.0) if path == "sgd" else None
+
+
+def public_call(path: str, q, loss, opt, td: TensorDict) -> None:
+    """One call of ``path`` on one transition."""
+    if path == "kernel":  # what train() runs: u(s) kept from the last step, Q(s', ·) computed
+        with torch.no_grad():
+            values = q.values(q.net_input(td["next", "features"]))
+        nxt = td["next"]
+        loss.step_(td["u"], td["action"], nxt["reward_1d"], nxt["terminated_1d"], nxt["done_1d"],
+                   values, nxt["action"], td["step_weight"])  # fmt: skip
+    elif path == "step":
+        loss.step(td)
+    else:
+        out = loss(td)
+        opt.zero_grad(set_to_none=False)
+        out["loss_td"].backward()
+        opt.step()
+
+
+def time_public(learners: dict, batches: list[TensorDict], calls: int) -> dict[str, float]:
+    """Wall seconds per call of each path, ``calls`` calls each, the paths one after another."""
+    out = {}
+    for path, (q, loss, opt) in learners.items():
+        start = time.perf_counter()
+        for i in range(calls):
+            public_call(path, q, loss, opt, batches[i % len(batches)])
+        out[path] = (time.perf_counter() - start) / calls
+    return out
+
+
+def public_paths(runs_list=(1, 8, 32), n: int = 5000, calls: int = 200, rounds: int = 7,
+                 threads=(1, DEFAULT_THREADS)) -> dict:  # fmt: skip
+    """Per-call seconds of the three paths at each runs and thread count: ``rounds`` rounds,
+    each running every (threads, path) in turn, so all see the same machine; the median round
+    of each. The first round warms up and is dropped."""
+    results = {}
+    for runs in runs_list:
+        g = torch.Generator().manual_seed(0)
+        batches = [make_transition(runs, n, g) for _ in range(16)]
+        for td in batches:  # the public paths read u(s) from the features, as the kernel's u
+            td["features"] = td["u"]
+        learners = {p: public_learner(runs, n, p) for p in PUBLIC_PATHS}
+        times = {(t, p): [] for t in threads for p in PUBLIC_PATHS}
+        for r in range(rounds + 1):
+            for t in threads:
+                torch.set_num_threads(t)
+                for p, sec in time_public(learners, batches, calls).items():
+                    if r:
+                        times[t, p].append(sec)
+        torch.set_num_threads(1)
+        for (t, p), secs in times.items():
+            results[f"runs{runs}_threads{t}_{p}"] = sorted(secs)[len(secs) // 2]
+    return results
+
+
+def print_public(results: dict, runs_list=(1, 8, 32), threads=(1, DEFAULT_THREADS)) -> None:
+    header = "".join(f"{f'{p} ({t} thr)':>17}" for t in threads for p in PUBLIC_PATHS)
+    print(f"{'runs':<6}{header}{'step/kernel':>13}{'sgd/kernel':>12}  ms per call, wall")
+    for runs in runs_list:
+        row = "".join(f"{results[f'runs{runs}_threads{t}_{p}'] * 1e3:>17.3f}"
+                      for t in threads for p in PUBLIC_PATHS)  # fmt: skip
+        kernel = results[f"runs{runs}_threads1_kernel"]
+        step, sgd = results[f"runs{runs}_threads1_step"], results[f"runs{runs}_threads1_sgd"]
+        print(f"{runs:<6}{row}{step / kernel:>13.2f}{sgd / kernel:>12.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=10)
@@ -155,9 +239,26 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--json", default=None, help="also write the results to this file")
+    parser.add_argument("--public", action="store_true",
+                        help="the public paths vs the trainer's kernel, runs 1/8/32, 1 thread "
+                        "vs torch's default threads")  # fmt: skip
+    parser.add_argument("--calls", type=int, default=200, help="--public: calls per round")
+    parser.add_argument("--rounds", type=int, default=7, help="--public: rounds in turns")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)  # as train() does
+    if args.public:
+        n = args.features
+        print(
+            f"public paths, hs, accumulating, {n} features x 3 actions, float32, cpu; "
+            f"threads 1 and {DEFAULT_THREADS} (torch's default), {args.rounds} rounds in turns"
+        )
+        results = public_paths(n=n, calls=args.calls, rounds=args.rounds)
+        print_public(results)
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(results, f, indent=2)
+        return
     g = torch.Generator().manual_seed(0)
     runs, n = args.runs, args.features
     full = [make_transition(runs, n, g) for _ in range(16)]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -12,6 +13,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import Tensor
 from torchrl.objectives import LossModule
 
+from torch_homing.batched import warn_if_copies
 from torch_homing.binary_inputs import RowInputs, active_inputs
 from torch_homing.conj import (
     BoundRule,
@@ -235,6 +237,13 @@ class TDConjLoss(LossModule):
                 f"got {net.num_actions}"
             )
         self.spec = LambdaSpec(form=form, lam=lam, gamma=gamma, bounds=bounds, xi=xi)
+        if form != "fixed" and lam != 0.0:
+            warnings.warn(
+                f"lam={lam!r} is ignored: form={form!r} sets λ_t itself at every step (lam is "
+                "the constant λ of form='fixed'); drop lam, or use form='fixed' for TD(λ)",
+                UserWarning,
+                stacklevel=2,
+            )
         self.trace_kind = check_trace_kind(trace)
         if trace == "dutch" and (alpha is None or not alpha > 0):
             raise ValueError(
@@ -261,6 +270,7 @@ class TDConjLoss(LossModule):
         if binary_inputs and not self.linear:
             raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
         self.binary_inputs = bool(binary_inputs)
+        self._starts_checked = False  # the first call looks for runs that are copies
         self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
         # |weight·c_e| and |weight·c_g| (or None) of the last in-place step_: θ moved by c_e·e
         # (+ c_g·u in row a_t, dutch); None where θ moved otherwise (theta_change_bound)
@@ -386,34 +396,113 @@ class TDConjLoss(LossModule):
                            terminated, weight)  # fmt: skip
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        """One TD(λ_t) step of every run, for an optimizer to apply: the traces move, θ does not.
+
+        Reads and checks the keys of the class docstring (one transition per run, batch
+        ``[runs]``), updates e, g_{t-1}, δ_{t-1} (and Q_old) and returns a TensorDict (batch
+        ``[]``) with ``loss_td``, a scalar whose gradient with respect to θ is
+        −(parameter step)/α, so ``loss_td.backward()`` and ``SGD(lr=α).step()`` perform the
+        update; and per run ``td_error`` (δ_t), ``lambda`` (λ_t), ``lambda_raw`` and
+        ``lambda_clipped``. Any :class:`~torch_homing.qnet.RunBatchedValue`, so any optimizer
+        or a nonlinear Q. For a :class:`~torch_homing.qnet.LinearQNetwork`, :meth:`step` does
+        the same update in place without autograd, several times faster.
+
+        An episode's first step has no e_{t-1}: a conj form reports λ = 0 there (the direction
+        restarts), ``form="fixed"`` its λ. The first call warns if every run starts from the
+        same observation (runs that are copies; :func:`torch_homing.batched.independent_runs`
+        seeds them apart).
+        """
         net = self.value_network
         self._moved_by = None  # θ moves by the caller's optimizer, not here
+        self._check_starts(tensordict)
         features, action, reward, next_features, next_action, done, terminated, weight = (
             self._read_transition(tensordict)
         )
         weight = torch.ones_like(reward) if weight is None else weight.reshape(-1).to(reward)
         if self.linear:
-            net._check_features(features)
-            action, next_action = net._check_action(action), net._check_action(next_action)
             with torch.no_grad():
-                u = net.net_input(features)
-                next_values = net(next_features)
+                u, action, next_values, next_action = self._linear_inputs(
+                    features, action, next_features, next_action
+                )
                 step = self.step_(u, action, reward, terminated, done, next_values,
                                   next_action, weight, dense=True)  # fmt: skip
             loss_td = -(step.update * net.theta).sum()
         else:
             step, loss_td = self._dense_step(features, action, next_action, reward, terminated,
                                              done, next_features, weight)  # fmt: skip
-        return TensorDict(
-            {
-                "loss_td": loss_td,
-                "td_error": step.td_error,
-                "lambda": step.lam,
-                "lambda_raw": step.lam_raw,
-                "lambda_clipped": step.out_of_bounds | step.degenerate,
-            },
-            batch_size=[],
+        return TensorDict({"loss_td": loss_td, **_logged(step)}, batch_size=[])
+
+    @torch.no_grad()
+    def step(self, tensordict: TensorDictBase) -> TensorDict:
+        """One TD(λ_t) step of every run, θ moved in place by the loss's own α: no autograd.
+
+        The keys and checks of :meth:`forward`, then the trainer's kernel (:meth:`step_`):
+        θ ← θ + α·``step_weight``·(step), the update that ``loss(td)["loss_td"].backward()``
+        and ``SGD(lr=α).step()`` perform (the same to rounding: α multiplies first). The
+        dutch trace's α is this same α, so the two cannot disagree. Needs a
+        :class:`~torch_homing.qnet.LinearQNetwork` and ``alpha``; returns forward's per-run
+        entries ``td_error``, ``lambda``, ``lambda_raw``, ``lambda_clipped`` (no ``loss_td``).
+
+        Example:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> from torch_homing import LinearQNetwork, TDConjLoss
+            >>> q = LinearQNetwork(in_features=5, num_actions=3, num_runs=2)
+            >>> loss = TDConjLoss(q, form="hs", alpha=0.1)
+            >>> td = TensorDict({
+            ...     "features": torch.rand(2, 5), "action": torch.tensor([0, 2]),
+            ...     "next": {"features": torch.rand(2, 5), "action": torch.tensor([1, 1]),
+            ...              "reward": -torch.ones(2, 1),
+            ...              "done": torch.zeros(2, 1, dtype=torch.bool),
+            ...              "terminated": torch.zeros(2, 1, dtype=torch.bool)},
+            ... }, batch_size=[2])
+            >>> loss.step(td)["td_error"]
+            tensor([-1., -1.])
+            >>> bool((q.weight[0, 0] < 0).all())
+            True
+        """
+        if not self.linear:
+            raise TypeError(
+                "loss.step(td) needs a LinearQNetwork; for another Q use "
+                "loss(td)['loss_td'].backward() and an optimizer"
+            )
+        if self.alpha is None:
+            raise ValueError(
+                "loss.step(td) moves θ by the loss's own step size: build "
+                "TDConjLoss(..., alpha=<α>), or use loss(td)['loss_td'].backward() and an optimizer"
+            )
+        self._check_starts(tensordict)
+        features, action, reward, next_features, next_action, done, terminated, weight = (
+            self._read_transition(tensordict)
         )
+        alpha = self.alpha  # each run's step size: α × its step weight
+        size = (
+            torch.full_like(reward, alpha)
+            if weight is None
+            else alpha * weight.reshape(-1).to(reward)
+        )
+        u, action, next_values, next_action = self._linear_inputs(
+            features, action, next_features, next_action
+        )
+        step = self.step_(u, action, reward, terminated, done, next_values, next_action, size,
+                          step_size=size)  # fmt: skip
+        return TensorDict(_logged(step), batch_size=[])
+
+    def _linear_inputs(
+        self, features: Tensor, action: Tensor, next_features: Tensor, next_action: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """:meth:`step_`'s u, a, Q(s', ·) and a' from a transition's checked tensors."""
+        net = self.value_network
+        net._check_features(features)
+        action, next_action = net._check_action(action), net._check_action(next_action)
+        return net.net_input(features), action, net(next_features), next_action
+
+    def _check_starts(self, tensordict: TensorDictBase) -> None:
+        """On the first call only: warn if the runs are copies (see :mod:`torch_homing.batched`)."""
+        if self._starts_checked:
+            return
+        self._starts_checked = True
+        warn_if_copies(tensordict, ignore=(self.tensor_keys.step_weight,), stacklevel=4)
 
     def active_of(self, u: Tensor) -> Tensor | None:
         """With ``binary_inputs``, the indices ``[runs, k]`` of the ones of u (None otherwise),
@@ -464,6 +553,7 @@ class TDConjLoss(LossModule):
         next_action: Tensor,
         weight: Tensor,
         dense: bool = False,
+        step_size: Tensor | None = None,
     ) -> ConjStep:
         """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork`, on raw
         tensors: the kernel that :meth:`forward` calls, and the trainer calls directly.
@@ -475,7 +565,8 @@ class TDConjLoss(LossModule):
         With ``dense=False`` θ moves in place by ``weight`` × the step (SGD at lr = 1 on
         :meth:`forward`'s ``loss_td`` gives the same bits, and with ``binary_inputs`` the same
         to rounding: there θ moves by one fused multiply-add); with ``dense=True`` θ is left alone
-        and the step is returned as ``ConjStep.update``, θ-shaped.
+        and the step is returned as ``ConjStep.update``, θ-shaped. ``step_size`` is the dutch
+        trace's α per run (None: ``alpha`` × ``weight``; :meth:`step` passes its own α × weight).
         """
         # buffers and θ straight from their dicts: nn.Module's attribute lookup costs µs each
         b, spec, kind = self._buffers, self.spec, self.trace_kind
@@ -492,7 +583,7 @@ class TDConjLoss(LossModule):
         delta = reward + (bootstrap if spec.gamma == 1.0 else spec.gamma * bootstrap) - q
         _check_finite(delta)
         first = ~b["has_prev"]
-        alpha = self._step_size(weight)
+        alpha = self._step_size(weight) if step_size is None else step_size
         trace = b["trace"].view(theta.shape)
         step = linear_conj_step_(
             spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
@@ -551,6 +642,8 @@ class TDConjLoss(LossModule):
         if spec.form != "fixed":  # (a fixed λ is never out of bounds nor degenerate)
             b["n_out_of_bounds"].add_(step.out_of_bounds)
             b["n_degenerate"].add_(step.degenerate)
+        else:
+            _report_fixed_lambda(step, spec)
         step.td_error = delta
         return step
 
@@ -584,6 +677,8 @@ class TDConjLoss(LossModule):
         self.n_updates.add_(1)
         self.n_out_of_bounds.add_(step.out_of_bounds)
         self.n_degenerate.add_(step.degenerate)
+        if self.spec.form == "fixed":
+            _report_fixed_lambda(step, self.spec)
         step.td_error = delta
         return step, loss_td
 
@@ -677,6 +772,22 @@ class TDConjLoss(LossModule):
     def out_of_bounds_share(self) -> Tensor:
         """Per run, the share of updates whose raw λ fell outside [0, 1] (the paper: 0.0058 %)."""
         return self.n_out_of_bounds.double() / self.n_updates.clamp_min(1).double()
+
+
+def _report_fixed_lambda(step: ConjStep, spec: LambdaSpec) -> None:
+    """A fixed λ is reported at every step, an episode's first included (where the kernel
+    decays no e_{t-1} and used 0), so a run's mean logged λ is λ. Only the report changes."""
+    step.lam = step.lam_raw = torch.full_like(step.lam, spec.lam)
+
+
+def _logged(step: ConjStep) -> dict[str, Tensor]:
+    """The per-run entries :meth:`TDConjLoss.forward` and :meth:`TDConjLoss.step` return."""
+    return {
+        "td_error": step.td_error,
+        "lambda": step.lam,
+        "lambda_raw": step.lam_raw,
+        "lambda_clipped": step.out_of_bounds | step.degenerate,
+    }
 
 
 def _load_dense_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
