@@ -124,3 +124,25 @@ def test_a_conj_form_reports_zero_at_an_episodes_first_step():
         first = ~loss.has_prev
         out = loss.step(transition_td(*values))
         assert (out["lambda"][first] == 0).all()
+
+
+@pytest.mark.parametrize("optimizer,ok", [
+    (lambda p: torch.optim.SGD(p, lr=ALPHA), True),
+    (lambda p: torch.optim.SGD(p, lr=ALPHA, momentum=0.9), True),  # a first step is lr·grad
+    (lambda p: torch.optim.SGD(p, lr=2 * ALPHA), False),
+    (lambda p: torch.optim.Adam(p, lr=ALPHA), False),
+])  # fmt: skip
+def test_a_dutch_trace_under_an_optimizer_whose_step_is_not_alpha_is_refused(optimizer, ok):
+    """The dutch trace assumes θ moves by α × the step: an optimizer that moves it otherwise
+    is caught at the next call (once), with the fix in the message."""
+    q, loss = make("hs", "dutch")
+    opt = optimizer(q.parameters())
+    stream = episode_stream(4)
+    for i, values in enumerate(itertools.islice(stream, 4)):
+        if not ok and i == 1:
+            with pytest.raises(ValueError, match=rf"SGD\(params, lr={ALPHA}\).*loss.step"):
+                loss(transition_td(*values))
+            return
+        opt.zero_grad()
+        loss(transition_td(*values))["loss_td"].backward()
+        opt.step()

@@ -271,6 +271,11 @@ class TDConjLoss(LossModule):
             raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
         self.binary_inputs = bool(binary_inputs)
         self._starts_checked = False  # the first call looks for runs that are copies
+        # dutch traces under forward + an optimizer: θ and the step of a first forward, to see
+        # once that the optimizer moved θ by alpha × the step (() until that step; None: done)
+        self._dutch_pending: tuple[Tensor, Tensor] | tuple[()] | None = (
+            () if trace == "dutch" and self.linear else None
+        )
         self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
         # |weight·c_e| and |weight·c_g| (or None) of the last in-place step_: θ moved by c_e·e
         # (+ c_g·u in row a_t, dutch); None where θ moved otherwise (theta_change_bound)
@@ -424,8 +429,11 @@ class TDConjLoss(LossModule):
                 u, action, next_values, next_action = self._linear_inputs(
                     features, action, next_features, next_action
                 )
+                self._check_dutch_step_size()
                 step = self.step_(u, action, reward, terminated, done, next_values,
                                   next_action, weight, dense=True)  # fmt: skip
+                if self._dutch_pending is not None and step.update.any():
+                    self._dutch_pending = (net.theta.detach().clone(), step.update.clone())
             loss_td = -(step.update * net.theta).sum()
         else:
             step, loss_td = self._dense_step(features, action, next_action, reward, terminated,
@@ -496,6 +504,28 @@ class TDConjLoss(LossModule):
         net._check_features(features)
         action, next_action = net._check_action(action), net._check_action(next_action)
         return net.net_input(features), action, net(next_features), next_action
+
+    def _check_dutch_step_size(self) -> None:
+        """Once, for a dutch trace under forward + an optimizer: θ must have moved by
+        ``alpha`` × the last step (the trace assumed that α), or the update is wrong."""
+        pending = self._dutch_pending
+        if not pending:  # not dutch, checked already, or no step to compare yet
+            return
+        theta_then, update = pending
+        moved = self.value_network.theta.detach() - theta_then
+        if not moved.any():  # the optimizer has not stepped yet: wait for it
+            return
+        self._dutch_pending = None
+        want = self.alpha * update
+        scale = want.abs().max()
+        if not torch.allclose(moved, want, rtol=1e-3, atol=1e-5 * float(scale)):
+            ratio = float((moved * update).sum() / (update * update).sum())
+            raise ValueError(
+                f"trace='dutch' with alpha={self.alpha}, but θ moved by about {ratio:.4g} × "
+                "the step: the dutch trace depends on α, so the update is wrong. Build the "
+                f"optimizer as SGD(params, lr={self.alpha}) (no momentum or weight decay), or "
+                "use loss.step(td), which moves θ by the loss's own alpha"
+            )
 
     def _check_starts(self, tensordict: TensorDictBase) -> None:
         """On the first call only: warn if the runs are copies (see :mod:`torch_homing.batched`)."""
