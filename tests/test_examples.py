@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import ast
 import os
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -28,3 +31,24 @@ def test_collector_example_runs():
     assert proc.returncode == 0, proc.stderr[-3000:]
     steps = [int(s) for s in re.findall(r"episode \d+: (\d+) steps", proc.stdout)]
     assert len(steps) == 2 and all(1 <= s <= 100 for s in steps)
+
+
+def run_batched(script: str, *args: str) -> tuple[list[list[float]], list[list[int]]]:
+    """Run a batched recipe; its runs' first observations and per-run steps per episode."""
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), *args], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    first = re.search(r"first observations: (\[.*\])", proc.stdout)
+    curve = re.findall(r"episode \d+: mean [\d.]+ steps, per run (\[.*\])", proc.stdout)
+    return ast.literal_eval(first[1]), [ast.literal_eval(c) for c in curve]
+
+
+@pytest.mark.parametrize("script", ["batched_loop.py", "batched_collector.py"])
+@pytest.mark.parametrize("env,limit", [("cartpole", 500), ("acrobot", 40)])
+def test_batched_recipes_run_eight_distinct_runs(script, env, limit):
+    """Each recipe runs 8 runs that start apart (independent_runs) and prints a learning curve
+    of every run; Acrobot with a short time limit, to keep CI fast."""
+    first, curve = run_batched(script, "--env", env, "--episodes", "2", "--max-steps", str(limit))
+    assert len(first) == 8 and len({tuple(row) for row in first}) == 8
+    assert len(curve) == 2 and all(len(per_run) == 8 for per_run in curve)
+    assert all(1 <= steps <= limit for per_run in curve for steps in per_run)

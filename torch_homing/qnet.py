@@ -12,6 +12,7 @@ learn with one tensor op per step. Their common contract, used by
 from __future__ import annotations
 
 import copy
+import math
 from typing import Literal
 
 import torch
@@ -113,7 +114,10 @@ class LinearQNetwork(RunBatchedValue):
             the informative directions and α can be chosen for them. ``"mean_norm"``: ‖μ‖, so
             the level learns as fast as it did through φ (and α stays capped by the common
             mode, as without centering).
-        dtype, device: of the parameters.
+        dtype, device: of the parameters (and the buffers: ``.to(device)`` moves them all).
+        init: the value every entry of θ (weights and bias) starts at. 0 by default; a
+            positive value is an optimistic start (Sutton & Barto §2.6): with tile coding's
+            ``n_tilings`` ones, Q(s, a) starts at ``n_tilings · init``.
 
     Example:
         >>> import torch
@@ -133,9 +137,15 @@ class LinearQNetwork(RunBatchedValue):
         device: torch.device | str | None = None,
         center: bool = False,
         center_bias: CenterBias = "rms",
+        init: float = 0.0,
     ) -> None:
+        """θ ``[num_runs, num_actions, in_features (+ 1 with a bias)]``, every entry ``init``;
+        the arguments are the class's. Non-positive sizes and a non-finite ``init`` are a
+        ``ValueError``."""
         super().__init__()
         check_choice("center_bias", center_bias, CenterBias)
+        if not math.isfinite(init):
+            raise ValueError(f"init must be a finite number (θ's start), got {init!r}")
         if in_features < 1 or num_actions < 1 or num_runs < 1:
             raise ValueError(
                 "in_features, num_actions and num_runs must be positive, got "
@@ -145,7 +155,7 @@ class LinearQNetwork(RunBatchedValue):
         kw = {"dtype": dtype, "device": device}
         self.has_bias = bias or center  # centering removes the common level: a bias carries it
         self.row_size = in_features + self.has_bias
-        self.theta = nn.Parameter(torch.zeros(num_runs, num_actions, self.row_size, **kw))
+        self.theta = nn.Parameter(torch.full((num_runs, num_actions, self.row_size), init, **kw))
         self.center, self.center_bias = center, center_bias
         if center:
             self.register_buffer("feature_mean", torch.zeros(num_runs, in_features, **kw))
