@@ -14,10 +14,8 @@ env=<env>``. ``--q0`` starts every Q(s, a) at q0 (``LinearQNetwork(init=q0 / n_t
 
 from __future__ import annotations
 
-import argparse
-
 import torch
-from batched_loop import OPTIMISTIC_Q0, make_env, print_curve  # the plain loop's
+from batched_loop import OPTIMISTIC_Q0, cli, count_steps, make_env, print_curve
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.modules import EGreedyModule, QValueActor
@@ -67,10 +65,7 @@ def main(
             frames += 1
             loss.step(td)
             done = td["next", "done"].reshape(runs)
-            steps += 1
-            for r in done.nonzero().flatten().tolist():
-                lengths[r].append(int(steps[r]))
-            steps[done] = 0
+            count_steps(lengths, steps, done)
             printed = print_curve(lengths, printed, episodes)
         if min(map(len, lengths)) >= episodes:
             break
@@ -79,14 +74,4 @@ def main(
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="cartpole", help="cartpole | acrobot | mountaincar")
-    parser.add_argument("--runs", type=int, default=8)
-    parser.add_argument("--episodes", type=int, default=30)
-    parser.add_argument("--form", default="hs", help="hs | fr | pr")
-    parser.add_argument("--q0", type=float, default=None,
-                        help="every Q(s, a)'s start (default: 50 on CartPole, else 0)")  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-steps", type=int, default=None, help="TimeLimit (the preset's)")
-    args = parser.parse_args()
-    main(args.env, args.runs, args.episodes, args.form, args.q0, args.seed, args.max_steps)
+    cli(main, __doc__)

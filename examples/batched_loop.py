@@ -37,6 +37,14 @@ def make_env(preset: ClassicPreset, max_steps: int | None = None) -> Transformed
     return TransformedEnv(env, preset.features())
 
 
+def count_steps(lengths: list[list[int]], steps: torch.Tensor, done: torch.Tensor) -> None:
+    """One more step for every run; the runs ``done`` close their episode in ``lengths``."""
+    steps += 1
+    for r in done.nonzero().flatten().tolist():
+        lengths[r].append(int(steps[r]))
+    steps[done] = 0
+
+
 def print_curve(lengths: list[list[int]], printed: int, episodes: int) -> int:
     """Print the learning curve's next points (episode k once every run has ended it): the
     mean steps over runs and each run's; returns how many are printed."""
@@ -85,10 +93,7 @@ def main(
         td["next", "action"] = act(td["next", "features"])  # Sarsa's a'
         loss.step(td)
         done = td["next", "done"].reshape(runs)
-        steps += 1
-        for r in done.nonzero().flatten().tolist():
-            lengths[r].append(int(steps[r]))
-        steps[done] = 0
+        count_steps(lengths, steps, done)
         printed = print_curve(lengths, printed, episodes)
         next_action = td["next", "action"]
         if done.any():  # a new episode's first action, from the updated θ
@@ -99,8 +104,9 @@ def main(
     return lengths
 
 
-if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def cli(main, doc: str) -> None:
+    """The recipes' command line: ``main(env, runs, episodes, form, q0, seed, max_steps)``."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--env", default="cartpole", help="cartpole | acrobot | mountaincar")
     parser.add_argument("--runs", type=int, default=8)
     parser.add_argument("--episodes", type=int, default=30)
@@ -111,3 +117,7 @@ if __name__ == "__main__":
     parser.add_argument("--max-steps", type=int, default=None, help="TimeLimit (the preset's)")
     args = parser.parse_args()
     main(args.env, args.runs, args.episodes, args.form, args.q0, args.seed, args.max_steps)
+
+
+if __name__ == "__main__":
+    cli(main, __doc__)
