@@ -157,6 +157,7 @@ def batched_vs_separate(runs: int, repeats: int, n: int = 774, device: str = "cp
 
 #: torch's intra-op threads before anything here sets them (one per core by default)
 DEFAULT_THREADS = torch.get_num_threads()
+THREADS = (1,) if DEFAULT_THREADS == 1 else (1, DEFAULT_THREADS)  # (OMP_NUM_THREADS=1: one)
 PUBLIC_PATHS = ("kernel", "step", "sgd")  # the trainer's kernel | loss.step(td) | loss_td + SGD
 
 
@@ -197,7 +198,7 @@ def time_public(learners: dict, batches: list[TensorDict], calls: int) -> dict[s
 
 
 def public_paths(runs_list=(1, 8, 32), n: int = 5000, calls: int = 200, rounds: int = 7,
-                 threads=(1, DEFAULT_THREADS)) -> dict:  # fmt: skip
+                 threads=THREADS, verbose: bool = False) -> dict:  # fmt: skip
     """Per-call seconds of the three paths at each runs and thread count: ``rounds`` rounds,
     each running every (threads, path) in turn, so all see the same machine; the median round
     of each. The first round warms up and is dropped."""
@@ -218,24 +219,28 @@ def public_paths(runs_list=(1, 8, 32), n: int = 5000, calls: int = 200, rounds: 
         torch.set_num_threads(1)
         for (t, p), secs in times.items():
             results[f"runs{runs}_threads{t}_{p}"] = sorted(secs)[len(secs) // 2]
+        if verbose:  # each row as soon as it is measured
+            print_public(results, (runs,), threads, header=runs == runs_list[0])
     return results
 
 
-def print_public(results: dict, runs_list=(1, 8, 32), threads=(1, DEFAULT_THREADS)) -> None:
-    header = "".join(f"{f'{p} ({t} thr)':>17}" for t in threads for p in PUBLIC_PATHS)
-    print(f"{'runs':<6}{header}{'step/kernel':>13}{'sgd/kernel':>12}  ms per call, wall")
+def print_public(results: dict, runs_list=(1, 8, 32), threads=THREADS,
+                 header: bool = True) -> None:  # fmt: skip
+    if header:
+        names = "".join(f"{f'{p} ({t} thr)':>17}" for t in threads for p in PUBLIC_PATHS)
+        print(f"{'runs':<6}{names}{'step/kernel':>13}{'sgd/kernel':>12}  ms per call, wall")
     for runs in runs_list:
         row = "".join(f"{results[f'runs{runs}_threads{t}_{p}'] * 1e3:>17.3f}"
                       for t in threads for p in PUBLIC_PATHS)  # fmt: skip
         kernel = results[f"runs{runs}_threads1_kernel"]
         step, sgd = results[f"runs{runs}_threads1_step"], results[f"runs{runs}_threads1_sgd"]
-        print(f"{runs:<6}{row}{step / kernel:>13.2f}{sgd / kernel:>12.2f}")
+        print(f"{runs:<6}{row}{step / kernel:>13.2f}{sgd / kernel:>12.2f}", flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=10)
-    parser.add_argument("--features", type=int, default=774)
+    parser.add_argument("--features", type=int, default=774, help="(--public: 5000 advised)")
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--json", default=None, help="also write the results to this file")
@@ -253,8 +258,7 @@ def main() -> None:
             f"public paths, hs, accumulating, {n} features x 3 actions, float32, cpu; "
             f"threads 1 and {DEFAULT_THREADS} (torch's default), {args.rounds} rounds in turns"
         )
-        results = public_paths(n=n, calls=args.calls, rounds=args.rounds)
-        print_public(results)
+        results = public_paths(n=n, calls=args.calls, rounds=args.rounds, verbose=True)
         if args.json:
             with open(args.json, "w") as f:
                 json.dump(results, f, indent=2)
