@@ -1,3 +1,0 @@
-- episodes=250
-- seed=1
-- progress=false

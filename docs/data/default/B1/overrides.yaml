@@ -1,3 +1,0 @@
-- eval.theta=best
-- seed=1
-- progress=false

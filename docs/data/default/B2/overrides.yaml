@@ -1,2 +1,0 @@
-- seed=2
-- progress=false

@@ -1,1 +1,0 @@
-- env.kwargs.max_episode_steps=1000

@@ -1,8 +1,0 @@
-- tuning=calibrated
-- algo=sarsa_lambda
-- algo.lam=0.98
-- episodes=100
-- runs=2
-- env.kwargs.max_episode_steps=500
-- eval.episodes=10
-- progress=false

@@ -1,9 +1,0 @@
-- tuning=calibrated
-- algo=td_conj_hs
-- algo.lambda_from=state
-- algo.update_rows=taken
-- episodes=150
-- runs=2
-- env.kwargs.max_episode_steps=500
-- eval.episodes=10
-- progress=false

@@ -1,7 +1,0 @@
-- +study_algo=sarsa_lambda_0.4
-- algo.trace=accumulating
-- +experiment=final
-- env=acrobot
-- final.best=/work/exp4/outputs/param_study/acrobot/report/study_best.csv
-- checkpoint_every=5
-- resume=auto

@@ -1,7 +1,0 @@
-- +study_algo=td_conj_pr
-- algo.trace=dutch
-- +experiment=final
-- env=acrobot
-- final.best=/work/exp4/outputs/param_study/acrobot/report/study_best.csv
-- checkpoint_every=5
-- resume=auto

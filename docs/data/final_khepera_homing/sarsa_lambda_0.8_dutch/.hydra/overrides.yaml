@@ -1,8 +1,0 @@
-- +study_algo=sarsa_lambda_0.8
-- algo.trace=dutch
-- +experiment=final
-- env=khepera_homing
-- tuning=calibrated
-- final.best=/work/exp3/outputs/study_best_nine.csv
-- checkpoint_every=5
-- resume=auto

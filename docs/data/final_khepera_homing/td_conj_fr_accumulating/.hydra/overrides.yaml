@@ -1,8 +1,0 @@
-- +study_algo=td_conj_fr
-- algo.trace=accumulating
-- +experiment=final
-- env=khepera_homing
-- tuning=calibrated
-- final.best=/work/exp3/outputs/study_best_nine.csv
-- checkpoint_every=5
-- resume=auto

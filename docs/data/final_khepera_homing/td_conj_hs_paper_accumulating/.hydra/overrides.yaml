@@ -1,8 +1,0 @@
-- +study_algo=td_conj_hs_paper
-- algo.trace=accumulating
-- +experiment=final
-- env=khepera_homing
-- tuning=calibrated
-- final.best=/work/exp2/outputs/param_study/khepera_calibrated_150/report_final10/study_best.csv
-- checkpoint_every=5
-- resume=auto

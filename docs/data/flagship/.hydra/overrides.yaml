@@ -1,7 +1,0 @@
-- runs=4
-- episodes=300
-- eval.episodes=20
-- seed=0
-- progress=false
-- checkpoint_every=10
-- resume=auto

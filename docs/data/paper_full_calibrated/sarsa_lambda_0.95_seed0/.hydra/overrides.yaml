@@ -1,6 +1,0 @@
-- +paper_algo=sarsa_lambda_0.95
-- +experiment=paper
-- preset=paper
-- tuning=calibrated
-- resume=auto
-- checkpoint_every=10

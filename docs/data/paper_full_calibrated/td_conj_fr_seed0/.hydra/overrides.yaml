@@ -1,6 +1,0 @@
-- +paper_algo=td_conj_fr
-- +experiment=paper
-- preset=paper
-- tuning=calibrated
-- resume=auto
-- checkpoint_every=10

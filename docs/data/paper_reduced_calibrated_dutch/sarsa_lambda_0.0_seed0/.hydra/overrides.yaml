@@ -1,4 +1,0 @@
-- +paper_algo=sarsa_lambda_0
-- +experiment=paper
-- tuning=calibrated
-- resume=auto

@@ -1,4 +1,0 @@
-- +paper_algo=sarsa_lambda_0.4
-- +experiment=paper
-- tuning=calibrated
-- resume=auto

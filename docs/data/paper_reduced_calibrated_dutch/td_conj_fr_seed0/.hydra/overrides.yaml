@@ -1,4 +1,0 @@
-- +paper_algo=td_conj_fr
-- +experiment=paper
-- tuning=calibrated
-- resume=auto

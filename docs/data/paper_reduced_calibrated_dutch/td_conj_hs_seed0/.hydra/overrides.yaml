@@ -1,4 +1,0 @@
-- +paper_algo=td_conj_hs
-- +experiment=paper
-- tuning=calibrated
-- resume=auto

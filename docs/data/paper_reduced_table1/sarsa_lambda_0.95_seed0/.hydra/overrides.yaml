@@ -1,3 +1,0 @@
-- +paper_algo=sarsa_lambda_0.95
-- +experiment=paper
-- resume=auto

@@ -1,3 +1,0 @@
-- +paper_algo=sarsa_lambda_0.9
-- +experiment=paper
-- resume=auto

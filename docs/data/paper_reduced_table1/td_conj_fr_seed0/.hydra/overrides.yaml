@@ -1,3 +1,0 @@
-- +paper_algo=td_conj_fr
-- +experiment=paper
-- resume=auto
