@@ -11,7 +11,7 @@ defaults:
 progress: false   # parallel jobs: one tqdm bar per job would interleave on the terminal
 # The launcher already runs one job per core, so worker processes per job only add messages:
 # 2 jobs on 2 cores made 1,578 agent-steps/s with sync envs against 1,367 with workers
-# (benchmarks/NOTES.md). On a SLURM node of its own a job does better with vector=workers.
+# (docs/performance.md). On a SLURM node of its own a job does better with vector=workers.
 vector: sync
 
 hydra:
