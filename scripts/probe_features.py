@@ -7,7 +7,7 @@ on 80 % of the poses and report the held-out R² on the rest, the share of featu
 mean ‖φ‖² and ‖φ − μ‖² and the largest eigenvalue of E[φφᵀ] against that of Cov(φ).
 
 Ridge regression with an intercept is unchanged by centring φ, so centring shows up only in
-the conditioning columns, which are what it is for (docs/learning.md, first session, point 2).
+the conditioning columns, which are what it is for (docs/learning.md, first findings, point 2).
 
     MUJOCO_GL=egl python scripts/probe_features.py                 # fovy 45 (now), 60, 90
     MUJOCO_GL=egl python scripts/probe_features.py --fovy 45 120 --poses 300
