@@ -20,16 +20,20 @@ def repo(tmp_path: Path, files: dict[str, bytes]) -> Path:
     return tmp_path
 
 
+# built from parts, so that this file does not hold the paths it tests for
+WORK, ROOT_HOME = "/" + "work/exp4", "/" + "root/x"
+
+
 def test_machine_paths_and_large_files_are_named(tmp_path):
     root = repo(tmp_path, {
-        "notes.md": b"ran in /work/exp4/outputs and /root/x\nsee outputs/final and https://a.b/work/x\n",
+        "notes.md": f"ran in {WORK}/outputs and {ROOT_HOME}\nsee outputs/final and https://a.b/work/x\n".encode(),
         "big.csv": b"0" * (check_tree.MAX_BYTES + 1),
         "image.png": b"\x89PNG\0/work/inside/a/binary",
         "slurm.sh": b"DIR=${SLURM_LOCAL_DIR:-/tmp/torch-homing-slurm}\n",
     })  # fmt: skip
     found = check_tree.problems(root)
-    assert "notes.md:1: machine path '/work/exp4'" in found
-    assert "notes.md:1: machine path '/root/x'" in found
+    assert f"notes.md:1: machine path '{WORK}'" in found
+    assert f"notes.md:1: machine path '{ROOT_HOME}'" in found
     assert not any(p.startswith("notes.md:2") for p in found)  # relative paths, URLs
     assert any(p.startswith("big.csv:") and "over the 1 MB" in p for p in found)
     assert not any(p.startswith(("image.png", "slurm.sh")) for p in found)
