@@ -61,7 +61,6 @@ TARGETS = {"loop_to_env": 0.90, "batched10_to_separate10": 0.10, "env_to_bare": 
            "mountaincar_runs32_to_runs1": 0.10}  # fmt: skip
 # steps per episode of the sweep's projection: a learned policy, and the 1000-step time limit
 STEPS_LEARNED, STEPS_TRUNCATED = 160, 1000
-CALIBRATION_CSVS = sorted((ROOT / "docs" / "data" / "calibration").glob("*table1_500ep*.csv"))
 SIZES = {  # steps per process / per run, and repeats, of each section
     "full": {"frames": 3000, "train": {1: 3000, 10: 1000, 32: 500}, "repeats": 2000,
              "sweep": 1000},
@@ -448,8 +447,9 @@ def main() -> None:
     p.add_argument(
         "--episodes-csv",
         nargs="*",
-        default=[str(c) for c in CALIBRATION_CSVS],
-        help="episodes.csv tables whose mean steps per episode give the realistic mix",
+        default=[],
+        help="episodes.csv tables of earlier runs whose mean steps per episode give a realistic "
+        "mix (none: the two bounds only)",
     )
     args = p.parse_args()
     size = SIZES["quick" if args.quick else "full"]

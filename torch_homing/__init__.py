@@ -13,7 +13,7 @@ from torch_homing.conj import LAMBDA_FORMS, LambdaSpec, conj_trace_step  # noqa:
 from torch_homing.loss import DivergenceError, TDConjLoss  # noqa: E402
 from torch_homing.qnet import EnsembleValue, LinearQNetwork, RunBatchedValue  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "LAMBDA_FORMS",
