@@ -4,8 +4,8 @@ and tracked files over 1 MB (logs, per-episode dumps, checkpoints belong in outp
     python scripts/check_tree.py          # exit 1 and a line per problem, else exit 0
 
 Run by .ci/run. A path is "of one machine" when it starts at a home, scratch or temp folder
-(/work/, /tmp/, /root/, /home/, /Users/, ...); a default folder a script creates on purpose is
-listed in ALLOWED.
+(/work/, /tmp/, /root/, /home/, /Users/, ...); a script's default folder is written through its
+variable (``${TMPDIR:-/tmp}/name``), which is not one machine's path.
 """
 
 from __future__ import annotations
@@ -19,8 +19,6 @@ MAX_BYTES = 1_000_000
 MACHINE_PATH = re.compile(
     r"(?<![\w.~/:$}\-])/(?:work|tmp|root|home|Users|mnt|scratch|srv|private)/[\w.\-]+"
 )
-#: folders a tracked script makes by default (scripts/slurm_local.sh's one-node cluster)
-ALLOWED = {"/tmp/torch-homing-slurm"}
 
 
 def tracked(root: Path) -> list[Path]:
@@ -42,8 +40,7 @@ def problems(root: Path) -> list[str]:
             continue  # binary
         for number, line in enumerate(data.decode("utf-8", "replace").splitlines(), 1):
             for match in MACHINE_PATH.finditer(line):
-                if match.group(0) not in ALLOWED:
-                    found.append(f"{name}:{number}: machine path {match.group(0)!r}")
+                found.append(f"{name}:{number}: machine path {match.group(0)!r}")
     return found
 
 

@@ -5,7 +5,7 @@
 #   bash scripts/slurm_local.sh env      # the line to eval so sbatch/sinfo talk to this cluster
 #   bash scripts/slurm_local.sh down     # cancels its jobs, stops its daemons, removes its folder
 #
-# Everything lives in one folder, $SLURM_LOCAL_DIR (default /tmp/torch-homing-slurm): key, config,
+# Everything lives in one folder, $SLURM_LOCAL_DIR (default $TMPDIR/torch-homing-slurm, TMPDIR being /tmp where unset): key, config,
 # sockets, state, logs. Nothing goes to /etc, no system service is started, and only 127.0.0.1 is
 # used, on two free ports chosen at `up` (or SLURM_LOCAL_PORT and SLURM_LOCAL_PORT+1). Clients find
 # the cluster through SLURM_CONF=$SLURM_LOCAL_DIR/slurm.conf. `up` and `down` are idempotent.
@@ -14,7 +14,7 @@
 # and submitit then tells a finished job by its result file (it logs "Bypassing sacct error").
 set -euo pipefail
 
-DIR=${SLURM_LOCAL_DIR:-/tmp/torch-homing-slurm}
+DIR=${SLURM_LOCAL_DIR:-${TMPDIR:-/tmp}/torch-homing-slurm}
 CONF=$DIR/slurm.conf
 PARTITION=${SLURM_LOCAL_PARTITION:-local}
 CLUSTER=torchhoming

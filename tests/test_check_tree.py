@@ -29,7 +29,7 @@ def test_machine_paths_and_large_files_are_named(tmp_path):
         "notes.md": f"ran in {WORK}/outputs and {ROOT_HOME}\nsee outputs/final and https://a.b/work/x\n".encode(),
         "big.csv": b"0" * (check_tree.MAX_BYTES + 1),
         "image.png": b"\x89PNG\0/work/inside/a/binary",
-        "slurm.sh": b"DIR=${SLURM_LOCAL_DIR:-/tmp/torch-homing-slurm}\n",
+        "slurm.sh": b"DIR=${SLURM_LOCAL_DIR:-${TMPDIR:-/tmp}/torch-homing-slurm}\n",
     })  # fmt: skip
     found = check_tree.problems(root)
     assert f"notes.md:1: machine path '{WORK}'" in found
