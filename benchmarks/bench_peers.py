@@ -24,6 +24,7 @@ its pins (it runs on the current ones):
     pip install opencv-python-headless pygame scikit-learn
     python benchmarks/bench_peers.py              # ~3 min on 2 cores
     python benchmarks/bench_peers.py --quick      # seconds: a smoke run
+    python benchmarks/bench_peers.py --ops        # torch ops dispatched per agent-step
 """
 
 from __future__ import annotations
@@ -162,6 +163,42 @@ def public_run(trace: str, episodes: int, seed: int) -> dict:
     return {"steps_per_episode": r["mean"], "us": 1e6 * cpu / steps}
 
 
+def op_counts(trace: str, steps: int = 600) -> dict[str, float]:
+    """Torch ops dispatched per agent-step (aten calls, counted by a ``TorchDispatchMode``) by
+    ``homing-train env=mountaincar runs=1``'s loop step: the learner's share of the loop's
+    per-step cost that numpy's peers pay no dispatch for; the env and the tiles are numpy."""
+    import collections
+
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    from torch_homing.trainers import train as train_module
+
+    class Count(TorchDispatchMode):
+        def __init__(self) -> None:
+            super().__init__()
+            self.ops: collections.Counter[str] = collections.Counter()
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            self.ops[str(func.overloadpacket).removeprefix("aten.")] += 1
+            return func(*args, **(kwargs or {}))
+
+    counter, calls, step = Count(), [0], train_module.Loop.step
+
+    def counted(loop) -> None:
+        calls[0] += 1
+        with counter:
+            step(loop)
+
+    train_module.Loop.step = counted
+    try:
+        bench_mountaincar.trainer_loop(1, steps, "native", *_trainer_overrides(trace))
+    finally:
+        train_module.Loop.step = step
+    n = max(calls[0], 1)
+    top = {name: count / n for name, count in counter.ops.most_common(8)}
+    return {"trace": trace, "ops_per_step": sum(counter.ops.values()) / n, "top": top}
+
+
 def measure(episodes: int, repeats: int, runs: tuple[int, ...], steps: int, seed: int) -> list:
     """Every contender ``repeats`` times, in turns; the fastest repeat of each (CPU µs per
     agent-step), and its steps per episode over the first ``episodes`` episodes (one run)."""
@@ -226,7 +263,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=400, help="trainer steps per run (×200)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="seconds: 3 episodes, runs 1 and 8")
+    parser.add_argument("--ops", action="store_true", help="only the torch ops per agent-step")
     args = parser.parse_args()
+    if args.ops:
+        for trace in MUSHROOM.values():
+            r = op_counts(trace)
+            top = ", ".join(f"{k} {v:.1f}" for k, v in r["top"].items())
+            print(f"{trace}: {r['ops_per_step']:.1f} torch ops per agent-step (most: {top})")
+        return
     if args.quick:
         args.episodes, args.repeats, args.runs, args.steps = 3, 1, [1, 8], 200
     if not mushroom_available():

@@ -23,11 +23,6 @@ REGION = (0.10, 0.50, -0.15, 0.34)
 SIGMA2 = 4.92e-3
 
 
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-
-
 @pytest.fixture(scope="module")
 def env():  # the trainer's default world (tuning=default: the paper's ψ 0.96 / 0.94)
     e = KheperaHomingEnv(psi_upper=0.96, psi_lower=0.94, sigma2_freeze_after=0)

@@ -27,15 +27,6 @@ def env():
     e.close()
 
 
-@pytest.fixture(scope="module", autouse=True)
-def private_cache(tmp_path_factory):
-    """Route tables cached in this module's own folder: each run plans afresh, and the user's
-    cache is left alone."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
-        yield
-
-
 @pytest.fixture(scope="module")
 def near_home(env):
     return routes.plan_routes(env, bounds=NEAR_HOME)

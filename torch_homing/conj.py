@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Any, Literal, NamedTuple, get_args
 
 import torch
 from torch import Tensor
@@ -76,8 +76,15 @@ def check_choice(name: str, value: Any, choices: Any, what: str | None = None) -
 
 
 def check_trace_kind(kind: str) -> TraceKind:
-    """``kind`` if it names a trace kind, else a ValueError listing the choices."""
-    return check_choice("trace", kind, TraceKind, "trace kind")
+    """``kind`` if it names a trace kind (:data:`TRACE_RULES`), else a ValueError listing them."""
+    return _check_named("trace", kind, TRACE_RULES, "trace kind")
+
+
+def _check_named(name: str, value: Any, table: dict, what: str) -> Any:
+    """``value`` if it is a key of ``table`` (a registry of rules), else a ValueError."""
+    if value not in table:
+        raise ValueError(f"unknown {what} {value!r}: {name} must be one of {', '.join(table)}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -100,7 +107,7 @@ class LambdaSpec:
     xi: float = 0.01
 
     def __post_init__(self) -> None:
-        check_choice("form", self.form, LambdaForm, "λ form")
+        _check_named("form", self.form, LAMBDA_DOTS, "λ form")
         check_choice("bounds", self.bounds, BoundRule, "λ bound rule")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
@@ -112,6 +119,53 @@ class LambdaSpec:
 
 def _dot(a: Tensor, b: Tensor) -> Tensor:
     return (a * b).sum(-1)
+
+
+#: The dot products of eq. 54 each λ form reads, with g = g_t, p = g_{t-1}, e = e_{t-1}:
+#: ``gg`` = gᵀg, ``pp`` = pᵀp, ``gp`` = gᵀp, ``ge`` = gᵀe, ``pe`` = pᵀe. Both ways in (flat
+#: vectors and a linear Q's rows) compute exactly these, so they cannot disagree on a form.
+LAMBDA_DOTS: dict[str, tuple[str, ...]] = {
+    "hs": ("gg", "gp", "ge", "pe"),
+    "fr": ("gg", "pp"),
+    "pr": ("gg", "pp", "gp"),
+    "hs_true_gradient": ("gg", "gp", "ge", "pe"),
+    "fixed": (),
+}
+
+
+def _hs(delta: Tensor, delta_prev: Tensor, gamma: float, d: dict[str, Tensor]):
+    return delta * d["gg"] - delta_prev * d["gp"], gamma * (delta * d["ge"] - delta_prev * d["pe"])
+
+
+def _fr(delta: Tensor, delta_prev: Tensor, gamma: float, d: dict[str, Tensor]):
+    return delta * d["gg"], gamma * delta_prev * d["pp"]
+
+
+def _pr(delta: Tensor, delta_prev: Tensor, gamma: float, d: dict[str, Tensor]):
+    return delta * d["gg"] - delta_prev * d["gp"], gamma * delta_prev * d["pp"]
+
+
+def _hs_true_gradient(delta: Tensor, delta_prev: Tensor, gamma: float, d: dict[str, Tensor]):
+    num, den = _hs(delta, delta_prev, gamma, d)
+    return -num, den
+
+
+#: Each λ form's ratio ``(numerator, denominator)`` of eq. 54 from δ_t, δ_{t-1}, γ and its
+#: :data:`LAMBDA_DOTS`; D = δ_t g − δ_{t-1} p, so Dᵀg = δ_t gg − δ_{t-1} gp and
+#: Dᵀe = δ_t ge − δ_{t-1} pe. ``fixed`` has none: its λ is the constant.
+LAMBDA_RATIOS: dict[str, Callable[..., tuple[Tensor, Tensor]]] = {
+    "hs": _hs,
+    "fr": _fr,
+    "pr": _pr,
+    "hs_true_gradient": _hs_true_gradient,
+}
+
+
+def flat_dots(needs: tuple[str, ...], grad: Tensor, grad_prev: Tensor, trace_prev: Tensor):
+    """The dot products ``needs`` names (:data:`LAMBDA_DOTS`) of flat vectors ``[runs, P]``."""
+    pairs = {"gg": (grad, grad), "pp": (grad_prev, grad_prev), "gp": (grad, grad_prev),
+             "ge": (grad, trace_prev), "pe": (grad_prev, trace_prev)}  # fmt: skip
+    return {name: _dot(*pairs[name]) for name in needs}
 
 
 def raw_lambda(
@@ -127,35 +181,18 @@ def raw_lambda(
     Returns:
         ``(lam_raw, degenerate)``, both ``[runs]``; ``lam_raw`` is 0 where degenerate.
     """
-    if spec.form == "fixed":
-        return lambda_from_dots(spec, delta, delta_prev)
-    gg, pp = _dot(grad, grad), _dot(grad_prev, grad_prev)
-    if spec.form == "fr":
-        return lambda_from_dots(spec, delta, delta_prev, gg=gg, pp=pp)
-    gp = _dot(grad, grad_prev)
-    if spec.form == "pr":
-        return lambda_from_dots(spec, delta, delta_prev, gg=gg, pp=pp, gp=gp)
-    ge, pe = _dot(grad, trace_prev), _dot(grad_prev, trace_prev)
-    return lambda_from_dots(spec, delta, delta_prev, gg=gg, gp=gp, ge=ge, pe=pe)
+    dots = flat_dots(LAMBDA_DOTS[spec.form], grad, grad_prev, trace_prev)
+    return lambda_from_dots(spec, delta, delta_prev, **dots)
 
 
 def lambda_from_dots(
-    spec: LambdaSpec,
-    delta: Tensor,
-    delta_prev: Tensor,
-    *,
-    gg: Tensor | None = None,
-    pp: Tensor | None = None,
-    gp: Tensor | None = None,
-    ge: Tensor | None = None,
-    pe: Tensor | None = None,
+    spec: LambdaSpec, delta: Tensor, delta_prev: Tensor, **dots: Tensor
 ) -> tuple[Tensor, Tensor]:
-    """λ_t of eq. 54 from the dot products it needs, and a mask of degenerate steps.
+    """λ_t of eq. 54 from the dot products its form needs, and a mask of degenerate steps.
 
-    With g = g_t, p = g_{t-1}, e = e_{t-1}: ``gg`` = gᵀg, ``pp`` = pᵀp, ``gp`` = gᵀp,
-    ``ge`` = gᵀe, ``pe`` = pᵀe (each ``[runs]``; a form reads only the ones it needs). Since
-    D = δ_t g − δ_{t-1} p, Dᵀg = δ_t gg − δ_{t-1} gp and Dᵀe = δ_t ge − δ_{t-1} pe, so every
-    form is a ratio of these scalars, whatever the shape of θ.
+    Args:
+        delta, delta_prev: δ_t, δ_{t-1} ``[runs]``.
+        dots: the form's :data:`LAMBDA_DOTS`, each ``[runs]``, whatever the shape of θ.
 
     A step is degenerate when the denominator is zero, subnormal or non-finite, or the quotient
     is not finite (δ_{t-1} = 0, Dᵀe_{t-1} = 0, ...). Its λ is 0, so the trace restarts from
@@ -163,17 +200,7 @@ def lambda_from_dots(
     """
     if spec.form == "fixed":
         return torch.full_like(delta, spec.lam), torch.zeros_like(delta, dtype=torch.bool)
-    gamma = spec.gamma
-    if spec.form == "fr":
-        num, den = delta * gg, gamma * delta_prev * pp
-    else:
-        num = delta * gg - delta_prev * gp  # Dᵀg_t
-        if spec.form == "pr":
-            den = gamma * delta_prev * pp
-        else:  # hs and hs_true_gradient
-            den = gamma * (delta * ge - delta_prev * pe)  # γ Dᵀe_{t-1}
-            if spec.form == "hs_true_gradient":
-                num = -num
+    num, den = LAMBDA_RATIOS[spec.form](delta, delta_prev, spec.gamma, dots)
     info = torch.finfo(den.dtype)
     size = den.abs()  # NaN fails both comparisons
     ok = (size >= info.tiny) & (size <= info.max)
@@ -191,6 +218,122 @@ def bound_lambda(spec: LambdaSpec, lam_raw: Tensor) -> Tensor:
     return torch.where(lam_raw > 1.0, 1.0 - spec.xi, lam_raw).clamp_min(0.0)
 
 
+class RowStep(NamedTuple):
+    """What a trace rule reads on a per-action linear Q's rows: g_t is u_t in row a_t."""
+
+    trace: Tensor  # e_{t-1} [runs, A, m], replaced by e_t in place
+    u: Tensor  # u_t [runs, m]
+    rows: Tensor  # arange(runs)
+    action: Tensor  # a_t [runs]
+    gl: Tensor  # γλ_t [runs]
+    first: Tensor  # an episode's first step [runs] (bool)
+    alpha: Tensor | float | None  # the step size of this update (dutch)
+
+
+def _decay_(trace: Tensor, gl: Tensor, first: Tensor) -> None:
+    """trace ← γλ_t · trace in place, and 0 in the runs whose episode starts (a fill, so that a
+    non-finite old trace cannot leak); the fill touches those runs' rows only, not the whole
+    trace (a big batch has some run starting an episode nearly every step)."""
+    trace.mul_(gl.view(-1, 1, 1))
+    if first.any():
+        trace.index_fill_(0, first.nonzero().squeeze(1), 0.0)
+
+
+class Accumulating:
+    """e_t = γλ_t e_{t-1} + g_t (eq. 37): the paper's, and the only kind Theorem 1 covers."""
+
+    needs_alpha = False  # the trace needs the step size α
+    true_online = False  # θ moves by (δ + Q − Q_old) e − (Q − Q_old) g, not δ e
+
+    def flat(self, trace_prev: Tensor, grad: Tensor, gl: Tensor, alpha) -> Tensor:
+        return gl * trace_prev + grad
+
+    def rows_(self, r: RowStep) -> None:
+        _decay_(r.trace, r.gl, r.first)
+        r.trace.index_put_((r.rows, r.action), r.u, accumulate=True)
+
+    def ones_(self, r: RowStep, at: RowInputs) -> Tensor:
+        _decay_(r.trace, r.gl, r.first)
+        before = at.row_values(r.trace)
+        at.row_add_(r.trace, at.dot_values(r.u))
+        return before
+
+
+class Replacing:
+    """e_t,i = g_t,i where |g_t,i| ≥ |γλ_t e_{t-1},i|, else γλ_t e_{t-1},i: for 0/1 features
+    Sutton & Barto's replacing trace."""
+
+    needs_alpha = False
+    true_online = False
+
+    def flat(self, trace_prev: Tensor, grad: Tensor, gl: Tensor, alpha) -> Tensor:
+        decayed = gl * trace_prev
+        return torch.where(grad.abs() >= decayed.abs(), grad, decayed)
+
+    def rows_(self, r: RowStep) -> None:
+        decayed = r.gl.unsqueeze(-1) * r.trace[r.rows, r.action]
+        _decay_(r.trace, r.gl, r.first)
+        new = torch.where(r.u.abs() >= decayed.abs(), r.u, decayed)
+        r.trace[r.rows, r.action] = torch.where(r.first.unsqueeze(-1), r.u, new)
+
+    def ones_(self, r: RowStep, at: RowInputs) -> Tensor:
+        decayed = r.gl.unsqueeze(-1) * at.row_values(r.trace)  # u is 0 off its ones
+        _decay_(r.trace, r.gl, r.first)
+        before, ones = at.row_values(r.trace), at.dot_values(r.u)
+        new = torch.where(ones.abs() >= decayed.abs(), ones, decayed)
+        at.row_set_(r.trace, torch.where(r.first.unsqueeze(-1), ones, new))
+        return before
+
+
+class Dutch:
+    """e_t = γλ_t e_{t-1} + (1 − α γλ_t e_{t-1}ᵀg_t) g_t: true online TD(λ)'s trace (van Seijen
+    et al., 2016), without their α factor, so every kind has the same scale for the λ forms."""
+
+    needs_alpha = True
+    true_online = True
+
+    def flat(self, trace_prev: Tensor, grad: Tensor, gl: Tensor, alpha) -> Tensor:
+        a = torch.as_tensor(alpha, dtype=grad.dtype, device=grad.device)
+        a = a.reshape(-1, 1) if a.ndim else a
+        return gl * trace_prev + (1.0 - a * gl * _dot(trace_prev, grad).unsqueeze(-1)) * grad
+
+    def rows_(self, r: RowStep) -> None:
+        coef = self._coef(r, torch.linalg.vecdot(r.trace[r.rows, r.action], r.u))
+        _decay_(r.trace, r.gl, r.first)
+        r.trace.index_put_((r.rows, r.action), coef.unsqueeze(-1) * r.u, accumulate=True)
+
+    def ones_(self, r: RowStep, at: RowInputs) -> Tensor:
+        coef = self._coef(r, at.row_dot(r.trace, r.u))
+        _decay_(r.trace, r.gl, r.first)
+        before = at.row_values(r.trace)
+        at.row_add_(r.trace, coef.unsqueeze(-1) * at.dot_values(r.u))
+        return before
+
+    @staticmethod
+    def _coef(r: RowStep, e_u: Tensor) -> Tensor:
+        a = torch.as_tensor(r.alpha, dtype=r.u.dtype, device=r.u.device)
+        return torch.where(r.first, 1.0, 1.0 - a * r.gl * e_u)
+
+
+#: The trace kinds, each a rule on flat vectors (``flat``: e_t before the episode-start reset)
+#: and in place on a linear Q's rows, for a dense u (``rows_``) and a 0/1 u through its ones
+#: (``ones_``, which returns row a_t's k entries after the decay, for ‖e(a)‖₁).
+TRACE_RULES: dict[str, Accumulating | Replacing | Dutch] = {
+    "accumulating": Accumulating(),
+    "replacing": Replacing(),
+    "dutch": Dutch(),
+}
+
+
+def trace_rule(kind: str, alpha: Tensor | float | None = 0.0):
+    """The rule of trace kind ``kind``: a ValueError lists the kinds, or names a missing α
+    (``alpha=None`` for a kind whose trace needs the step size)."""
+    rule = TRACE_RULES.get(check_trace_kind(kind))
+    if rule.needs_alpha and alpha is None:
+        raise ValueError(f"the {kind} trace needs the step size alpha of the update")
+    return rule
+
+
 def trace_update(
     trace_prev: Tensor,
     grad: Tensor,
@@ -199,30 +342,18 @@ def trace_update(
     kind: TraceKind = "accumulating",
     alpha: Tensor | float | None = None,
 ) -> Tensor:
-    """e_t from e_{t-1}, g_t and γλ_t, for one trace kind; e_t = g_t on an episode's first step.
+    """e_t from e_{t-1}, g_t and γλ_t by the rule of ``kind`` (:data:`TRACE_RULES`); e_t = g_t
+    on an episode's first step.
 
-    ``accumulating`` (eq. 37, the default): γλe + g. ``replacing``: each component is replaced by
-    g_i where |g_i| ≥ |γλe_i|, else decays, which for binary features is Sutton & Barto's
-    replacing trace. ``dutch``: γλe + (1 − α γλ eᵀg) g, the trace of true online TD(λ) (van
-    Seijen et al., 2016); it needs ``alpha`` (``[runs]`` or a float: the step size of this
-    update) and is kept without the α factor of their eq. so every kind has the same scale for
-    the λ forms (exact for an α constant within an episode, as in the trainer).
+    Args:
+        trace_prev, grad: e_{t-1}, g_t ``[runs, P]``; gamma_lambda: γλ_t ``[runs]``.
+        first: ``[runs]`` bool; alpha: ``[runs]`` or a float, the step size (dutch only; the
+            trace is exact for an α constant within an episode, as in the trainer).
 
     ``torch.where`` (not a product with 0) makes the reset immune to a non-finite old trace.
     """
-    check_trace_kind(kind)
-    gl = gamma_lambda.unsqueeze(-1)
-    decayed = gl * trace_prev
-    if kind == "accumulating":
-        new = decayed + grad
-    elif kind == "replacing":
-        new = torch.where(grad.abs() >= decayed.abs(), grad, decayed)
-    else:
-        if alpha is None:
-            raise ValueError("the dutch trace needs the step size alpha of the update")
-        a = torch.as_tensor(alpha, dtype=grad.dtype, device=grad.device)
-        a = a.reshape(-1, 1) if a.ndim else a
-        new = decayed + (1.0 - a * gl * _dot(trace_prev, grad).unsqueeze(-1)) * grad
+    rule = trace_rule(kind, alpha)
+    new = rule.flat(trace_prev, grad, gamma_lambda.unsqueeze(-1), alpha)
     return torch.where(first.unsqueeze(-1), grad, new)
 
 
@@ -236,11 +367,10 @@ def step_coefficients(
     θ_t and Q_old the same state-action's value under θ_{t-1}, i.e. the previous step's
     bootstrap value (set Q_old = Q_t on an episode's first step, where e_t = g_t).
     """
-    check_trace_kind(kind)
-    if kind != "dutch":
+    if not trace_rule(kind).true_online:
         return delta, torch.zeros_like(delta)
     if q is None or q_old is None:
-        raise ValueError("the true-online step of dutch traces needs Q_t and Q_old")
+        raise ValueError(f"the true-online step of {kind} traces needs Q_t and Q_old")
     diff = q - q_old
     return delta + diff, -diff
 
@@ -270,6 +400,82 @@ def true_online_update_(
     alpha = torch.as_tensor(alpha, dtype=params.dtype, device=params.device)
     a = alpha.reshape(-1, 1) if alpha.ndim else alpha
     return params.add_(a * (c_e.unsqueeze(-1) * trace + c_g.unsqueeze(-1) * grad))
+
+
+def td_error(reward: Tensor, terminated: Tensor, q_next: Tensor, q: Tensor,
+             gamma: float) -> Tensor:  # fmt: skip
+    """δ_t = r_{t+1} + γ Q(s_{t+1}, a_{t+1}) − Q(s_t, a_t), with no bootstrap where the episode
+    terminated (a truncation bootstraps).
+
+    Args:
+        reward: r_{t+1} ``[runs]``; terminated: bool ``[runs]``.
+        q_next: Q(s_{t+1}, a_{t+1}) ``[runs]``; q: Q(s_t, a_t) ``[runs]``; gamma: γ.
+    """
+    bootstrap = torch.where(terminated, 0.0, q_next)
+    return reward + (bootstrap if gamma == 1.0 else gamma * bootstrap) - q
+
+
+def linear_theta_step_(
+    theta: Tensor,
+    trace: Tensor,
+    scale: Tensor,
+    g_scale: Tensor | None,
+    u: Tensor,
+    rows: Tensor,
+    action: Tensor,
+    ones: RowInputs | None = None,
+    taken: bool = False,
+    out: Tensor | None = None,
+) -> None:
+    """θ ← θ + scale·e_t + g_scale·g_t in place, for a per-action linear Q (g_t: u_t in row a_t).
+
+    Args:
+        theta, trace: ``[runs, A, m]``; scale: ``[runs]`` (w·c_e of :func:`step_coefficients`);
+            g_scale: ``[runs, 1]`` (w·c_g), or None where c_g = 0.
+        u: u_t ``[runs, m]``; rows, action: ``arange(runs)``, a_t ``[runs]``.
+        ones: u's ones where u is 0/1: then θ moves by one fused multiply-add (its own bits).
+        taken: only row a_t moves (the ``paper`` reading, eq. 53/56).
+        out: a reused work tensor (trace-shaped, or ``[runs, m]`` with ``taken``): a fresh one
+            each step costs more in page faults than the arithmetic.
+    """
+    if taken:  # rows a_t of θ's [runs·A, m] view
+        actions, m = theta.shape[1:]
+        index = rows * actions + action
+        row = torch.index_select(trace.view(-1, m), 0, index, out=out).mul_(scale.unsqueeze(-1))
+        if g_scale is not None:
+            row.add_(g_scale * u)
+        theta.view(-1, m).index_add_(0, index, row)
+    elif ones is not None:
+        theta.addcmul_(trace, scale.view(-1, 1, 1))
+        if g_scale is not None:
+            ones.row_add_(theta, g_scale * ones.dot_values(u))
+    else:
+        theta.add_(linear_theta_update(trace, scale, g_scale, u, rows, action, out=out))
+
+
+def linear_theta_update(
+    trace: Tensor,
+    scale: Tensor,
+    g_scale: Tensor | None,
+    u: Tensor,
+    rows: Tensor,
+    action: Tensor,
+    ones: RowInputs | None = None,
+    taken: bool = False,
+    out: Tensor | None = None,
+) -> Tensor:
+    """The step :func:`linear_theta_step_` adds to θ, θ-shaped (arguments as there), for a
+    caller that moves θ itself (an optimizer through :meth:`TDConjLoss.forward`)."""
+    if taken:
+        row = trace[rows, action] * scale.unsqueeze(-1)
+        row = row if g_scale is None else row + g_scale * u
+        return torch.zeros_like(trace).index_put_((rows, action), row)
+    update = torch.mul(trace, scale.view(-1, 1, 1), out=out)
+    if g_scale is not None and ones is not None:
+        ones.row_add_(update, g_scale * ones.dot_values(u))
+    elif g_scale is not None:
+        update.index_put_((rows, action), g_scale * u, accumulate=True)
+    return update
 
 
 @dataclass
@@ -329,13 +535,67 @@ def _bounded(spec: LambdaSpec, lam_raw: Tensor, degenerate: Tensor, first: Tenso
     return ConjStep(lam, lam, lam_raw, out, degenerate & ~first)  # trace: set by the caller
 
 
-def _decay_(trace: Tensor, decay: Tensor, first: Tensor) -> None:
-    """trace ← γλ_t · trace in place, and 0 in the runs whose episode starts (a fill, so that a
-    non-finite old trace cannot leak); the fill touches those runs' rows only, not the whole
-    trace (a big batch has some run starting an episode nearly every step)."""
-    trace.mul_(decay)
-    if first.any():
-        trace.index_fill_(0, first.nonzero().squeeze(1), 0.0)
+class DenseRows:
+    """The dot products of eq. 54 (:data:`LAMBDA_DOTS`) on a per-action linear Q's rows, where
+    g_t is u_t in row a_t and zero elsewhere (eq. 55), so g is never built. With ``state``
+    (SPEC §1's ``paper`` reading) they are those of u_t, u_{t-1} and the state trace Σ_a e(a)."""
+
+    def __init__(self, trace, rows, u, action, u_prev, action_prev, state: bool) -> None:
+        self.trace, self.rows, self.state = trace, rows, state
+        self.u, self.action, self.u_prev, self.action_prev = u, action, u_prev, action_prev
+        self._state_trace: Tensor | None = None
+
+    def gg(self) -> Tensor:
+        return torch.linalg.vecdot(self.u, self.u)
+
+    def pp(self) -> Tensor:
+        return torch.linalg.vecdot(self.u_prev, self.u_prev)
+
+    def gp(self) -> Tensor:
+        return self._same_row(torch.linalg.vecdot(self.u, self.u_prev))
+
+    def ge(self) -> Tensor:
+        return torch.linalg.vecdot(self.u, self._trace_of(self.action))
+
+    def pe(self) -> Tensor:
+        return torch.linalg.vecdot(self.u_prev, self._trace_of(self.action_prev))
+
+    def _same_row(self, gp: Tensor) -> Tensor:
+        """g_t and g_{t-1} share a row only where a_t = a_{t-1} (the state reading: always)."""
+        return gp if self.state else torch.where(self.action == self.action_prev, gp, 0.0)
+
+    def _trace_of(self, action: Tensor) -> Tensor:
+        if not self.state:
+            return self.trace[self.rows, action]
+        if self._state_trace is None:
+            self._state_trace = self.trace.sum(1)
+        return self._state_trace
+
+
+class BinaryRows(DenseRows):
+    """:class:`DenseRows` for a 0/1 u (tile coding): every product reads u's k ones, not m
+    entries (:mod:`torch_homing.binary_inputs`), so the sums run in another order."""
+
+    def __init__(self, trace, rows, u, action, u_prev, action_prev, state: bool,
+                 active: Tensor, active_prev: Tensor) -> None:  # fmt: skip
+        super().__init__(trace, rows, u, action, u_prev, action_prev, state)
+        self.at, self.at_prev = RowInputs(rows, action, active), RowInputs(rows, action_prev,
+                                                                           active_prev)  # fmt: skip
+
+    def gg(self) -> Tensor:
+        return self.at.dot(self.u)
+
+    def pp(self) -> Tensor:
+        return self.at_prev.dot(self.u_prev)
+
+    def gp(self) -> Tensor:
+        return self._same_row(self.at.dot(self.u_prev))
+
+    def ge(self) -> Tensor:
+        return self.at.state_dot(self.trace) if self.state else self.at.row_dot(self.trace)
+
+    def pe(self) -> Tensor:
+        return self.at_prev.state_dot(self.trace) if self.state else self.at_prev.row_dot(self.trace)
 
 
 def linear_conj_step_(
@@ -358,95 +618,35 @@ def linear_conj_step_(
 ) -> ConjStep:
     """:func:`conj_trace_step` for a per-action linear Q, updating ``trace`` in place.
 
-    θ is ``[runs, A, m]`` (a row per action) and g_t is u_t in row a_t, zero elsewhere
-    (eq. 55), so g is never built: its dot products are those of rows, and the trace decays as
-    a whole and grows in one row. The numbers are those of :func:`conj_trace_step` on the
-    flattened vectors (to rounding). ``lambda_from="state"`` computes λ from u_t, u_{t-1} and
-    the state trace Σ_a e_{t-1}(a) (SPEC §1, the ``paper`` reading).
+    θ is ``[runs, A, m]`` (a row per action): λ_t comes from the rows' products
+    (:class:`DenseRows`, :class:`BinaryRows`) and the trace moves by its kind's rule
+    (:data:`TRACE_RULES`); the numbers are those of :func:`conj_trace_step` on the flattened
+    vectors (to rounding).
 
     Args:
         u, u_prev: u_t, u_{t-1} ``[runs, m]``; action, action_prev: a_t, a_{t-1} ``[runs]``.
         trace: e_{t-1} ``[runs, A, m]``, replaced by e_t.
         delta, delta_prev, first, kind, alpha: as :func:`conj_trace_step`.
+        lambda_from: ``gradient`` (g over the whole θ) or ``state`` (u and Σ_a e(a): SPEC §1).
         rows: ``arange(runs)`` on the trace's device (made here if not given).
-        active, active_prev: for a 0/1 input (tile coding), the indices ``[runs, k]`` of the
-            ones of u_t and u_{t-1} (:mod:`torch_homing.binary_inputs`): every product with u
-            then reads k entries, not m. The sums run in another order, so the last bits
-            differ from the dense path's.
-        row_l1: with ``active``, ‖e_{t-1}(a)‖₁ per run and row ``[runs, A]``, replaced by
-            ‖e_t(a)‖₁: the decay scales every row's norm by |γλ_t| and only the k entries of
-            row a_t change otherwise, so the norm costs k entries, not a pass over the trace
-            (equal to the norm of the trace to rounding).
+        active, active_prev: for a 0/1 input, the indices ``[runs, k]`` of the ones of u_t and
+            u_{t-1} (:mod:`torch_homing.binary_inputs`).
+        row_l1: with ``active``, ‖e_{t-1}(a)‖₁ ``[runs, A]``, replaced by ‖e_t(a)‖₁ from the k
+            entries that change (:func:`_track_row_l1_`), not a pass over the trace.
     """
-    if rows is None:
-        rows = torch.arange(trace.shape[0], device=trace.device)
-    sparse = active is not None
-    if sparse:
-        at, at_prev = RowInputs(rows, action, active), RowInputs(rows, action_prev, active_prev)
-        trace_row = None
-    else:
-        trace_row = trace[rows, action]  # e_{t-1}(a_t)
-    dots: dict[str, Tensor] = {}
-    if spec.form != "fixed":
-        dots["gg"] = at.dot(u) if sparse else torch.linalg.vecdot(u, u)
-        if spec.form in ("fr", "pr"):
-            dots["pp"] = at_prev.dot(u_prev) if sparse else torch.linalg.vecdot(u_prev, u_prev)
-        if spec.form != "fr":
-            gp = at.dot(u_prev) if sparse else torch.linalg.vecdot(u, u_prev)
-            same_row = lambda_from == "state"  # else g_t, g_{t-1} share a row only if a_t = a_{t-1}
-            dots["gp"] = gp if same_row else torch.where(action == action_prev, gp, 0.0)
-        if spec.form in ("hs", "hs_true_gradient"):
-            if lambda_from == "state" and sparse:
-                dots["ge"], dots["pe"] = at.state_dot(trace), at_prev.state_dot(trace)
-            elif lambda_from == "state":
-                state_trace = trace.sum(1)
-                dots["ge"] = torch.linalg.vecdot(u, state_trace)
-                dots["pe"] = torch.linalg.vecdot(u_prev, state_trace)
-            elif sparse:
-                dots["ge"], dots["pe"] = at.row_dot(trace), at_prev.row_dot(trace)
-            else:
-                dots["ge"] = torch.linalg.vecdot(u, trace_row)
-                dots["pe"] = torch.linalg.vecdot(u_prev, trace[rows, action_prev])
+    rows = torch.arange(trace.shape[0], device=trace.device) if rows is None else rows
+    rule = trace_rule(kind, alpha)
+    args = (trace, rows, u, action, u_prev, action_prev, lambda_from == "state")
+    products = DenseRows(*args) if active is None else BinaryRows(*args, active, active_prev)
+    dots = {name: getattr(products, name)() for name in LAMBDA_DOTS[spec.form]}
     step = _bounded(spec, *lambda_from_dots(spec, delta, delta_prev, **dots), first)
-    gl = spec.gamma * step.lam
-    decay = gl.view(-1, 1, 1)
-    before = None  # row a_t's k entries after the decay (row_l1)
-    if kind == "accumulating":
-        _decay_(trace, decay, first)
-        if sparse:
-            before = at.row_values(trace) if row_l1 is not None else None
-            at.row_add_(trace, at.dot_values(u))
-        else:
-            trace.index_put_((rows, action), u, accumulate=True)
-    elif kind == "replacing":
-        if sparse:  # u is 0 off its ones: only they can replace a decayed entry
-            decayed = gl.unsqueeze(-1) * at.row_values(trace)
-            _decay_(trace, decay, first)
-            before = at.row_values(trace) if row_l1 is not None else None
-            ones = at.dot_values(u)
-            new = torch.where(ones.abs() >= decayed.abs(), ones, decayed)
-            at.row_set_(trace, torch.where(first.unsqueeze(-1), ones, new))
-        else:
-            decayed_row = gl.unsqueeze(-1) * trace_row
-            _decay_(trace, decay, first)
-            new_row = torch.where(u.abs() >= decayed_row.abs(), u, decayed_row)
-            trace[rows, action] = torch.where(first.unsqueeze(-1), u, new_row)
-    elif kind == "dutch":
-        if alpha is None:
-            raise ValueError("the dutch trace needs the step size alpha of the update")
-        a = torch.as_tensor(alpha, dtype=u.dtype, device=u.device)
-        e_u = at.row_dot(trace, u) if sparse else torch.linalg.vecdot(trace_row, u)
-        coef = torch.where(first, 1.0, 1.0 - a * gl * e_u)
-        _decay_(trace, decay, first)
-        if sparse:
-            before = at.row_values(trace) if row_l1 is not None else None
-            at.row_add_(trace, coef.unsqueeze(-1) * at.dot_values(u))
-        else:
-            trace.index_put_((rows, action), coef.unsqueeze(-1) * u, accumulate=True)
+    r = RowStep(trace, u, rows, action, spec.gamma * step.lam, first, alpha)
+    if active is None:
+        rule.rows_(r)
     else:
-        check_trace_kind(kind)
-    if row_l1 is not None and sparse:
-        _track_row_l1_(row_l1, gl, first, action, before, at.row_values(trace))
+        before = rule.ones_(r, products.at)
+        if row_l1 is not None:
+            _track_row_l1_(row_l1, r.gl, first, action, before, products.at.row_values(trace))
     step.trace = trace
     return step
 

@@ -28,7 +28,11 @@ from torch_homing.conj import (
     check_trace_kind,
     conj_trace_step,
     linear_conj_step_,
+    linear_theta_step_,
+    linear_theta_update,
     step_coefficients,
+    td_error,
+    trace_rule,
 )
 from torch_homing.qnet import LinearQNetwork, RunBatchedValue
 
@@ -245,9 +249,10 @@ class TDConjLoss(LossModule):
                 stacklevel=2,
             )
         self.trace_kind = check_trace_kind(trace)
-        if trace == "dutch" and (alpha is None or not alpha > 0):
+        self._trace_rule = trace_rule(self.trace_kind)
+        if self._trace_rule.needs_alpha and (alpha is None or not alpha > 0):
             raise ValueError(
-                "trace='dutch' needs alpha > 0, the optimizer's step size (SGD lr; each run's "
+                f"trace={trace!r} needs alpha > 0, the optimizer's step size (SGD lr; each run's "
                 f"step is alpha * step_weight), got alpha={alpha!r}"
             )
         lambda_from, update_rows = reading_parts(reading, lambda_from, update_rows)
@@ -274,7 +279,7 @@ class TDConjLoss(LossModule):
         # dutch traces under forward + an optimizer: θ and the step of a first forward, to see
         # once that the optimizer moved θ by alpha × the step (() until that step; None: done)
         self._dutch_pending: tuple[Tensor, Tensor] | tuple[()] | None = (
-            () if trace == "dutch" and self.linear else None
+            () if self._trace_rule.needs_alpha and self.linear else None
         )
         self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
         # |weight·c_e| and |weight·c_g| (or None) of the last in-place step_: θ moved by c_e·e
@@ -291,7 +296,7 @@ class TDConjLoss(LossModule):
             self.register_buffer("u_prev", torch.zeros(runs, net.row_size, dtype=flat.dtype,
                                                        device=flat.device))  # fmt: skip
             self.register_buffer("a_prev", torch.zeros(runs, dtype=torch.long, device=flat.device))
-            self._register_load_state_dict_pre_hook(_load_dense_state, with_module=True)
+            self._register_load_state_dict_pre_hook(_load_flat_gradient_state, with_module=True)
         else:
             self.register_buffer("grad_prev", zeros.clone())
         self.register_buffer("delta_prev", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
@@ -435,12 +440,12 @@ class TDConjLoss(LossModule):
                 )
                 self._check_dutch_step_size()
                 step = self.step_(u, action, reward, terminated, done, next_values,
-                                  next_action, weight, dense=True)  # fmt: skip
+                                  next_action, weight, return_update=True)  # fmt: skip
                 if self._dutch_pending is not None and step.update.any():
                     self._dutch_pending = (net.theta.detach().clone(), step.update.clone())
             loss_td = -(step.update * net.theta).sum()
         else:
-            step, loss_td = self._dense_step(features, action, next_action, reward, terminated,
+            step, loss_td = self._autograd_step(features, action, next_action, reward, terminated,
                                              done, next_features, weight)  # fmt: skip
         return TensorDict({"loss_td": loss_td, **_logged(step)}, batch_size=[])
 
@@ -586,86 +591,67 @@ class TDConjLoss(LossModule):
         next_values: Tensor,
         next_action: Tensor,
         weight: Tensor,
-        dense: bool = False,
+        return_update: bool = False,
         step_size: Tensor | None = None,
     ) -> ConjStep:
         """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork`, on raw
-        tensors: the kernel that :meth:`forward` calls, and the trainer calls directly.
-
-        Nothing is checked here (the caller validated its inputs once): ``u`` is
-        ``net_input(features)`` ``[runs, m]``, ``next_values`` Q(s', ·) ``[runs, A]`` under the
-        same θ, ``action``/``next_action`` long ``[runs]``, ``reward`` and ``weight`` ``[runs]``
-        in θ's dtype, ``terminated``/``done`` bool ``[runs]``, none of them requiring grad.
-        With ``dense=False`` θ moves in place by ``weight`` × the step (SGD at lr = 1 on
-        :meth:`forward`'s ``loss_td`` gives the same bits, and with ``binary_inputs`` the same
-        to rounding: there θ moves by one fused multiply-add); with ``dense=True`` θ is left alone
-        and the step is returned as ``ConjStep.update``, θ-shaped. ``step_size`` is the dutch
-        trace's α per run (None: ``alpha`` × ``weight``; :meth:`step` passes its own α × weight).
+        tensors, unchecked (the caller validated them once): the kernel of :meth:`forward`,
+        :meth:`step` and the trainer. ``u`` = ``net_input(features)`` ``[runs, m]``,
+        ``next_values`` Q(s', ·) ``[runs, A]`` under the same θ, actions long ``[runs]``,
+        ``reward`` and ``weight`` ``[runs]`` in θ's dtype, ``terminated``/``done`` bool, none
+        requiring grad. θ moves in place by ``weight`` × the step (SGD at lr = 1 on
+        ``loss_td`` gives the same bits; with ``binary_inputs``, to rounding), or with
+        ``return_update`` not at all: the step comes back θ-shaped as ``ConjStep.update``.
+        ``step_size``: the dutch trace's α per run (None: ``alpha`` × ``weight``).
         """
-        # buffers and θ straight from their dicts: nn.Module's attribute lookup costs µs each
-        b, spec, kind = self._buffers, self.spec, self.trace_kind
+        b, spec = self._buffers, self.spec  # straight from the dicts: nn.Module's lookup costs µs
         theta = self._modules["value_network"]._parameters["theta"].detach()
-        rows = b["_rows"]
-        active = self.active_of(u)
-        if active is None:
-            q = torch.linalg.vecdot(theta[rows, action], u)
-        else:
-            at = RowInputs(rows, action, active)
-            q = at.row_dot(theta, u)
+        rows, active = b["_rows"], self.active_of(u)
+        ones = None if active is None else RowInputs(rows, action, active)
+        q = torch.linalg.vecdot(theta[rows, action], u) if ones is None else ones.row_dot(theta, u)
         q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
-        bootstrap = torch.where(terminated, 0.0, q_next)
-        delta = reward + (bootstrap if spec.gamma == 1.0 else spec.gamma * bootstrap) - q
+        delta = td_error(reward, terminated, q_next, q, spec.gamma)  # δ_t
         _check_finite(delta)
-        first = ~b["has_prev"]
+        first, trace = ~b["has_prev"], b["trace"].view(theta.shape)
         alpha = self._step_size(weight) if step_size is None else step_size
-        trace = b["trace"].view(theta.shape)
         step = linear_conj_step_(
             spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
-            kind, alpha, self.lambda_from, rows, active, self._previous_active(active),
+            self.trace_kind, alpha, self.lambda_from, rows, active, self._previous_active(active),
             None if active is None else self._tracked_row_l1(),
-        )  # fmt: skip
+        )  # λ_t and e_t  # fmt: skip
         if active is not None:
             self._row_l1_of = (b["trace"], trace._version)
-        if kind != "dutch":
-            scale = weight * delta
-            self._moved_by = None if dense else (scale, None)
+        scale, g_scale = self._theta_scales(weight, delta, q, first)  # Δθ = scale·e + g_scale·g
+        taken = self.update_rows == "taken"
+        if return_update:
+            step.update = linear_theta_update(trace, scale, g_scale, u, rows, action, ones, taken)
         else:
-            q_old = torch.where(first, q, b["q_old"])
-            c_e, c_g = step_coefficients(kind, delta, q, q_old)
-            scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
-            torch.neg(c_g, out=b["q_diff"])  # Q_t − Q_old
-            self._moved_by = None if dense else (scale, g_scale)
-        if self.update_rows == "all" and active is not None and not dense:
-            # binary inputs (their own bits already): one fused pass over θ, then g's ones
-            theta.addcmul_(trace, scale.view(-1, 1, 1))
-            if kind == "dutch":
-                at.row_add_(theta, g_scale * at.dot_values(u))
-        elif self.update_rows == "all":
-            # without dense, the product goes to a reused scratch tensor: a fresh θ-sized one
-            # each step costs more in page faults than the arithmetic (same bits either way)
-            work = None if dense else self._scratch().view(theta.shape)
-            update = torch.mul(trace, scale.view(-1, 1, 1), out=work)
-            if kind == "dutch" and active is not None:
-                at.row_add_(update, g_scale * at.dot_values(u))
-            elif kind == "dutch":
-                update.index_put_((rows, action), g_scale * u, accumulate=True)
-            if dense:
-                step.update = update
-            else:
-                theta.add_(update)
-        elif dense:  # only θ(a_t) moves (eq. 53/56)
-            row = trace[rows, action] * scale.unsqueeze(-1)
-            if kind == "dutch":
-                row = row + g_scale * u
-            step.update = torch.zeros_like(theta).index_put_((rows, action), row)
-        else:  # the same in place: rows a_t of θ's [runs·A, m] view, through a reused row buffer
-            actions, m = theta.shape[1:]
-            taken = rows * actions + action
-            row = torch.index_select(trace.view(-1, m), 0, taken, out=self._scratch(rows_only=True))
-            row.mul_(scale.unsqueeze(-1))
-            if kind == "dutch":
-                row.add_(g_scale * u)
-            theta.view(-1, m).index_add_(0, taken, row)
+            out = self._work_tensor(theta, taken, ones is not None)
+            linear_theta_step_(theta, trace, scale, g_scale, u, rows, action, ones, taken, out)
+        self._moved_by = None if return_update else (scale, g_scale)
+        self._remember_(step, u, active, action, delta, q_next, done)
+        return step
+
+    def _work_tensor(self, theta: Tensor, taken: bool, binary: bool) -> Tensor | None:
+        """The reused work tensor :func:`~.conj.linear_theta_step_` writes to (a 0/1 u moving
+        every row needs none: θ moves by one fused multiply-add)."""
+        if taken:
+            return self._scratch(rows_only=True)
+        return None if binary else self._scratch().view(theta.shape)
+
+    def _theta_scales(self, weight: Tensor, delta: Tensor, q: Tensor, first: Tensor):
+        """(w·c_e, w·c_g as ``[runs, 1]`` or None) of :func:`~.conj.step_coefficients`; for
+        a true-online trace, Q_t − Q_old is kept for :meth:`apply_update_`."""
+        if not self._trace_rule.true_online:
+            return weight * delta, None
+        q_old = torch.where(first, q, self._buffers["q_old"])
+        c_e, c_g = step_coefficients(self.trace_kind, delta, q, q_old)
+        torch.neg(c_g, out=self._buffers["q_diff"])  # Q_t − Q_old
+        return weight * c_e, (weight * c_g).unsqueeze(-1)
+
+    def _remember_(self, step: ConjStep, u, active, action, delta, q_next, done) -> None:
+        """What the next step reads as t − 1, and the λ counters."""
+        b = self._buffers
         b["q_old"].copy_(q_next)
         b["u_prev"].copy_(u)
         self._active_prev = active
@@ -673,15 +659,14 @@ class TDConjLoss(LossModule):
         b["delta_prev"].copy_(delta)
         torch.logical_not(done, out=b["has_prev"])
         b["n_updates"].add_(1)
-        if spec.form != "fixed":  # (a fixed λ is never out of bounds nor degenerate)
+        if self.spec.form != "fixed":  # (a fixed λ is never out of bounds nor degenerate)
             b["n_out_of_bounds"].add_(step.out_of_bounds)
             b["n_degenerate"].add_(step.degenerate)
         else:
-            _report_fixed_lambda(step, spec)
+            _report_fixed_lambda(step, self.spec)
         step.td_error = delta
-        return step
 
-    def _dense_step(
+    def _autograd_step(
         self, features, action, next_action, reward, terminated, done, next_features, weight
     ) -> tuple[ConjStep, Tensor]:
         """Any :class:`~torch_homing.qnet.RunBatchedValue`: g_t by autograd, flattened vectors."""
@@ -690,7 +675,7 @@ class TDConjLoss(LossModule):
         with torch.no_grad():
             next_action = net._check_action(next_action)
             q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
-            delta = reward + self.spec.gamma * torch.where(terminated, 0.0, q_next) - q
+            delta = td_error(reward, terminated, q_next, q, self.spec.gamma)
         _check_finite(delta)
         first = ~self.has_prev
         alpha = self._step_size(weight)
@@ -727,9 +712,10 @@ class TDConjLoss(LossModule):
         flat = net.flat_params().detach().clone()
         alpha = torch.as_tensor(alpha, dtype=flat.dtype, device=flat.device)
         a = alpha.reshape(-1, 1) if alpha.ndim else alpha
-        c_e = td_error + self.q_diff if self.trace_kind == "dutch" else td_error
+        true_online = self._trace_rule.true_online
+        c_e = td_error + self.q_diff if true_online else td_error
         step = c_e.unsqueeze(-1) * self.applied_trace()
-        if self.trace_kind == "dutch":
+        if true_online:
             step = step - self.q_diff.unsqueeze(-1) * self.last_gradient()
         flat.add_(a * step)
         offset = 0
@@ -824,7 +810,7 @@ def _logged(step: ConjStep) -> dict[str, Tensor]:
     }
 
 
-def _load_dense_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
+def _load_flat_gradient_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
     """Load a state dict saved before the linear kernel: ``grad_prev`` ``[runs, P]`` becomes
     (u_{t-1}, a_{t-1}), and a bias network's ``[W | b]`` layout becomes θ's rows."""
     module._active_prev = None  # u_{t-1} may change: its ones are found again from it

@@ -214,6 +214,9 @@ class Loop:
         self.cfg, self.agent, self.envs, self.state = cfg, agent, envs, state
         self.schedule, self.logger, self.adapter, self.run_dir = schedule, logger, adapter, run_dir
         self.episodes, self.fkey = cfg.episodes, cfg.env.features_key
+        # read once: an OmegaConf read costs more than a step's learning arithmetic
+        self.checkpoint_every, self.stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
+        self.divergence_bound = cfg.study.divergence_bound
         self.pipelined = cfg.pipeline and vector.can_step_async(envs)
         self.in_study = study.is_study(cfg)
         self.sample_eps = {e if e > 0 else (cfg.episodes if e == -1 else max(1, cfg.episodes // 2))
@@ -309,7 +312,7 @@ class Loop:
         still active where one stopped, else None). max|θ| is read (a pass over θ) only where
         a bound on it, grown by each step's bound on |Δθ|, could have passed the divergence
         bound, so the same runs stop at the same step as with a read every step."""
-        s, q, limit = self.state, self.agent.q, self.cfg.study.divergence_bound
+        s, q, limit = self.state, self.agent.q, self.divergence_bound
         change = self.agent.loss.theta_change_bound(trace_l1)
         if self.theta_extent is not None and change is not None:
             # one ulp up per step: θ's fused updates may round up by that much
@@ -378,7 +381,7 @@ class Loop:
     def checkpoint_or_stop(self) -> None:
         """Save every ``checkpoint_every`` episodes (of the slowest run); stop on a signal or at
         ``stop_after_episodes``."""
-        s, every, stop_after = self.state, self.cfg.checkpoint_every, self.cfg.stop_after_episodes
+        s, every, stop_after = self.state, self.checkpoint_every, self.stop_after
         if every and s.completed.min() >= self.next_checkpoint:
             s.save(self.run_dir / CHECKPOINT_NAME)
             self.next_checkpoint = _next_multiple(s.completed.min(), every)
