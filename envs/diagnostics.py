@@ -8,6 +8,8 @@ Run ``python -m torch_homing.envs.diagnostics --help``:
   its initial value and after random-policy episodes; proposes ψ_upper / ψ_lower (docs/env.md).
 * ``route``: drive the designated optimal route with a scripted controller and count the steps.
 * ``view --out view.png [--pose x y yaw_deg]``: save the camera view (and the room from above).
+* ``probe-features``, ``imitate-route``, ``random-walk``, ``value-fit``: probes of what the
+  features and ψ allow, without training (:mod:`torch_homing.envs.probes`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 import torch
 
 from torch_homing.envs import geometry as geo
+from torch_homing.envs import probes
 
 __all__ = [
     "turn_in_place_nrb",
@@ -427,7 +430,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     v.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "YAW_DEG"))
     for q in (f, c, v):
         q.add_argument("--camera", type=int, nargs=2, default=(80, 60), metavar=("W", "H"))
+    probes.add_parsers(sub)
     args = p.parse_args(argv)
+    if getattr(args, "probe", None) is not None:
+        return probes.run(args)
     kw = {}
     if getattr(args, "camera", None) is not None:
         kw = {"camera_width": args.camera[0], "camera_height": args.camera[1]}
