@@ -616,12 +616,9 @@ def linear_conj_step_(
     active_prev: Tensor | None = None,
     row_l1: Tensor | None = None,
 ) -> ConjStep:
-    """:func:`conj_trace_step` for a per-action linear Q, updating ``trace`` in place.
-
-    θ is ``[runs, A, m]`` (a row per action): λ_t comes from the rows' products
-    (:class:`DenseRows`, :class:`BinaryRows`) and the trace moves by its kind's rule
-    (:data:`TRACE_RULES`); the numbers are those of :func:`conj_trace_step` on the flattened
-    vectors (to rounding).
+    """:func:`conj_trace_step` for a per-action linear Q (θ ``[runs, A, m]``), ``trace`` in
+    place: λ_t from the rows' products (:class:`DenseRows`, :class:`BinaryRows`), e_t by the
+    kind's rule (:data:`TRACE_RULES`); the numbers of the flat path, to rounding.
 
     Args:
         u, u_prev: u_t, u_{t-1} ``[runs, m]``; action, action_prev: a_t, a_{t-1} ``[runs]``.

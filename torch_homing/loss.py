@@ -114,6 +114,46 @@ def reading_parts(
     return lambda_from or own_lambda, update_rows or own_rows
 
 
+def _check_arguments(net, mode: str, form: str, lam: float, trace: str, alpha) -> None:
+    """TDConjLoss's arguments that do not fit together: a clear error (or warning) now."""
+    if not isinstance(net, RunBatchedValue):
+        raise TypeError(
+            "value_network must be a torch_homing.qnet.RunBatchedValue (LinearQNetwork, "
+            f"EnsembleValue) or a TensorDictModule wrapping one, got {type(net).__name__}"
+        )
+    check_choice("mode", mode, LossMode)
+    if mode == "prediction" and net.num_actions != 1:
+        raise ValueError(
+            f"prediction mode learns V(s): the network needs num_actions=1, got {net.num_actions}"
+        )
+    if form != "fixed" and lam != 0.0:
+        warnings.warn(
+            f"lam={lam!r} is ignored: form={form!r} sets λ_t itself at every step (lam is "
+            "the constant λ of form='fixed'); drop lam, or use form='fixed' for TD(λ)",
+            UserWarning,
+            stacklevel=3,
+        )
+    if trace_rule(check_trace_kind(trace)).needs_alpha and (alpha is None or not alpha > 0):
+        raise ValueError(
+            f"trace={trace!r} needs alpha > 0, the optimizer's step size (SGD lr; each run's "
+            f"step is alpha * step_weight), got alpha={alpha!r}"
+        )
+
+
+def _check_network_can(net, lambda_from: str, update_rows: str, binary_inputs: bool) -> None:
+    """Fail now, not at the first step, if the network cannot do what the reading asks."""
+    flat = net.flat_params().detach()
+    try:
+        if lambda_from == "state":
+            net.state_part(torch.zeros_like(flat))
+        if update_rows == "taken":
+            net.action_rows(torch.zeros(net.num_runs, dtype=torch.long, device=flat.device))
+    except NotImplementedError as err:
+        raise ValueError(str(err)) from None
+    if binary_inputs and not isinstance(net, LinearQNetwork):
+        raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
+
+
 class TDConjLoss(LossModule):
     """TD(λ_t) with the conjugate λ of Theorem 1 (TD-conj(0)), or a fixed λ (TD(λ), Sarsa(λ)).
 
@@ -229,51 +269,16 @@ class TDConjLoss(LossModule):
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
-        if not isinstance(net, RunBatchedValue):
-            raise TypeError(
-                "value_network must be a torch_homing.qnet.RunBatchedValue (LinearQNetwork, "
-                f"EnsembleValue) or a TensorDictModule wrapping one, got {type(net).__name__}"
-            )
-        check_choice("mode", mode, LossMode)
-        if mode == "prediction" and net.num_actions != 1:
-            raise ValueError(
-                "prediction mode learns V(s): the network needs num_actions=1, "
-                f"got {net.num_actions}"
-            )
+        _check_arguments(net, mode, form, lam, trace, alpha)
         self.spec = LambdaSpec(form=form, lam=lam, gamma=gamma, bounds=bounds, xi=xi)
-        if form != "fixed" and lam != 0.0:
-            warnings.warn(
-                f"lam={lam!r} is ignored: form={form!r} sets λ_t itself at every step (lam is "
-                "the constant λ of form='fixed'); drop lam, or use form='fixed' for TD(λ)",
-                UserWarning,
-                stacklevel=2,
-            )
         self.trace_kind = check_trace_kind(trace)
         self._trace_rule = trace_rule(self.trace_kind)
-        if self._trace_rule.needs_alpha and (alpha is None or not alpha > 0):
-            raise ValueError(
-                f"trace={trace!r} needs alpha > 0, the optimizer's step size (SGD lr; each run's "
-                f"step is alpha * step_weight), got alpha={alpha!r}"
-            )
         lambda_from, update_rows = reading_parts(reading, lambda_from, update_rows)
-        self.reading = reading
-        self.alpha = alpha
-        self.mode = mode
+        _check_network_can(net, lambda_from, update_rows, binary_inputs)
+        self.reading, self.alpha, self.mode = reading, alpha, mode
         self.lambda_from, self.update_rows = lambda_from, update_rows
         self.value_network = net
-        runs = net.num_runs
-        flat = net.flat_params().detach()
-        zeros = torch.zeros_like(flat)
-        try:  # fail now, not at the first step, if the network cannot do what was asked
-            if lambda_from == "state":
-                net.state_part(zeros)
-            if update_rows == "taken":
-                net.action_rows(torch.zeros(runs, dtype=torch.long, device=flat.device))
-        except NotImplementedError as err:
-            raise ValueError(str(err)) from None
         self.linear = isinstance(net, LinearQNetwork)
-        if binary_inputs and not self.linear:
-            raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
         self.binary_inputs = bool(binary_inputs)
         self._starts_checked = False  # the first call looks for runs that are copies
         # dutch traces under forward + an optimizer: θ and the step of a first forward, to see
@@ -291,19 +296,24 @@ class TDConjLoss(LossModule):
         # the trace's version it holds for (any other write to the trace: found again, exactly)
         self._row_l1: Tensor | None = None
         self._row_l1_of: tuple[Tensor | None, int] = (None, -1)
-        self.register_buffer("trace", zeros.clone())
+        self._register_state(net)
+
+    def _register_state(self, net: RunBatchedValue) -> None:
+        """The buffers a checkpoint holds: e, what step t − 1 left, and the counters."""
+        runs, flat = net.num_runs, net.flat_params().detach()
+        like = {"dtype": flat.dtype, "device": flat.device}
+        self.register_buffer("trace", torch.zeros_like(flat))
         if self.linear:  # g_{t-1} is u_{t-1} in row a_{t-1}: kept as that pair
-            self.register_buffer("u_prev", torch.zeros(runs, net.row_size, dtype=flat.dtype,
-                                                       device=flat.device))  # fmt: skip
+            self.register_buffer("u_prev", torch.zeros(runs, net.row_size, **like))
             self.register_buffer("a_prev", torch.zeros(runs, dtype=torch.long, device=flat.device))
             self._register_load_state_dict_pre_hook(_load_flat_gradient_state, with_module=True)
         else:
-            self.register_buffer("grad_prev", zeros.clone())
-        self.register_buffer("delta_prev", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
+            self.register_buffer("grad_prev", torch.zeros_like(flat))
+        self.register_buffer("delta_prev", torch.zeros(runs, **like))
         self.register_buffer("has_prev", torch.zeros(runs, dtype=torch.bool, device=flat.device))
         # dutch traces: Q_old (this step's Q under the previous θ) and the last step's Q_t − Q_old
-        self.register_buffer("q_old", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
-        self.register_buffer("q_diff", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
+        self.register_buffer("q_old", torch.zeros(runs, **like))
+        self.register_buffer("q_diff", torch.zeros(runs, **like))
         for name in ("n_updates", "n_out_of_bounds", "n_degenerate"):
             self.register_buffer(name, torch.zeros(runs, dtype=torch.long, device=flat.device))
         self.register_buffer("_rows", torch.arange(runs, device=flat.device), persistent=False)
