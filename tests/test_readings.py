@@ -7,8 +7,7 @@ import torch
 from tensordict import TensorDict
 
 from torch_homing import LinearQNetwork, TDConjLoss
-from torch_homing.conj import LambdaSpec, raw_lambda
-from torch_homing.loss import READINGS, reading_parts
+from torch_homing.conj import READINGS, LambdaSpec, raw_lambda, reading_parts
 from torch_homing.qnet import EnsembleValue
 
 

@@ -81,7 +81,7 @@ class AlgoConfig:
     xi: Annotated[float, Range(0, 1, high_open=True)] = 0.01
     # accumulating (the paper's) | replacing | dutch (true online)
     trace: Annotated[str, TraceKind] = "accumulating"
-    # SPEC §1's reading of eq. 54 (torch_homing.loss.READINGS): gradient (λ from g over the whole
+    # SPEC §1's reading of eq. 54 (torch_homing.conj.READINGS): gradient (λ from g over the whole
     # θ, θ ← θ + αδe) | paper (λ from the state features and the state trace, only θ(a_t) moves)
     reading: Annotated[str, Reading] = "gradient"
     # expert overrides of the reading's parts (null: as the reading says; under reading=paper a

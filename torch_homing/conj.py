@@ -60,7 +60,7 @@ TRACE_KINDS: tuple[str, ...] = get_args(TraceKind)
 LambdaFrom = Literal["gradient", "state"]
 # θ ← θ + αδe over every row (SPEC §1), or only the taken action's row θ(a_t) (eq. 53/56)
 UpdateRows = Literal["all", "taken"]
-Reading = Literal["gradient", "paper"]  # SPEC §1: (lambda_from, update_rows) of loss.READINGS
+Reading = Literal["gradient", "paper"]  # SPEC §1: (lambda_from, update_rows) of READINGS
 
 
 def check_choice(name: str, value: Any, choices: Any, what: str | None = None) -> Any:
@@ -78,6 +78,41 @@ def check_choice(name: str, value: Any, choices: Any, what: str | None = None) -
 def check_trace_kind(kind: str) -> TraceKind:
     """``kind`` if it names a trace kind, else a ValueError listing the choices."""
     return check_choice("trace", kind, TraceKind, "trace kind")
+
+
+#: SPEC §1's two readings of eq. 54 as ``(lambda_from, update_rows)``.
+READINGS: dict[Reading, tuple[LambdaFrom, UpdateRows]] = {
+    "gradient": ("gradient", "all"),
+    "paper": ("state", "taken"),
+}
+
+
+def reading_parts(
+    reading: Reading = "gradient",
+    lambda_from: LambdaFrom | None = None,
+    update_rows: UpdateRows | None = None,
+) -> tuple[LambdaFrom, UpdateRows]:
+    """``(lambda_from, update_rows)`` of a reading, with the parts given as expert overrides.
+
+    ``gradient`` is the base whose parts may be changed one at a time (a mixed reading);
+    ``paper`` fixes both, so a part that contradicts it is an error, not a silent mix.
+    """
+    check_choice("reading", reading, Reading)
+    if lambda_from is not None:
+        check_choice("lambda_from", lambda_from, LambdaFrom)
+    if update_rows is not None:
+        check_choice("update_rows", update_rows, UpdateRows)
+    own_lambda, own_rows = READINGS[reading]
+    if reading == "paper":
+        given = (("lambda_from", lambda_from, own_lambda), ("update_rows", update_rows, own_rows))
+        clash = [f"{key}={value!r}" for key, value, own in given if value not in (None, own)]
+        if clash:
+            raise ValueError(
+                f"reading='paper' means lambda_from='state' and update_rows='taken', but "
+                f"{' and '.join(clash)} was given: drop it, or mix the parts under "
+                "reading='gradient' (e.g. lambda_from='state' alone)"
+            )
+    return lambda_from or own_lambda, update_rows or own_rows
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from torchrl.objectives import LossModule
 
 from torch_homing.batched import warn_if_copies
 from torch_homing.binary_inputs import RowInputs, active_inputs
+from torch_homing.conj import READINGS as _READINGS
 from torch_homing.conj import (
     BoundRule,
     ConjStep,
@@ -28,6 +29,7 @@ from torch_homing.conj import (
     check_trace_kind,
     conj_trace_step,
     linear_conj_step_,
+    reading_parts,
     step_coefficients,
 )
 from torch_homing.qnet import LinearQNetwork, RunBatchedValue
@@ -73,41 +75,6 @@ def _check_finite(delta: Tensor) -> None:
         raise DivergenceError(
             f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
         )
-
-
-#: SPEC §1's two readings of eq. 54 as ``(lambda_from, update_rows)``.
-READINGS: dict[Reading, tuple[LambdaFrom, UpdateRows]] = {
-    "gradient": ("gradient", "all"),
-    "paper": ("state", "taken"),
-}
-
-
-def reading_parts(
-    reading: Reading = "gradient",
-    lambda_from: LambdaFrom | None = None,
-    update_rows: UpdateRows | None = None,
-) -> tuple[LambdaFrom, UpdateRows]:
-    """``(lambda_from, update_rows)`` of a reading, with the parts given as expert overrides.
-
-    ``gradient`` is the base whose parts may be changed one at a time (a mixed reading);
-    ``paper`` fixes both, so a part that contradicts it is an error, not a silent mix.
-    """
-    check_choice("reading", reading, Reading)
-    if lambda_from is not None:
-        check_choice("lambda_from", lambda_from, LambdaFrom)
-    if update_rows is not None:
-        check_choice("update_rows", update_rows, UpdateRows)
-    own_lambda, own_rows = READINGS[reading]
-    if reading == "paper":
-        given = (("lambda_from", lambda_from, own_lambda), ("update_rows", update_rows, own_rows))
-        clash = [f"{key}={value!r}" for key, value, own in given if value not in (None, own)]
-        if clash:
-            raise ValueError(
-                f"reading='paper' means lambda_from='state' and update_rows='taken', but "
-                f"{' and '.join(clash)} was given: drop it, or mix the parts under "
-                "reading='gradient' (e.g. lambda_from='state' alone)"
-            )
-    return lambda_from or own_lambda, update_rows or own_rows
 
 
 class TDConjLoss(LossModule):
@@ -846,3 +813,11 @@ def _load_dense_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_
     trace = state_dict.get(prefix + "trace")
     if trace is not None:
         state_dict[prefix + "trace"] = rows(trace).reshape(runs, -1)
+
+
+def __getattr__(name: str):  # the old home of READINGS (docs/api.md named it), for one version
+    if name == "READINGS":
+        msg = "torch_homing.loss.READINGS moved to torch_homing.conj.READINGS"
+        warnings.warn(msg, DeprecationWarning, stacklevel=2)
+        return _READINGS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

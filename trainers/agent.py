@@ -11,8 +11,8 @@ import torch
 from omegaconf import DictConfig
 
 from torch_homing import transforms
-from torch_homing.conj import ConjStep
-from torch_homing.loss import DivergenceError, TDConjLoss, nonfinite_runs, reading_parts
+from torch_homing.conj import ConjStep, reading_parts
+from torch_homing.loss import DivergenceError, TDConjLoss, nonfinite_runs
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import study, vector

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from torch_homing.loss import READINGS, reading_parts
+from torch_homing.conj import READINGS, reading_parts
 from torch_homing.trainers import plots
 from torch_homing.trainers.metrics import EPISODE_COLUMNS
 
