@@ -25,7 +25,7 @@ from tests.test_train import MC as TRAIN_MC
 from torch_homing.config import ConfigError, register_configs
 from torch_homing.loss import DivergenceError, TDConjLoss
 from torch_homing.qnet import LinearQNetwork
-from torch_homing.trainers.atomic import RunIOError
+from torch_homing.trainers.atomic import FolderBusy, RunIOError, RunLock
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     PREVIOUS_NAME,
@@ -33,7 +33,6 @@ from torch_homing.trainers.checkpoint import (
     load_checkpoint,
 )
 from torch_homing.trainers.launch import ExitCode, check_before_run
-from torch_homing.trainers.runlock import FolderBusy, RunLock
 from torch_homing.trainers.train import train
 
 register_configs()

@@ -26,7 +26,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from torch_homing.config import ConfigError, TrainConfig, validate
-from torch_homing.trainers.atomic import RunIOError
+from torch_homing.trainers.atomic import FolderBusy, RunIOError, check_free
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
@@ -35,7 +35,6 @@ from torch_homing.trainers.checkpoint import (
     load_checkpoint,
     resume_folder,
 )
-from torch_homing.trainers.runlock import FolderBusy, check_free
 
 
 class ExitCode(IntEnum):

@@ -32,6 +32,8 @@ from torch_homing.trainers import study, vector
 from torch_homing.trainers.adapters import EnvAdapter, adapter_for
 from torch_homing.trainers.agent import Agent, EpisodeValues, Schedule
 from torch_homing.trainers.atomic import (
+    FolderBusy,
+    RunLock,
     describe_io_error,
     is_io_error,
     remove_stale_temps,
@@ -55,7 +57,6 @@ from torch_homing.trainers.launch import (
     source_commit,
 )
 from torch_homing.trainers.metrics import EpisodeAccumulator, RunLogger, append_samples
-from torch_homing.trainers.runlock import FolderBusy, RunLock
 from torch_homing.trainers.state import TrainState
 from torch_homing.trainers.summary import print_summary
 
@@ -102,9 +103,9 @@ def _flush_denormal(fn):
 
 
 def _one_writer(fn):
-    """Run ``fn(cfg, run_dir)`` holding ``run_dir``'s lock (:mod:`.runlock`: a second writer is
-    refused) and the run's signal handlers (:data:`~.launch.STOP`), after clearing the temp
-    files a killed writer left there."""
+    """Run ``fn(cfg, run_dir)`` holding ``run_dir``'s lock (:class:`.atomic.RunLock`: a second
+    writer is refused) and the run's signal handlers (:data:`~.launch.STOP`), after clearing the
+    temp files a killed writer left there."""
 
     @functools.wraps(fn)
     def wrapper(cfg, run_dir, *args, **kwargs):
