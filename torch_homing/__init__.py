@@ -3,17 +3,50 @@
 The learner (``LambdaSpec``, ``TDConjLoss``, the run-batched value networks) imports without
 MuJoCo; the homing world lives in :mod:`torch_homing.envs` and the trainer in
 :mod:`torch_homing.trainers`.
+
+The names below load on first use (``from torch_homing import TDConjLoss`` as before), so that
+importing one submodule (the report's config reading) does not load TorchRL. Before anything
+imports TorchRL, which imports mujoco, the GL backend is checked, so a missing one fails with
+:mod:`.rendering`'s clear message.
 """
 
-from torch_homing.rendering import preflight as _gl_preflight
+from importlib import import_module
+from typing import TYPE_CHECKING
 
-_gl_preflight()  # TorchRL imports mujoco: a missing GL backend must fail with our clear message
+from torch_homing.rendering import configure_gl_backend, preflight_before_torchrl
 
-from torch_homing.conj import LAMBDA_FORMS, LambdaSpec, conj_trace_step  # noqa: E402
-from torch_homing.loss import DivergenceError, TDConjLoss  # noqa: E402
-from torch_homing.qnet import EnsembleValue, LinearQNetwork, RunBatchedValue  # noqa: E402
+configure_gl_backend()  # (environment variables only) before anything imports mujoco
+preflight_before_torchrl()
 
 __version__ = "0.2.0"
+
+#: each public name and the module that defines it
+_HOMES = {
+    "LAMBDA_FORMS": "conj",
+    "LambdaSpec": "conj",
+    "conj_trace_step": "conj",
+    "DivergenceError": "loss",
+    "TDConjLoss": "loss",
+    "EnsembleValue": "qnet",
+    "LinearQNetwork": "qnet",
+    "RunBatchedValue": "qnet",
+}
+
+if TYPE_CHECKING:
+    from torch_homing.conj import LAMBDA_FORMS, LambdaSpec, conj_trace_step
+    from torch_homing.loss import DivergenceError, TDConjLoss
+    from torch_homing.qnet import EnsembleValue, LinearQNetwork, RunBatchedValue
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        return getattr(import_module(f"torch_homing.{_HOMES[name]}"), name)
+    raise AttributeError(f"module 'torch_homing' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOMES])
+
 
 __all__ = [
     "LAMBDA_FORMS",

@@ -18,6 +18,7 @@ which matters when the render is most of an env step.
 from __future__ import annotations
 
 import importlib
+import importlib.abc
 import os
 import platform
 import sys
@@ -36,6 +37,7 @@ __all__ = [
     "import_mujoco",
     "backend_help",
     "preflight",
+    "preflight_before_torchrl",
 ]
 
 _HELP = {
@@ -134,8 +136,8 @@ def import_mujoco() -> ModuleType:
 def preflight() -> None:
     """Configure the backend and import ``mujoco`` now, so GL problems surface as a clear error.
 
-    Meant for the top of ``torch_homing/__init__.py``: TorchRL imports ``mujoco`` when it is
-    installed, and a broken backend then fails inside PyOpenGL.  Without MuJoCo installed this
+    TorchRL imports ``mujoco`` when it is installed, and a broken backend then fails inside
+    PyOpenGL; :func:`preflight_before_torchrl` runs this first. Without MuJoCo installed this
     does nothing (the learner works without it).
     """
     import importlib.util
@@ -143,6 +145,27 @@ def preflight() -> None:
     if importlib.util.find_spec("mujoco") is None:
         return
     import_mujoco()
+
+
+class _PreflightFinder(importlib.abc.MetaPathFinder):
+    """Runs :func:`preflight` when ``torchrl`` is first imported, then finds nothing itself."""
+
+    done = False
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> None:
+        if name == "torchrl" and not self.done:
+            self.done = True  # (stays in sys.meta_path: removing it mid-search skips a finder)
+            preflight()
+        return None
+
+
+def preflight_before_torchrl() -> None:
+    """Check the GL backend just before TorchRL imports ``mujoco``, not on every import of the
+    package: code that never loads TorchRL (``homing-report``) never loads MuJoCo either."""
+    if "torchrl" in sys.modules:
+        preflight()
+    elif not any(isinstance(f, _PreflightFinder) for f in sys.meta_path):
+        sys.meta_path.insert(0, _PreflightFinder())
 
 
 def make_gl_context(width: int, height: int) -> Any:
