@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 
 from torch_homing.trainers import plots
-from torch_homing.trainers.measures import STARTS
-from torch_homing.trainers.runs import Job, load_runs, reading_name
+from torch_homing.trainers.labels import reading_name
+from torch_homing.trainers.report.measures import STARTS
+from torch_homing.trainers.report.runs import Job, load_runs
 
 #: during learning: each run's mean of these ``episodes.csv`` columns over episodes 1..N
 DURING = ("steps", "return", "success", "sum_abs_dtheta", "lambda_mean")
@@ -259,7 +260,7 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 
 def _guess_command(jobs: Sequence[Job]) -> str:
-    from torch_homing.trainers.runs import sweep_command
+    from torch_homing.trainers.report.runs import sweep_command
 
     try:
         return sweep_command(jobs)

@@ -18,9 +18,11 @@ from scipy import stats as sps
 
 import torch_homing.conf
 from torch_homing.config import ConfigError, register_configs
-from torch_homing.trainers import final, final_report
+from torch_homing.trainers import final
+from torch_homing.trainers.labels import algorithm_label
 from torch_homing.trainers.launch import check_before_run
-from torch_homing.trainers.runs import Job, algorithm_label
+from torch_homing.trainers.report import final_report
+from torch_homing.trainers.report.runs import Job
 
 register_configs()
 
@@ -134,7 +136,8 @@ def test_a_tiny_final_sweep_and_its_answer(tmp_path):
             rows = list(csv.DictReader(f))
         assert len(rows) == 4 * 4 and {float(r["alpha0"]) for r in rows} == {alpha0}
         assert final.record(sweep / job)["best_alpha0"] == alpha0
-    report = [sys.executable, "-m", "torch_homing.trainers.report", str(sweep), "--out", str(out)]
+    cli = "torch_homing.trainers.report.cli"
+    report = [sys.executable, "-m", cli, str(sweep), "--out", str(out)]
     subprocess.run(report, check=True, capture_output=True, timeout=120)
     assert (out / "final.png").stat().st_size > 10_000
     md = (out / "final.md").read_text()
@@ -225,7 +228,7 @@ def test_the_reports_command_comes_from_each_jobs_own_overrides(tmp_path):
     command that made every job: a grid when the jobs are one, each job's own part otherwise."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.runs import Job, sweep_command
+    from torch_homing.trainers.report.runs import Job, sweep_command
 
     def job(name, *own):
         (tmp_path / name / ".hydra").mkdir(parents=True)
@@ -255,7 +258,7 @@ def test_reports_name_every_folder_their_jobs_came_from(tmp_path):
     """A study whose grid was extended into folders of its own names each folder and its jobs."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.runs import Job, job_folders
+    from torch_homing.trainers.report.runs import Job, job_folders
 
     def jobs(folder, n):
         return [Job(tmp_path / folder / f"job{i}", OmegaConf.create({}), []) for i in range(n)]
@@ -272,7 +275,7 @@ def test_a_job_still_running_is_not_a_second_commit(tmp_path):
     warning that the jobs' commits differ; two recorded commits are still flagged."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.runs import Job, commits_text
+    from torch_homing.trainers.report.runs import Job, commits_text
 
     def job(name, **results):
         return Job(tmp_path / name, OmegaConf.create({}), [], results=results)
@@ -304,8 +307,8 @@ def test_runs_past_the_studys_divergence_bound_are_flagged_in_the_final(tmp_path
 
 
 def test_versus_tests_the_pairs_a_reader_names(tmp_path):
-    from torch_homing.trainers.final_compare import asked
-    from torch_homing.trainers.runs import ReportError
+    from torch_homing.trainers.report.final_compare import asked
+    from torch_homing.trainers.report.runs import ReportError
 
     rng = np.random.default_rng(1)
     jobs = [
@@ -339,7 +342,7 @@ def test_versus_tests_the_pairs_a_reader_names(tmp_path):
 
 
 def test_versus_outside_a_final_is_an_error_that_writes_nothing(tmp_path, capsys):
-    from torch_homing.trainers.report import main
+    from torch_homing.trainers.report.cli import main
 
     folder = tmp_path / "run"
     folder.mkdir()

@@ -23,9 +23,9 @@ from omegaconf import OmegaConf
 
 from tests.test_train import TINY as TRAIN_TINY
 from torch_homing.config import register_configs
-from torch_homing.trainers.report import main
-from torch_homing.trainers.runs import ReportError, eval_samples, load_runs
-from torch_homing.trainers.tables import run_set_lines
+from torch_homing.trainers.report.cli import main
+from torch_homing.trainers.report.runs import ReportError, eval_samples, load_runs
+from torch_homing.trainers.report.tables import run_set_lines
 from torch_homing.trainers.train import train
 
 register_configs()
@@ -108,7 +108,7 @@ def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
     out = tmp_path / "report"
     script = Path(sys.executable).parent / "homing-report"
     cmd = [str(script)] if script.exists() else [sys.executable, "-m",
-                                                  "torch_homing.trainers.report"]  # fmt: skip
+                                                  "torch_homing.trainers.report.cli"]  # fmt: skip
     proc = subprocess.run([*cmd, str(sweep), "--out", str(out)], capture_output=True, text=True,
                           timeout=300)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -209,7 +209,7 @@ def test_resume_auto_continues_a_stopped_job_and_skips_a_finished_one(tmp_path):
 
 
 def test_labels_name_the_reading_and_mark_a_non_accumulating_conj_as_ours():
-    from torch_homing.trainers.runs import algorithm_label
+    from torch_homing.trainers.labels import algorithm_label
 
     def label(**algo):
         return algorithm_label(OmegaConf.create({"algo": {"lam": 0.9, "bounds": "clip", **algo}}))
@@ -232,7 +232,7 @@ def test_labels_name_the_reading_and_mark_a_non_accumulating_conj_as_ours():
 
 
 def test_success_share_intervals_stay_inside_zero_one_with_per_run_theta(sweep, tmp_path):
-    from torch_homing.trainers.measures import MEASURES, summarise
+    from torch_homing.trainers.report.measures import MEASURES, summarise
 
     folder = tmp_path / "per_run"
     shutil.copytree(sweep / JOBS[1], folder)
@@ -265,7 +265,7 @@ def as_final_job(src: Path, dst: Path, best: Path, trace: str) -> Path:
 
 
 def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_path):
-    from torch_homing.trainers.figures import fig9_measures, plt
+    from torch_homing.trainers.report.figures import fig9_measures, plt
 
     best = tmp_path / "study_best.csv"
     alpha0 = {p: float(load_runs([sweep / p])[0].cfg.alpha0) for p in JOBS}
@@ -303,7 +303,7 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     plt.close(fig)
     plt.close(single)
     # the paper's report failing leaves final.md whole, and says why
-    from torch_homing.trainers.final_report import write_final_report
+    from torch_homing.trainers.report.final_report import write_final_report
 
     def broken(folder, focus):
         raise ReportError("no figure today")
@@ -313,7 +313,7 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
 
 
 def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
-    from torch_homing.trainers.runs import expand_run_dirs
+    from torch_homing.trainers.report.runs import expand_run_dirs
 
     report = tmp_path / "report"
     report.mkdir()
@@ -325,7 +325,7 @@ def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
 
 
 def test_status_says_how_far_each_job_is_and_writes_nothing(sweep, tmp_path, capsys):
-    from torch_homing.trainers.progress import job_progress
+    from torch_homing.trainers.report.cli import job_progress
 
     stopped = tmp_path / "stopped"
     shutil.copytree(sweep / JOBS[0], stopped)
@@ -369,7 +369,7 @@ def test_status_says_how_far_each_job_is_and_writes_nothing(sweep, tmp_path, cap
 
 
 def test_a_sweep_folder_with_a_report_inside_is_still_a_sweep(sweep, tmp_path):
-    from torch_homing.trainers.runs import expand_run_dirs
+    from torch_homing.trainers.report.runs import expand_run_dirs
 
     copy = tmp_path / "sweep"
     for job in JOBS:

@@ -140,7 +140,8 @@ def test_param_study_sweep_and_its_report(tmp_path):
         assert cfg["status"] == "finished" and len(cfg["completed"]) == 4
     out = tmp_path / "report"
     # in a fresh process, as a user runs it (the config's resolvers must come with the report)
-    report = [sys.executable, "-m", "torch_homing.trainers.report", str(sweep), "--out", str(out)]
+    cli = "torch_homing.trainers.report.cli"
+    report = [sys.executable, "-m", cli, str(sweep), "--out", str(out)]
     subprocess.run(report, check=True, capture_output=True, timeout=120)
     assert (out / "study.png").stat().st_size > 10_000
     with open(out / "study_best.csv") as f:
@@ -169,8 +170,8 @@ def test_param_study_sweep_and_its_report(tmp_path):
 def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.runs import Job
-    from torch_homing.trainers.study_report import best_alphas, study_points
+    from torch_homing.trainers.report.runs import Job
+    from torch_homing.trainers.report.study_report import best_alphas, study_points
 
     cfg = OmegaConf.create(
         {
@@ -218,7 +219,7 @@ def test_study_points_and_best_alpha_from_known_rows(tmp_path):
 def test_the_study_figure_names_every_algorithm_of_every_trace_kind():
     """A study whose trace kinds ran different algorithms (the homing study's ten pairs) still
     names each curve: the legend gathers the labels of every column, once each."""
-    from torch_homing.trainers.study_report import StudyPoint, draw
+    from torch_homing.trainers.report.study_report import StudyPoint, draw
 
     points = [
         StudyPoint(algorithm, trace, alpha0, measure, stats.mean_ci([v, v + 10.0]), 0, 2)
@@ -336,7 +337,7 @@ def test_the_study_report_orders_td_lambda_by_lambda(tmp_path):
     go by λ, as the final's report does."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.study_report import write_study_report
+    from torch_homing.trainers.report.study_report import write_study_report
 
     for lam in (0.95, 0.9, 0.0):
         job = tmp_path / "sweep" / f"sarsa_lambda_{lam}_dutch"

@@ -260,7 +260,7 @@ def test_tuning_presets_compose_paper_and_calibrated_on_request():
 def test_each_env_can_be_given_its_own_feature_state(mode):
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers import homing, vector
+    from torch_homing.trainers import adapters, vector
 
     env_cfg = OmegaConf.create(
         {"id": "torch_homing/KheperaHoming-v0", "features_key": "features",
@@ -270,9 +270,9 @@ def test_each_env_can_be_given_its_own_feature_state(mode):
     try:
         states = [dict(s) for s in envs.call("feature_state")]
         states[0]["sigma2"], states[1]["sigma2"] = 4e-3, 6e-3
-        homing.freeze_features(envs, states)
+        adapters.freeze_features(envs, states)
         assert [s["sigma2"] for s in envs.call("feature_state")] == [4e-3, 6e-3]
-        homing.freeze_features(envs, states[0])  # one state for all
+        adapters.freeze_features(envs, states[0])  # one state for all
         assert [s["sigma2"] for s in envs.call("feature_state")] == [4e-3, 4e-3]
     finally:
         envs.close()

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 
 from tests.helpers import compose_config
 from torch_homing.config import register_configs
-from torch_homing.trainers.report import main
+from torch_homing.trainers.report.cli import main
 from torch_homing.trainers.train import train
 
 register_configs()

@@ -9,7 +9,7 @@ import pytest
 from scipy import stats as sps
 
 from torch_homing.trainers import stats
-from torch_homing.trainers.figures import fit_trend
+from torch_homing.trainers.report.figures import fit_trend
 
 A = [12.1, 14.3, 13.8, 15.2, 12.9, 14.7, 13.3, 16.0]
 B = [10.2, 11.9, 10.8, 12.5, 11.1, 9.7]

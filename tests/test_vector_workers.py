@@ -15,7 +15,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
-from torch_homing.trainers import checkpoint, homing, vector, workers
+from torch_homing.trainers import adapters, checkpoint, vector, workers
 from torch_homing.trainers.train import train
 from torch_homing.trainers.workers import WorkerVectorEnv
 
@@ -85,7 +85,7 @@ def test_workers_give_what_gymnasiums_sync_vector_env_gives(split, two_cores):
             ended += int((expected[2] | expected[3]).sum())
         assert ended >= 5  # final_obs and final_info were compared too
         assert_same(sync.get_attr("sim_state"), workers.get_attr("sim_state"))
-        assert homing.sigma2(workers) == homing.sigma2(sync)
+        assert adapters.sigma2(workers) == adapters.sigma2(sync)
         states = checkpoint.get_states(sync)
         workers.reset(seed=0)
         checkpoint.set_states(workers, states)  # set_attr, one value per env
@@ -109,10 +109,10 @@ def test_workers_send_back_only_the_entries_asked_for():
         obs, _, _, truncated, info = got
         assert truncated.all() and set(obs) == {"features", "nrb"}
         names = {k.lstrip("_") for k in info}
-        assert names == {*homing.HOMING_INFO, "final_obs", "final_info"}
-        assert {k.lstrip("_") for k in info["final_info"]} == set(homing.HOMING_INFO)
+        assert names == {*adapters.HOMING_INFO, "final_obs", "final_info"}
+        assert {k.lstrip("_") for k in info["final_info"]} == set(adapters.HOMING_INFO)
         assert all(set(o) == {"features", "nrb"} for o in info["final_obs"])
-        for key in homing.HOMING_INFO:
+        for key in adapters.HOMING_INFO:
             assert_same(full[4][key], info[key])
             assert_same(full[4]["final_info"][key], info["final_info"][key])
     finally:

@@ -15,7 +15,8 @@ from torch_homing.conj import ConjStep, reading_parts
 from torch_homing.loss import DivergenceError, TDConjLoss, nonfinite_runs
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
-from torch_homing.trainers import study, vector
+from torch_homing.trainers import study
+from torch_homing.trainers.adapters import observation
 
 
 @dataclass
@@ -45,7 +46,7 @@ class Agent:
         n_features = (
             phi.n_features
             if phi is not None
-            else int(np.prod(vector.observation(space, cfg.env.features_key).shape))
+            else int(np.prod(observation(space, cfg.env.features_key).shape))
         )
         sparse = bool(cfg.env.features.get("sparse", False))  # checked by config.validate
         q = LinearQNetwork(n_features, n_actions, cfg.runs, bias=cfg.bias, dtype=dtype,

@@ -25,7 +25,7 @@ from torch_homing.conj import check_choice
 from torch_homing.policy import GibbsEpsilonGreedy, decay_schedule
 from torch_homing.qnet import LinearQNetwork
 from torch_homing.trainers import vector
-from torch_homing.trainers.adapters import EnvAdapter, EvalMeasures
+from torch_homing.trainers.adapters import EnvAdapter, EvalMeasures, observation
 from torch_homing.trainers.atomic import write_atomic, write_csv_atomic
 
 
@@ -113,7 +113,7 @@ def run_episodes(
     rows: list[dict[str, Any]] = []
     while (finished < quota).any():
         with torch.no_grad():
-            feats = torch.as_tensor(vector.observation(obs, features_key), device=q.weight.device)
+            feats = torch.as_tensor(observation(obs, features_key), device=q.weight.device)
             feats = transform.features(feats) if transform is not None else feats
             action, _ = policy(q(feats.to(q.weight.dtype).reshape(n, -1)), eps)
         obs, reward, terminated, truncated, info = envs.step(action.cpu().numpy())

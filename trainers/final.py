@@ -1,17 +1,18 @@
 """The final comparison's α₀ (``+experiment=final``, SPEC §6): each algorithm at its own best α₀.
 
-A parameter study's report (:mod:`.study_report`) writes ``study_best.csv``: per algorithm label
-and trace kind, the α₀ that did best on the study seeds. A final job takes its ``alpha0`` from
-that table through the ``final_alpha0`` resolver::
+A parameter study's report (:mod:`.report.study_report`) writes ``study_best.csv``: per
+algorithm label and trace kind, the α₀ that did best on the study seeds. A final job takes its
+``alpha0`` from that table through the ``final_alpha0`` resolver::
 
     alpha0: ${final_alpha0:${final.best},${algo}}
 
 The row is found by the label the study report gives the same algo config
-(:func:`.study_report.study_label`), so the two can never name an algorithm differently.
-:class:`FinalCheck`, a Hydra callback the experiment adds, looks up every job of the sweep before
-Hydra writes anything: a missing ``final.best``, a missing file or a missing row stops the
-command with exit status 2 and a message naming the fix; a best α₀ at the edge of its study grid
-is a warning (the optimum was not bracketed), in the log and in the report.
+(:func:`.labels.study_label`), so the two can never name an algorithm differently.
+:class:`.launch.FinalCheck`, a Hydra callback the experiment adds, looks up every job of the
+sweep before Hydra writes anything: a missing ``final.best``, a missing file or a missing row
+stops the command with exit status 2 and a message naming the fix; a best α₀ at the edge of its
+study grid is a warning (the optimum was not bracketed), in the log and in the report. Training
+(:mod:`.launch`) and the report (:mod:`.report.final_compare`) both read it.
 """
 
 from __future__ import annotations
@@ -20,15 +21,13 @@ import csv
 import json
 import logging
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
-from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from torch_homing.config import ConfigError
-from torch_homing.trainers.launch import ExitCode
+from torch_homing.trainers.labels import study_label
 
 log = logging.getLogger("torch_homing.final")
 
@@ -36,14 +35,6 @@ log = logging.getLogger("torch_homing.final")
 COLUMNS = ("algorithm", "trace", "best_alpha0", "edge")
 #: the record of a job's α₀ choice, written into its folder as it starts (read by the report)
 RECORD_NAME = "final_alpha.json"
-
-
-def study_label(algo: DictConfig) -> str:
-    """The label ``study_best.csv`` gives this algo config (without its trace kind)."""
-    from torch_homing.trainers.runs import Job  # (imports matplotlib: only when looked up)
-    from torch_homing.trainers.study_report import study_label as label
-
-    return label(Job(Path("."), OmegaConf.create({"algo": algo}), []))
 
 
 def read_best(path: str | Path | None) -> list[dict[str, str]]:
@@ -135,70 +126,11 @@ def check_final(cfg: DictConfig) -> dict[str, Any] | None:
     return row
 
 
-def sweep_jobs(config: DictConfig) -> list[list[str]]:
-    """The override list of every job a ``-m`` sweep with the basic sweeper will run (its own
-    rule: ``hydra.sweeper.params`` first, the command line's overrides win per key)."""
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    params = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
-    task = list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))
-    overrides = OverridesParser.create().parse_overrides([*params, *task])
-    (batch,) = BasicSweeper.split_arguments(overrides, None)
-    return batch
-
-
-def _job_config(config: DictConfig, overrides: list[str]) -> DictConfig:
-    from hydra import compose
-
-    return compose(str(config.hydra.job.config_name), overrides=list(overrides))
-
-
-class FinalCheck(Callback):
-    """Looks up every job's α₀ before Hydra makes a folder; exit status 2 if one is missing.
-
-    Added by ``+experiment=final`` (``hydra.callbacks.final``) for ``-m`` sweeps; a single run
-    is checked by :class:`.launch.Preflight` (:func:`.launch.check_before_run`). With a sweeper
-    other than the basic one only the primary config is checked (each job's own lookup still
-    fails clearly)."""
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        target = str(config.hydra.sweeper.get("_target_", ""))
-        if not target.endswith("BasicSweeper"):
-            self._check([config])
-            return
-        self._check([_job_config(config, job) for job in sweep_jobs(config)])
-
-    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
-        """Warn in the job's own log, and keep the choice beside its results."""
-        try:
-            row = check_final(config)
-        except ConfigError:
-            return  # (checked before the sweep; the job's own lookup says it again)
-        if row is not None:
-            out = Path(str(config.hydra.runtime.output_dir))
-            (out / RECORD_NAME).write_text(json.dumps(row, indent=2) + "\n")
-
-    @staticmethod
-    def _check(configs: list[DictConfig]) -> None:
-        problems = []
-        for cfg in configs:
-            try:
-                check_final(cfg)
-            except ConfigError as err:
-                if str(err) not in problems:
-                    problems.append(str(err))
-        if problems:
-            for p in problems:
-                print(f"ConfigError: {p}", file=sys.stderr)
-            raise SystemExit(ExitCode.BAD_INPUT)  # before anything is written
-
-
 def record(run_dir: Path) -> dict[str, Any]:
     """A final job's α₀ choice as it started (``final_alpha.json``); ``{}`` if none."""
     path = Path(run_dir) / RECORD_NAME
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-__all__ = ["FinalCheck", "best_row", "check_final", "final_alpha0", "is_final", "read_best",
-           "record", "study_label", "sweep_jobs"]  # fmt: skip
+__all__ = ["RECORD_NAME", "best_row", "check_final", "final_alpha0", "is_final", "read_best",
+           "record"]  # fmt: skip

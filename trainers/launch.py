@@ -22,10 +22,12 @@ from enum import IntEnum
 from pathlib import Path
 from typing import Any
 
+from hydra import compose
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from torch_homing.config import ConfigError, TrainConfig, validate
+from torch_homing.trainers import vector
 from torch_homing.trainers.atomic import FolderBusy, RunIOError, check_free
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
@@ -35,6 +37,7 @@ from torch_homing.trainers.checkpoint import (
     load_checkpoint,
     resume_folder,
 )
+from torch_homing.trainers.final import RECORD_NAME, check_final
 
 
 class ExitCode(IntEnum):
@@ -171,9 +174,8 @@ def resume_hydra_subdir(resume: str | None, output_dir: str | None) -> str | Non
 
 
 def register_resolvers() -> None:
-    """The resolvers conf/config.yaml's ``hydra:`` section uses (and the final comparison's)."""
-    from torch_homing.trainers import final  # noqa: F401  (registers final_alpha0)
-
+    """The resolvers conf/config.yaml's ``hydra:`` section uses (importing :mod:`.final`
+    registers the final comparison's)."""
     for name, fn in (("resume_run_dir", resume_run_dir),
                      ("resume_hydra_subdir", resume_hydra_subdir)):  # fmt: skip
         if not OmegaConf.has_resolver(name):
@@ -187,8 +189,6 @@ def check_machine(config: DictConfig) -> None:
     Raises:
         ConfigError: naming each problem and its fix.
     """
-    from torch_homing.trainers import vector
-
     problems = []
     device = str(config.device)
     if device.startswith("cuda"):
@@ -242,8 +242,6 @@ def check_before_run(config: DictConfig, run_dir: str | Path | None = None) -> N
         FolderBusy: another process writes the run folder.
         RunIOError: the run folder cannot be written.
     """
-    from torch_homing.trainers.final import check_final
-
     check_final(config)  # a final comparison's α₀ from its study's table (before validate reads it)
     validate(config)
     check_machine(config)
@@ -341,3 +339,44 @@ def _refuse_or_go(check, config: DictConfig) -> None:
     except (ConfigError, CheckpointError, FolderBusy, SweepError) as err:
         print(f"{type(err).__name__}: {err}", file=sys.stderr)
         raise SystemExit(ExitCode.BAD_INPUT) from None
+
+
+class FinalCheck(Callback):
+    """Looks up every job's α₀ before Hydra makes a folder (exit status 2 if one is missing),
+    and keeps each job's choice beside its results (:data:`.final.RECORD_NAME`).
+
+    Added by ``+experiment=final`` (``hydra.callbacks.final``) for ``-m`` sweeps; a single run
+    is checked by :class:`Preflight` (:func:`check_before_run`). With a sweeper other than the
+    basic one only the primary config is checked (each job's own lookup still fails clearly)."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        jobs = sweep_jobs(config)
+        if jobs is None:
+            self._check([config])
+            return
+        name = str(config.hydra.job.config_name)
+        self._check([compose(name, overrides=list(job)) for job in jobs])
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        """Warn in the job's own log, and keep the choice beside its results."""
+        try:
+            row = check_final(config)
+        except ConfigError:
+            return  # (checked before the sweep; the job's own lookup says it again)
+        if row is not None:
+            out = Path(str(config.hydra.runtime.output_dir))
+            (out / RECORD_NAME).write_text(json.dumps(row, indent=2) + "\n")
+
+    @staticmethod
+    def _check(configs: list[DictConfig]) -> None:
+        problems = []
+        for cfg in configs:
+            try:
+                check_final(cfg)
+            except ConfigError as err:
+                if str(err) not in problems:
+                    problems.append(str(err))
+        if problems:
+            for p in problems:
+                print(f"ConfigError: {p}", file=sys.stderr)
+            raise SystemExit(ExitCode.BAD_INPUT)  # before anything is written

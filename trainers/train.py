@@ -29,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch_homing.config import ConfigError, register_configs, validate
 from torch_homing.loss import DivergenceError
 from torch_homing.trainers import study, vector
-from torch_homing.trainers.adapters import EnvAdapter, adapter_for
+from torch_homing.trainers.adapters import EnvAdapter, adapter_for, final_observation, observation
 from torch_homing.trainers.agent import Agent, EpisodeValues, Schedule
 from torch_homing.trainers.atomic import (
     FolderBusy,
@@ -183,7 +183,7 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
         agent.q, agent.loss, agent.policy, envs, EpisodeAccumulator(runs, agent.device),
         fingerprint(cfg, agent.n_features, agent.n_actions),
         OmegaConf.to_container(cfg, resolve=True),
-        features=agent.features(vector.observation(obs, cfg.env.features_key)),
+        features=agent.features(observation(obs, cfg.env.features_key)),
         completed=np.zeros(runs, dtype=np.int64),  # episodes finished, per run
         diverged_at=np.zeros(runs, dtype=np.int64),  # a study's run stopped in this episode
         divergence_bound=cfg.study.divergence_bound,  # no checkpoint holds a θ past it
@@ -271,7 +271,7 @@ class Loop:
         else:
             obs, reward, terminated, truncated, info = self.envs.step(s.action.cpu().numpy())
         done = terminated | truncated
-        next_feats = agent.features(vector.final_observation(obs, info, done, self.fkey))
+        next_feats = agent.features(final_observation(obs, info, done, self.fkey))
         u_next, next_values, next_action, next_explored = agent.look_ahead(next_feats, ep.eps_t)
         # a' is the next action unless an episode ended (its run starts afresh below, from the
         # updated θ): then send it now, and learn while the envs step
@@ -368,7 +368,7 @@ class Loop:
             s.features, self.u = next_feats, u_next
             s.action, s.explored = next_action, next_explored
             return
-        s.features = agent.features(vector.observation(obs, self.fkey))
+        s.features = agent.features(observation(obs, self.fkey))
         self.u = agent.net_input(s.features)
         eps = self.schedule.epsilon(np.minimum(s.completed + 1, self.episodes))
         fresh_action, fresh_explored = agent.act(self.u, eps)

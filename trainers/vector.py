@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from torch_homing.config import VectorKind
 from torch_homing.conj import check_choice
+from torch_homing.trainers.adapters import adapter_for
 from torch_homing.trainers.workers import WorkerVectorEnv, default_split
 
 CLASSIC_EXTRA = ("steps_beyond_terminated", "last_u")  # classic-control attributes besides state
@@ -239,26 +240,9 @@ def _make_native(env_id: str, runs: int, kwargs: dict[str, Any]) -> VectorEnv:
 def loop_keys(env_cfg: DictConfig) -> dict[str, tuple[str, ...]]:
     """``obs_keys`` and ``info_keys`` of :func:`make`: what the trainer and the evaluation read
     (φ's entry and the env adapter's entries; no image)."""
-    from torch_homing.trainers.adapters import adapter_for
-
     return adapter_for(env_cfg).loop_keys()
 
 
 def can_step_async(envs: VectorEnv) -> bool:
     """Whether ``envs`` step in other processes (``step_async`` then ``step_wait``)."""
     return isinstance(envs, (AsyncVectorEnv, WorkerVectorEnv))
-
-
-def observation(obs: Any, key: str) -> Any:
-    """The entry ``key`` of a dict observation (or Dict space); a plain array is itself."""
-    return obs[key] if isinstance(obs, (dict, gym.spaces.Dict)) else obs
-
-
-def final_observation(obs: dict | np.ndarray, info: dict, done: np.ndarray, key: str) -> np.ndarray:
-    """s' of every run: the step's observation, or the episode's last one where it ended."""
-    values = observation(obs, key)
-    if done.any():
-        values = values.copy()
-        for i in np.flatnonzero(done):
-            values[i] = observation(info["final_obs"][i], key)
-    return values

@@ -7,7 +7,7 @@
 # One job per algorithm and trace kind (the study's +study_algo list; any subset by override,
 # e.g. +study_algo=sarsa_lambda_0.9,td_conj_hs algo.trace=dutch), each ONE batch of `runs`
 # independent runs at α₀ = that algorithm's best_alpha0, found by the label the study report gives
-# the same algo config (torch_homing.trainers.final). Pass the same env and tuning as the study:
+# the same algo config (torch_homing.trainers.labels). Pass the same env and tuning as the study:
 # every setting but α₀ must be the study's. Before anything is written, the FinalCheck callback
 # looks up every job: no final.best, no such file or no row for an algorithm stops the command
 # (exit 2, naming the labels the table has); a best α₀ at its grid's edge is a warning.
@@ -64,8 +64,8 @@ final:
 
 hydra:
   callbacks:
-    final:  # every job's α₀ looked up before Hydra writes anything (torch_homing.trainers.final)
-      _target_: torch_homing.trainers.final.FinalCheck
+    final:  # every job's α₀ looked up before Hydra writes anything (lookup: torch_homing.trainers.final)
+      _target_: torch_homing.trainers.launch.FinalCheck
   sweep:
     dir: outputs/final/${env.name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${algo.name}_${algo.trace}   # one folder per algorithm and trace kind

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from torch_homing.trainers import plots
-from torch_homing.trainers.measures import (
+from torch_homing.trainers.report.measures import (
     MEASURES,
     OTHER_STARTS,
     STARTS,
@@ -22,7 +22,7 @@ from torch_homing.trainers.measures import (
     measure_title,
     summarise,
 )
-from torch_homing.trainers.runs import Job
+from torch_homing.trainers.report.runs import Job
 
 plt = plots.plt  # matplotlib with the Agg backend, as plots.py set it up
 

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from torch_homing.conj import READINGS, reading_parts
 from torch_homing.trainers import plots
+from torch_homing.trainers.labels import algorithm_label
 from torch_homing.trainers.metrics import EPISODE_COLUMNS
 
 #: Where Fig. 9 puts the conj forms on its λ axis (the paper's section 6.2.1): beside TD(0.8),
@@ -100,44 +100,6 @@ class Job:
 
 #: The name this class had before the report was split (it is a job, not a run set).
 RunSet = Job
-
-
-def _parts(algo: DictConfig) -> tuple[str, str]:
-    return reading_parts(algo.get("reading", "gradient"), algo.get("lambda_from"),
-                         algo.get("update_rows"))  # fmt: skip
-
-
-def reading_name(algo: DictConfig) -> str:
-    """SPEC §1's reading a job used: ``gradient``, ``paper``, or its parts where it mixed them."""
-    parts = _parts(algo)
-    names = [name for name, own in READINGS.items() if own == parts]
-    return names[0] if names else f"λ from {parts[0]}, {parts[1]} rows"
-
-
-def algorithm_label(cfg: DictConfig) -> str:
-    """``TD(0.9)`` for Sarsa(λ) (the paper's TD(λ)), ``TD-conj hs [gradient]`` for a conj form.
-
-    A conj form always names its reading; a trace other than accumulating makes it this
-    project's extension (Theorem 1 is for accumulating traces), so its label says "ours". TD(λ)
-    names only what changes it: the paper's update of θ(a_t) alone, and its trace kind.
-    """
-    algo = cfg.algo
-    trace = algo.get("trace", "accumulating")
-    tags = []
-    if algo.form == "fixed":
-        label = f"TD({float(algo.lam):g})"
-        if _parts(algo)[1] == "taken":  # a fixed λ has no λ source: the update is all it reads
-            tags.append("paper")
-        if trace != "accumulating":
-            tags.append(trace)
-    else:
-        label = f"TD-conj {algo.form}"
-        if algo.bounds != "clip":
-            label += f" ({algo.bounds})"
-        tags.append(reading_name(algo))
-        if trace != "accumulating":
-            tags.append(f"{trace}, ours")
-    return label + (f" [{', '.join(tags)}]" if tags else "")
 
 
 # -- reading ---------------------------------------------------------------------------------------

@@ -25,9 +25,9 @@ from omegaconf import OmegaConf
 
 import torch_homing.config  # noqa: F401  (registers the study_runs and study_grid resolvers)
 from torch_homing.trainers import plots, stats
-from torch_homing.trainers.runs import (
+from torch_homing.trainers.labels import study_label
+from torch_homing.trainers.report.runs import (
     Job,
-    algorithm_label,
     commits_text,
     every_job_is,
     expand_run_dirs,
@@ -70,12 +70,6 @@ def is_study_dir(path: Path) -> bool:
 def is_study(paths: Sequence[str | Path]) -> bool:
     """Whether every run folder the arguments name is a parameter-study job."""
     return every_job_is(paths, is_study_dir)
-
-
-def study_label(run: Job) -> str:
-    """The report's label without the trace kind (the study's own column): ``TD(0.9)``,
-    ``TD-conj hs [gradient]``, ``TD-conj hs [paper]`` (SPEC §1's readings)."""
-    return algorithm_label(OmegaConf.merge(run.cfg, {"algo": {"trace": "accumulating"}}))
 
 
 def _base(label: str) -> str:
@@ -125,7 +119,7 @@ def study_points(runs: list[Job], first_n: int | None, confidence: float) -> lis
                 ci = interval(means[mine & ~diverged], confidence)
                 points.append(
                     StudyPoint(
-                        study_label(run),
+                        study_label(run.cfg.algo),
                         trace,
                         a,
                         key,

@@ -11,7 +11,7 @@ import numpy as np
 
 from torch_homing.trainers import final, plots, stats
 from torch_homing.trainers.adapters import adapter_for
-from torch_homing.trainers.measures import (
+from torch_homing.trainers.report.measures import (
     MEASURES,
     OTHER_STARTS,
     has_start,
@@ -20,7 +20,7 @@ from torch_homing.trainers.measures import (
     summarise,
     table_measures,
 )
-from torch_homing.trainers.runs import Job
+from torch_homing.trainers.report.runs import Job
 
 
 def comparison_table(jobs: list[Job], first: int, confidence: float) -> list[dict[str, Any]]:

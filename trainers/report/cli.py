@@ -19,57 +19,61 @@ Job folders of ``+experiment=param_study`` get the α-study report instead
 (:mod:`.study_report`), those of ``+experiment=final`` the final comparison (:mod:`.final_report`;
 for the homing world also this report of the same jobs, in its ``paper/`` folder).
 
-``--status`` prints how far each job is instead (:mod:`.progress`).
+``--status`` prints how far each job is instead, read from its files alone (for checking on
+background runs that take hours): per job, its status, the episodes logged of those asked for,
+when it last wrote a file, and an estimate of the training time left from the median wall time
+of each run's last episodes (runs a study stopped for divergence left out). Nothing is drawn or
+written.
 
-This module is the command and its order of work; the parts: :mod:`.runs` (loading the job
-folders), :mod:`.measures` (what is compared, and its intervals), :mod:`.figures` (Fig. 5–9),
-:mod:`.tables` (``table.csv`` and ``report.md``).
+This module is the command, its order of work and the status table; the parts: :mod:`.runs`
+(loading the job folders), :mod:`.measures` (what is compared, and its intervals),
+:mod:`.figures` (Fig. 5–9), :mod:`.tables` (``table.csv`` and ``report.md``).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import re
 import sys
+import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from torch_homing.trainers import final_report, progress, study_report
+import numpy as np
+from omegaconf import OmegaConf
+
 from torch_homing.trainers.adapters import adapter_for
-from torch_homing.trainers.figures import (
+from torch_homing.trainers.labels import algorithm_label
+from torch_homing.trainers.report import final_report, study_report
+from torch_homing.trainers.report.figures import (
     fig5_learning,
     fig6_internals,
     fig7_timing,
     fig7_trajectories,
     fig8_returns,
     fig9_measures,
-    fit_trend,
     save_figure,
 )
-from torch_homing.trainers.measures import MEASURES, best_lambda, summarise
-from torch_homing.trainers.runs import (
-    Job,
+from torch_homing.trainers.report.measures import best_lambda
+from torch_homing.trainers.report.runs import (
     ReportError,
-    RunSet,
-    algorithm_label,
-    eval_samples,
     expand_run_dirs,
     find_focus,
-    load_run,
     load_runs,
+    read_json,
+    read_table,
 )
-from torch_homing.trainers.tables import (
+from torch_homing.trainers.report.tables import (
     comparison_table,
     markdown_report,
-    run_set_lines,
     significance,
     write_table_csv,
 )
 
-#: the names other code imported from here before the split (they live in the modules above)
-__all__ = ["Job", "MEASURES", "ReportError", "RunSet", "algorithm_label", "eval_samples",
-           "expand_run_dirs", "fit_trend", "load_run", "load_runs", "main", "run_set_lines",
-           "summarise", "write_report"]  # fmt: skip
+# -- the report ------------------------------------------------------------------------------------
 
 
 def write_report(
@@ -139,6 +143,108 @@ def write_report(
     return out / "report.md"
 
 
+# -- --status: how far each job is -----------------------------------------------------------------
+
+
+#: a table written to within this many seconds belongs to a job that is running now
+LIVE_S = 600.0
+#: the last episodes of a run whose wall times give its pace
+PACE_EPISODES = 10
+#: what a job writes as it goes: training, evaluation, its log, its checkpoints
+WRITTEN = ("episodes.csv", "eval_episodes.csv", "train.log", "checkpoint.pt", "results.json")
+
+
+@dataclass(frozen=True)
+class Progress:
+    label: str
+    folder: Path
+    status: str  # finished, diverged, starting, running, evaluating, interrupted, stopped
+    logged: int  # episode rows in episodes.csv
+    planned: int  # runs x episodes
+    diverged: int  # runs stopped by divergence (a study's)
+    idle_s: float  # seconds since the job last wrote a file
+    left_s: float  # estimated seconds of training left (NaN: unknown)
+
+
+def diverged_runs(path: Path, results: dict) -> set[int]:
+    """The runs a study stopped: from ``results.json`` once it is written, and from the
+    trainer's log lines while the job runs (``runs [4, 5] diverged ...``)."""
+    runs = {r for r, at in enumerate(results.get("diverged_at") or []) if at > 0}
+    log = path / "train.log"
+    if log.is_file():
+        for found in re.findall(r"runs \[([\d, ]+)\] diverged", log.read_text()):
+            runs |= {int(r) for r in found.split(",")}
+    return runs
+
+
+def job_progress(path: Path, now: float | None = None) -> Progress:
+    """One job folder's progress (``now``: the clock to measure idleness against)."""
+    config = path / ".hydra" / "config.yaml"
+    if not config.is_file():
+        raise ReportError(f"{path} has no .hydra/config.yaml: is it a homing-train run folder?")
+    cfg = OmegaConf.load(config)
+    runs, episodes = int(cfg.runs), int(cfg.episodes)
+    rows = read_table(path / "episodes.csv", live=True)  # a line being written: left out
+    results = read_json(r) if (r := path / "results.json").is_file() else {}
+    written = [f.stat().st_mtime for f in map(path.joinpath, WRITTEN) if f.is_file()]
+    idle = (time.time() if now is None else now) - max(written)
+    diverged = diverged_runs(path, results)
+    left = _time_left(rows, runs, episodes, diverged) if rows else math.nan
+    status = str(results.get("status", "stopped"))
+    if status not in ("finished", "diverged") and idle < LIVE_S:
+        status = "starting" if not rows else "evaluating" if left == 0.0 else "running"
+    if status in ("finished", "diverged"):
+        left = 0.0
+    return Progress(algorithm_label(cfg), path, status, len(rows), runs * episodes,
+                    len(diverged), idle, left)  # fmt: skip
+
+
+def _time_left(rows: list[dict], runs: int, episodes: int, diverged: set[int]) -> float:
+    """The slowest run's episodes left × the median wall time of its last episodes (the runs of a
+    job step together, so the job ends with its slowest run); stopped runs do not count."""
+    walls_of: dict[int, list[float]] = {r: [] for r in range(runs)}  # one pass over the rows
+    for row in rows:
+        walls_of.setdefault(int(row["run"]), []).append(float(row.get("wall_time", math.nan)))
+    left = [0.0]
+    for r in set(range(runs)) - diverged:
+        mine = walls_of[r]
+        remaining = episodes - len(mine)
+        if remaining <= 0:
+            continue
+        walls = mine[-PACE_EPISODES:]
+        pace = float(np.median(walls)) if walls else math.nan  # (an episode paused is long)
+        left.append(remaining * pace)
+    return max(left)
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "–"
+    minutes = round(seconds / 60)
+    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
+
+
+def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[str]:
+    """The ``--status`` table: a line per job, then the total."""
+    jobs = [job_progress(p, now) for p in expand_run_dirs(paths)]
+    lines = ["| job | folder | status | episodes logged | last written | training left (est.) |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for j in jobs:
+        share = j.logged / j.planned if j.planned else math.nan
+        runs = f"{j.diverged} run{'s' if j.diverged > 1 else ''} diverged"
+        status = j.status + (f" ({runs})" if j.diverged else "")
+        lines.append(f"| {j.label} | `{j.folder.name}` | {status} | {j.logged} / {j.planned} "
+                     f"({100 * share:.0f} %) | {_duration(j.idle_s)} ago | "
+                     f"{_duration(j.left_s)} |")  # fmt: skip
+    done = sum(j.status in ("finished", "diverged") for j in jobs)
+    lines += ["", f"{done} of {len(jobs)} jobs done; the estimates count training only (an "
+              "evaluation follows it) at each run's recent pace."]  # fmt: skip
+    return lines
+
+
+# -- the command -----------------------------------------------------------------------------------
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="homing-report",
@@ -164,7 +270,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.status:  # checking on a long sweep while it runs
-            print("\n".join(progress.status_lines(args.run_dirs)))
+            print("\n".join(status_lines(args.run_dirs)))
             return 0
         if args.versus and not final_report.is_final(args.run_dirs):
             raise ReportError(

@@ -23,7 +23,8 @@ from omegaconf import OmegaConf
 
 from torch_homing.config import StudyConfig
 from torch_homing.trainers import plots, stats
-from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_run, STEPS: re-exported)
+from torch_homing.trainers.labels import reading_name, study_label
+from torch_homing.trainers.report.final_compare import (  # noqa: F401 (is_final, per_run, STEPS: re-exported)
     AFTER,
     STEPS,
     SUCCESS,
@@ -40,17 +41,15 @@ from torch_homing.trainers.final_compare import (  # noqa: F401 (is_final, per_r
     per_run,
     summary_rows,
 )  # fmt: skip
-from torch_homing.trainers.measures import STARTS, has_start
-from torch_homing.trainers.runs import (
+from torch_homing.trainers.report.measures import STARTS, has_start
+from torch_homing.trainers.report.runs import (
     Job,
     ReportError,
     commits_text,
     job_folders,
     load_runs,
-    reading_name,
     sweep_command,
 )
-from torch_homing.trainers.study_report import study_label
 
 plt = plots.plt
 
@@ -60,7 +59,7 @@ plt = plots.plt
 
 def _base(job: Job) -> str:
     """One colour per form and λ, the same for both readings (the paper's reading is dashed)."""
-    return study_label(job).removesuffix(" [paper]").removesuffix(" [gradient]")
+    return study_label(job.cfg.algo).removesuffix(" [paper]").removesuffix(" [gradient]")
 
 
 def episode_curve(job: Job, quantity: Quantity, n: int, confidence: float) -> np.ndarray:
@@ -90,7 +89,7 @@ def draw(rows: list[dict[str, Any]], n: int, confidence: float) -> Any:
                 x = np.arange(1, len(mean) + 1)
                 colour = cmap(bases.index(_base(job)) % cmap.N)
                 ls = "--" if reading_name(job.cfg.algo) == "paper" and not job.is_lambda else "-"
-                ax.plot(x, mean, ls, lw=1.2, color=colour, label=study_label(job))
+                ax.plot(x, mean, ls, lw=1.2, color=colour, label=study_label(job.cfg.algo))
                 finite = np.isfinite(low) & np.isfinite(high)
                 ax.fill_between(x[finite], low[finite], high[finite], color=colour, alpha=0.12)
             ax.set_title(f"{trace} traces" if i == 0 else "")
