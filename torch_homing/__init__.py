@@ -10,13 +10,13 @@ imports TorchRL, which imports mujoco, the GL backend is checked, so a missing o
 :mod:`.rendering`'s clear message.
 """
 
-from importlib import import_module
+from importlib import import_module as _import_module
 from typing import TYPE_CHECKING
 
-from torch_homing.rendering import configure_gl_backend, preflight_before_torchrl
+from torch_homing import rendering as _rendering
 
-configure_gl_backend()  # (environment variables only) before anything imports mujoco
-preflight_before_torchrl()
+_rendering.configure_gl_backend()  # (environment variables only) before anything imports mujoco
+_rendering.preflight_before_torchrl()
 
 __version__ = "0.2.0"
 
@@ -40,12 +40,12 @@ if TYPE_CHECKING:
 
 def __getattr__(name: str):
     if name in _HOMES:
-        return getattr(import_module(f"torch_homing.{_HOMES[name]}"), name)
+        return getattr(_import_module(f"torch_homing.{_HOMES[name]}"), name)
     raise AttributeError(f"module 'torch_homing' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_HOMES])
+    return sorted({*globals(), *_HOMES} - {"TYPE_CHECKING"})
 
 
 __all__ = [
