@@ -38,6 +38,41 @@ __all__ = [
 Emit = Callable[[str], None]
 
 
+class RouteDriver:
+    """Pure-pursuit driver of the optimal route with the env's three actions.
+
+    It aims at the point ``lookahead`` metres further along the route than the robot's nearest
+    point (past home, along the home heading) and turns when the heading error exceeds half a
+    turn step.  Uses the true pose: it is a measuring stick, not a policy.
+    """
+
+    def __init__(self, env: Any, lookahead: float = 0.05) -> None:
+        route = env.route()
+        tail = route[-1] - route[-2]
+        tail = tail / np.linalg.norm(tail)
+        self.route = np.concatenate([route, route[-1] + 0.5 * tail[None]], axis=0)
+        seg = np.linalg.norm(np.diff(self.route, axis=0), axis=1)
+        self.cum = np.concatenate([[0.0], np.cumsum(seg)])
+        self.lookahead = lookahead
+        self.half_turn = 0.5 * math.radians(env.turn_rate * env.control_period)
+
+    def _point_at(self, s: float) -> np.ndarray:
+        i = int(np.clip(np.searchsorted(self.cum, s) - 1, 0, len(self.route) - 2))
+        t = (s - self.cum[i]) / max(self.cum[i + 1] - self.cum[i], 1e-12)
+        return self.route[i] + min(max(t, 0.0), 1.0) * (self.route[i + 1] - self.route[i])
+
+    def __call__(self, pose: np.ndarray) -> int:
+        _, i, q = geo.nearest_on_polyline(self.route, pose[:2])
+        s = self.cum[i] + np.linalg.norm(q - self.route[i]) + self.lookahead
+        target = self._point_at(s)
+        err = geo.wrap_angle(math.atan2(target[1] - pose[1], target[0] - pose[0]) - pose[2])
+        if err > self.half_turn:
+            return 0
+        if err < -self.half_turn:
+            return 1
+        return 2
+
+
 def _env(**kwargs: Any):  # imported lazily so --help works without a GL backend
     from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
 
@@ -167,7 +202,6 @@ def imitate_route(
     starts. If this fails, no linear Sarsa can succeed; if it works, failures of RL are failures
     of learning, not of representation. Returns the share of the driver's actions reproduced.
     """
-    from torch_homing.envs.diagnostics import RouteDriver  # diagnostics imports this module
 
     env = _env(sigma2_freeze_after=2, **({} if psi_upper is None else {"psi_upper": psi_upper}))
     driver, rng = RouteDriver(env), np.random.default_rng(0)

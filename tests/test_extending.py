@@ -80,13 +80,23 @@ def test_a_new_form_and_kind_run_both_ways_in_and_agree(toys, form, kind, binary
         if prev is None:
             prev = (delta, u, action)
         alpha = torch.full((RUNS,), 0.05, dtype=torch.float64)
-        flat = conj.conj_trace_step(spec, delta, _flat_g(u, action), prev[0],
-                                    _flat_g(prev[1], prev[2]), flat_trace, first, kind, alpha)  # fmt: skip
+        flat = conj.conj_trace_step(
+            spec,
+            delta,
+            _flat_g(u, action),
+            prev[0],
+            _flat_g(prev[1], prev[2]),
+            flat_trace,
+            first,
+            kind,
+            alpha,
+        )
         active = active_inputs(u) if binary else None
         active_prev = active_inputs(prev[1]) if binary else None
-        rows = conj.linear_conj_step_(spec, delta, u, action, prev[0], prev[1], prev[2],
-                                      rows_trace, first, kind, alpha, active=active,
-                                      active_prev=active_prev)  # fmt: skip
+        prev_step = conj.Previous(prev[0], prev[1], prev[2], active_prev)
+        rows = conj.linear_conj_step_(
+            spec, delta, u, action, prev_step, rows_trace, first, kind, alpha, active=active
+        )
         torch.testing.assert_close(rows.lam, flat.lam, rtol=1e-12, atol=1e-12)
         flat_trace = flat.trace
         torch.testing.assert_close(rows_trace.view(RUNS, -1), flat_trace, rtol=1e-10, atol=1e-12)
@@ -102,9 +112,16 @@ def test_the_loss_takes_the_new_form_and_kind(toys):
     for _ in range(5):
         u = q.net_input(torch.rand(RUNS, FEATURES, generator=gen, dtype=torch.float64))
         action = torch.randint(ACTIONS, (RUNS,), generator=gen)
-        step = loss.step_(u, action, -torch.ones(RUNS, dtype=torch.float64),
-                          torch.zeros(RUNS, dtype=torch.bool), torch.zeros(RUNS, dtype=torch.bool),
-                          q.values(u), action, torch.full((RUNS,), 0.1, dtype=torch.float64))  # fmt: skip
+        step = loss.step_(
+            u,
+            action,
+            -torch.ones(RUNS, dtype=torch.float64),
+            torch.zeros(RUNS, dtype=torch.bool),
+            torch.zeros(RUNS, dtype=torch.bool),
+            q.values(u),
+            action,
+            torch.full((RUNS,), 0.1, dtype=torch.float64),
+        )
     assert bool((step.lam != 0).any()) and q.theta.abs().sum() > 0
 
 

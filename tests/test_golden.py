@@ -64,15 +64,31 @@ def kernel_digest(form: str, trace: str, reading: str, binary: bool) -> str:
     q = LinearQNetwork(FEATURES, ACTIONS, RUNS, dtype=torch.float64)
     torch.nn.init.normal_(q.theta, std=0.05, generator=torch.Generator().manual_seed(1))
     lam = 0.7 if form == "fixed" else 0.0  # (λ of the fixed form only)
-    loss = TDConjLoss(q, form=form, lam=lam, gamma=0.95, trace=trace, alpha=1.0,
-                      reading=reading, binary_inputs=binary)  # fmt: skip
+    loss = TDConjLoss(
+        q,
+        form=form,
+        lam=lam,
+        gamma=0.95,
+        trace=trace,
+        alpha=1.0,
+        reading=reading,
+        binary_inputs=binary,
+    )
     seen = []
     for feats, action, reward, terminated, done, next_feats, next_action, weight in _stream(
         11, binary
     ):
         u = q.net_input(feats)
-        step = loss.step_(u, action, reward, terminated, done, q.values(q.net_input(next_feats)),
-                          next_action, weight)  # fmt: skip
+        step = loss.step_(
+            u,
+            action,
+            reward,
+            terminated,
+            done,
+            q.values(q.net_input(next_feats)),
+            next_action,
+            weight,
+        )
         seen += [step.td_error.clone(), step.lam.clone(), step.lam_raw.clone()]
         seen.append(loss.applied_trace_l1().clone())
     return _digest(q.theta, loss.trace, loss.n_out_of_bounds, loss.n_degenerate, *seen)
@@ -87,8 +103,16 @@ def trainer_digest(overrides: list[str]) -> str:
 
     register_configs()
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        cfg = compose("config", overrides=[*overrides, "eval.episodes=0", "progress=false",
-                                           "logger=csv", "logger.plots=false"])  # fmt: skip
+        cfg = compose(
+            "config",
+            overrides=[
+                *overrides,
+                "eval.episodes=0",
+                "progress=false",
+                "logger=csv",
+                "logger.plots=false",
+            ],
+        )
     with tempfile.TemporaryDirectory() as tmp:
         train(cfg, tmp)
         ckpt = torch.load(f"{tmp}/checkpoint.pt", weights_only=False)
@@ -98,14 +122,27 @@ def trainer_digest(overrides: list[str]) -> str:
     return hashlib.sha256((h + "\n".join(table)).encode()).hexdigest()[:16]
 
 
-KERNEL_CASES = list(itertools.product(LAMBDA_FORMS, TRACE_KINDS, ("gradient", "paper"),
-                                      (False, True)))  # fmt: skip
+KERNEL_CASES = list(
+    itertools.product(LAMBDA_FORMS, TRACE_KINDS, ("gradient", "paper"), (False, True))
+)
 TRAINER_CASES = {
-    "mountaincar_dutch": ["env=mountaincar", "runs=2", "episodes=3", "algo=sarsa_lambda",
-                          "algo.trace=dutch", "env.kwargs.max_episode_steps=150"],
-    "acrobot_hs_accumulating": ["env=acrobot", "runs=2", "episodes=2", "algo=td_conj_hs",
-                                "algo.trace=accumulating", "env.kwargs.max_episode_steps=120"],
-}  # fmt: skip
+    "mountaincar_dutch": [
+        "env=mountaincar",
+        "runs=2",
+        "episodes=3",
+        "algo=sarsa_lambda",
+        "algo.trace=dutch",
+        "env.kwargs.max_episode_steps=150",
+    ],
+    "acrobot_hs_accumulating": [
+        "env=acrobot",
+        "runs=2",
+        "episodes=2",
+        "algo=td_conj_hs",
+        "algo.trace=accumulating",
+        "env.kwargs.max_episode_steps=120",
+    ],
+}
 
 KERNEL_GOLDEN: dict[str, str] = {
     "hs/accumulating/gradient/dense": "7ff13b7ada657c8e",
@@ -168,7 +205,7 @@ KERNEL_GOLDEN: dict[str, str] = {
     "fixed/dutch/gradient/binary": "a50564c601338627",
     "fixed/dutch/paper/dense": "50907b978f630d80",
     "fixed/dutch/paper/binary": "e11fa7b005223194",
-}  # fmt: skip
+}
 TRAINER_GOLDEN: dict[str, str] = {
     "acrobot_hs_accumulating": "5f3bc3b091752237",
     "mountaincar_dutch": "ba6b2349cdb1ceb3",

@@ -198,8 +198,13 @@ LAMBDA_RATIOS: dict[str, Callable[..., tuple[Tensor, Tensor]]] = {
 
 def flat_dots(needs: tuple[str, ...], grad: Tensor, grad_prev: Tensor, trace_prev: Tensor):
     """The dot products ``needs`` names (:data:`LAMBDA_DOTS`) of flat vectors ``[runs, P]``."""
-    pairs = {"gg": (grad, grad), "pp": (grad_prev, grad_prev), "gp": (grad, grad_prev),
-             "ge": (grad, trace_prev), "pe": (grad_prev, trace_prev)}  # fmt: skip
+    pairs = {
+        "gg": (grad, grad),
+        "pp": (grad_prev, grad_prev),
+        "gp": (grad, grad_prev),
+        "ge": (grad, trace_prev),
+        "pe": (grad_prev, trace_prev),
+    }
     return {name: _dot(*pairs[name]) for name in needs}
 
 
@@ -437,8 +442,7 @@ def true_online_update_(
     return params.add_(a * (c_e.unsqueeze(-1) * trace + c_g.unsqueeze(-1) * grad))
 
 
-def td_error(reward: Tensor, terminated: Tensor, q_next: Tensor, q: Tensor,
-             gamma: float) -> Tensor:  # fmt: skip
+def td_error(reward: Tensor, terminated: Tensor, q_next: Tensor, q: Tensor, gamma: float) -> Tensor:
     """δ_t = r_{t+1} + γ Q(s_{t+1}, a_{t+1}) − Q(s_t, a_t), with no bootstrap where the episode
     terminated (a truncation bootstraps).
 
@@ -611,11 +615,23 @@ class BinaryRows(DenseRows):
     """:class:`DenseRows` for a 0/1 u (tile coding): every product reads u's k ones, not m
     entries (:mod:`torch_homing.binary_inputs`), so the sums run in another order."""
 
-    def __init__(self, trace, rows, u, action, u_prev, action_prev, state: bool,
-                 active: Tensor, active_prev: Tensor) -> None:  # fmt: skip
+    def __init__(
+        self,
+        trace,
+        rows,
+        u,
+        action,
+        u_prev,
+        action_prev,
+        state: bool,
+        active: Tensor,
+        active_prev: Tensor,
+    ) -> None:
         super().__init__(trace, rows, u, action, u_prev, action_prev, state)
-        self.at, self.at_prev = RowInputs(rows, action, active), RowInputs(rows, action_prev,
-                                                                           active_prev)  # fmt: skip
+        self.at, self.at_prev = (
+            RowInputs(rows, action, active),
+            RowInputs(rows, action_prev, active_prev),
+        )
 
     def gg(self) -> Tensor:
         return self.at.dot(self.u)
@@ -630,7 +646,18 @@ class BinaryRows(DenseRows):
         return self.at.state_dot(self.trace) if self.state else self.at.row_dot(self.trace)
 
     def pe(self) -> Tensor:
-        return self.at_prev.state_dot(self.trace) if self.state else self.at_prev.row_dot(self.trace)
+        return (
+            self.at_prev.state_dot(self.trace) if self.state else self.at_prev.row_dot(self.trace)
+        )
+
+
+class Previous(NamedTuple):
+    """Step t − 1 as the row kernel reads it."""
+
+    delta: Tensor  # δ_{t-1} [runs]
+    u: Tensor  # u_{t-1} [runs, m]
+    action: Tensor  # a_{t-1} [runs]
+    active: Tensor | None = None  # the ones of u_{t-1} [runs, k] (0/1 inputs)
 
 
 def linear_conj_step_(
@@ -638,9 +665,7 @@ def linear_conj_step_(
     delta: Tensor,
     u: Tensor,
     action: Tensor,
-    delta_prev: Tensor,
-    u_prev: Tensor,
-    action_prev: Tensor,
+    prev: Previous,
     trace: Tensor,
     first: Tensor,
     kind: TraceKind = "accumulating",
@@ -648,7 +673,6 @@ def linear_conj_step_(
     lambda_from: LambdaFrom = "gradient",
     rows: Tensor | None = None,
     active: Tensor | None = None,
-    active_prev: Tensor | None = None,
     row_l1: Tensor | None = None,
 ) -> ConjStep:
     """:func:`conj_trace_step` for a per-action linear Q (θ ``[runs, A, m]``), ``trace`` in
@@ -656,22 +680,22 @@ def linear_conj_step_(
     kind's rule (:data:`TRACE_RULES`); the numbers of the flat path, to rounding.
 
     Args:
-        u, u_prev: u_t, u_{t-1} ``[runs, m]``; action, action_prev: a_t, a_{t-1} ``[runs]``.
+        u: u_t ``[runs, m]``; action: a_t ``[runs]``; prev: δ, u, a (and u's ones) of t − 1.
         trace: e_{t-1} ``[runs, A, m]``, replaced by e_t.
-        delta, delta_prev, first, kind, alpha: as :func:`conj_trace_step`.
+        delta, first, kind, alpha: as :func:`conj_trace_step`.
         lambda_from: ``gradient`` (g over the whole θ) or ``state`` (u and Σ_a e(a): SPEC §1).
         rows: ``arange(runs)`` on the trace's device (made here if not given).
-        active, active_prev: for a 0/1 input, the indices ``[runs, k]`` of the ones of u_t and
-            u_{t-1} (:mod:`torch_homing.binary_inputs`).
+        active: for a 0/1 input, the indices ``[runs, k]`` of the ones of u_t
+            (:mod:`torch_homing.binary_inputs`); then ``prev.active`` is needed too.
         row_l1: with ``active``, ‖e_{t-1}(a)‖₁ ``[runs, A]``, replaced by ‖e_t(a)‖₁ from the k
             entries that change (:func:`_track_row_l1_`), not a pass over the trace.
     """
     rows = torch.arange(trace.shape[0], device=trace.device) if rows is None else rows
     rule = trace_rule(kind, alpha)
-    args = (trace, rows, u, action, u_prev, action_prev, lambda_from == "state")
-    products = DenseRows(*args) if active is None else BinaryRows(*args, active, active_prev)
+    args = (trace, rows, u, action, prev.u, prev.action, lambda_from == "state")
+    products = DenseRows(*args) if active is None else BinaryRows(*args, active, prev.active)
     dots = {name: getattr(products, name)() for name in LAMBDA_DOTS[spec.form]}
-    step = _bounded(spec, *lambda_from_dots(spec, delta, delta_prev, **dots), first)
+    step = _bounded(spec, *lambda_from_dots(spec, delta, prev.delta, **dots), first)
     r = RowStep(trace, u, rows, action, spec.gamma * step.lam, first, alpha)
     if active is None:
         rule.rows_(r)

@@ -22,6 +22,7 @@ from torch_homing.conj import (
     LambdaForm,
     LambdaFrom,
     LambdaSpec,
+    Previous,
     Reading,
     TraceKind,
     UpdateRows,
@@ -416,8 +417,17 @@ class TDConjLoss(LossModule):
                     features, action, next_features, next_action
                 )
                 self._check_dutch_step_size()
-                step = self.step_(u, action, reward, terminated, done, next_values,
-                                  next_action, weight, return_update=True)  # fmt: skip
+                step = self.step_(
+                    u,
+                    action,
+                    reward,
+                    terminated,
+                    done,
+                    next_values,
+                    next_action,
+                    weight,
+                    return_update=True,
+                )
                 if self._dutch_pending is not None and step.update.any():
                     self._dutch_pending = (net.theta.detach().clone(), step.update.clone())
             loss_td = -(step.update * net.theta).sum()
@@ -571,15 +581,14 @@ class TDConjLoss(LossModule):
         return_update: bool = False,
         step_size: Tensor | None = None,
     ) -> ConjStep:
-        """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork`, on raw
-        tensors, unchecked (the caller validated them once): the kernel of :meth:`forward`,
-        :meth:`step` and the trainer. ``u`` = ``net_input(features)`` ``[runs, m]``,
-        ``next_values`` Q(s', ·) ``[runs, A]`` under the same θ, actions long ``[runs]``,
-        ``reward`` and ``weight`` ``[runs]`` in θ's dtype, ``terminated``/``done`` bool, none
-        requiring grad. θ moves in place by ``weight`` × the step (SGD at lr = 1 on
-        ``loss_td`` gives the same bits; with ``binary_inputs``, to rounding), or with
-        ``return_update`` not at all: the step comes back θ-shaped as ``ConjStep.update``.
-        ``step_size``: the dutch trace's α per run (None: ``alpha`` × ``weight``).
+        """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork` on raw,
+        unchecked tensors: the kernel of :meth:`forward`, :meth:`step` and the trainer. ``u`` =
+        ``net_input(features)`` ``[runs, m]``, ``next_values`` Q(s', ·) ``[runs, A]`` under the
+        same θ, actions long, ``reward``, ``weight`` in θ's dtype, ``terminated``, ``done`` bool
+        (all ``[runs]``, none requiring grad). θ moves in place by ``weight`` × the step (the
+        bits of SGD at lr = 1 on ``loss_td``; to rounding with ``binary_inputs``), or not at all
+        with ``return_update`` (the step is returned as ``ConjStep.update``). ``step_size``:
+        the dutch trace's α per run (None: ``alpha`` × ``weight``).
         """
         b, spec = self._buffers, self.spec  # straight from the dicts: nn.Module's lookup costs µs
         theta = self._modules["value_network"]._parameters["theta"].detach()
@@ -591,11 +600,12 @@ class TDConjLoss(LossModule):
         _check_finite(delta)
         first, trace = ~b["has_prev"], b["trace"].view(theta.shape)
         alpha = self._step_size(weight) if step_size is None else step_size
+        prev = Previous(b["delta_prev"], b["u_prev"], b["a_prev"], self._previous_active(active))
+        row_l1 = None if active is None else self._tracked_row_l1()
+        kind, reads = self.trace_kind, self.lambda_from
         step = linear_conj_step_(
-            spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
-            self.trace_kind, alpha, self.lambda_from, rows, active, self._previous_active(active),
-            None if active is None else self._tracked_row_l1(),
-        )  # λ_t and e_t  # fmt: skip
+            spec, delta, u, action, prev, trace, first, kind, alpha, reads, rows, active, row_l1
+        )  # λ_t and e_t
         if active is not None:
             self._row_l1_of = (b["trace"], trace._version)
         scale, g_scale = self._theta_scales(weight, delta, q, first)  # Δθ = scale·e + g_scale·g
@@ -787,7 +797,9 @@ def _logged(step: ConjStep) -> dict[str, Tensor]:
     }
 
 
-def _load_flat_gradient_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
+def _load_flat_gradient_state(
+    module: TDConjLoss, state_dict, prefix, local_metadata, *_args
+) -> None:
     """Load a state dict saved before the linear kernel: ``grad_prev`` ``[runs, P]`` becomes
     (u_{t-1}, a_{t-1}), and a bias network's ``[W | b]`` layout becomes θ's rows."""
     module._active_prev = None  # u_{t-1} may change: its ones are found again from it
