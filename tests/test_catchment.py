@@ -18,8 +18,8 @@ from torch_homing.trainers import catchment as cm
 from torch_homing.trainers.summary import summary_lines
 from torch_homing.trainers.train import train
 
-#: south of home: a few grid points, the planner in that part only
-REGION = (0.10, 0.50, -0.15, 0.34)
+#: round home: a few grid points, the planner in that part only (a plan in seconds)
+REGION = (0.15, 0.45, 0.0, 0.30)
 SIGMA2 = 4.92e-3
 
 
@@ -100,7 +100,7 @@ def test_trainer_and_command_write_the_catchment(tmp_path):
     from tests.test_train import config
 
     region = "[" + ",".join(str(v) for v in REGION) + "]"
-    cfg = config("eval.catchment.enabled=true", "eval.catchment.spacing=0.2",
+    cfg = config("eval.catchment.enabled=true", "eval.catchment.spacing=0.1",
                  "eval.catchment.headings=1", "eval.catchment.max_steps=20",
                  f"eval.catchment.region={region}")  # fmt: skip
     results = train(cfg, tmp_path)
@@ -108,7 +108,7 @@ def test_trainer_and_command_write_the_catchment(tmp_path):
     assert json.loads((tmp_path / "eval.json").read_text())["catchment"]["starts"] >= 1
     assert (tmp_path / "catchment" / "catchment.png").is_file()
     assert any(line.startswith("Catchment") for line in summary_lines(results, tmp_path))
-    args = [str(tmp_path), "--spacing", "0.2", "--headings", "1", "--max-steps", "20",
+    args = [str(tmp_path), "--spacing", "0.1", "--headings", "1", "--max-steps", "20",
             "--region", *(str(v) for v in REGION)]  # fmt: skip
     assert cm.main([*args, "--policy", "snapshot"]) == 0
     assert json.loads((tmp_path / "catchment-snapshot" / "catchment.json").read_text())["starts"]

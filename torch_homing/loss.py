@@ -479,17 +479,13 @@ class TDConjLoss(LossModule):
         features, action, reward, next_features, next_action, done, terminated, weight = (
             self._read_transition(tensordict)
         )
-        alpha = self.alpha  # each run's step size: α × its step weight
-        size = (
-            torch.full_like(reward, alpha)
-            if weight is None
-            else alpha * weight.reshape(-1).to(reward)
-        )
+        weight = torch.ones_like(reward) if weight is None else weight.reshape(-1).to(reward)
+        size = self.alpha * weight  # each run's step size: α × its step weight
         u, action, next_values, next_action = self._linear_inputs(
             features, action, next_features, next_action
         )
-        step = self.step_(u, action, reward, terminated, done, next_values, next_action, size,
-                          step_size=size)  # fmt: skip
+        transition = (u, action, reward, terminated, done, next_values, next_action)
+        step = self.step_(*transition, size, step_size=size)
         return TensorDict(_logged(step), batch_size=[])
 
     def _linear_inputs(
