@@ -15,8 +15,6 @@ from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
 
 #: the part of the room south of home that the quick tests plan in
 NEAR_HOME = np.array([[0.10, 0.50], [-0.15, 0.34]])
-#: the part of the room that holds the training start, home and the shortest route between them
-START_TO_HOME = np.array([[-0.45, 0.42], [-0.40, 0.32]])
 #: σ̂² after a few episodes (docs/env.md's calibration): plans and drives use the same
 SIGMA2 = 4.92e-3
 
@@ -95,11 +93,10 @@ def test_tables_are_cached(env, near_home):
 @pytest.mark.slow
 def test_shortest_route_from_the_training_start_beats_the_scripted_one(env):
     """The scripted driver takes 162 steps along the designated route (docs/env.md); the
-    shortest route is no longer, and driving the planner's actions gets home in about its
-    count. At 5 mm (a 1 cm lattice misses the env's small ψ 0.997 home zone) over the part of
-    the room that holds the start, home and the route between them (143.5 steps; the whole
-    room gives 144.6, docs/benchmark.md): half the whole room's minutes."""
-    table = routes.plan_routes(env, bounds=START_TO_HOME)
+    shortest route (144.6) is no longer, and driving the planner's actions gets home in about
+    its count. The whole room at 5 mm (a 1 cm lattice misses the env's small ψ 0.997 home
+    zone): a few minutes on one core, then cached."""
+    table = routes.plan_routes(env)
     planned = table.steps_home(geo.START_POSE)
     assert 120 < planned <= 162
     taken, reactive = drive(env, routes.PlannerPolicy(table), geo.START_POSE, 250)
