@@ -22,6 +22,7 @@ from torch_homing.conj import (
     LambdaForm,
     LambdaFrom,
     LambdaSpec,
+    Previous,
     Reading,
     TraceKind,
     UpdateRows,
@@ -29,8 +30,12 @@ from torch_homing.conj import (
     check_trace_kind,
     conj_trace_step,
     linear_conj_step_,
+    linear_theta_step_,
+    linear_theta_update,
     reading_parts,
     step_coefficients,
+    td_error,
+    trace_rule,
 )
 from torch_homing.qnet import LinearQNetwork, RunBatchedValue
 
@@ -75,6 +80,46 @@ def _check_finite(delta: Tensor) -> None:
         raise DivergenceError(
             f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
         )
+
+
+def _check_arguments(net, mode: str, form: str, lam: float, trace: str, alpha) -> None:
+    """TDConjLoss's arguments that do not fit together: a clear error (or warning) now."""
+    if not isinstance(net, RunBatchedValue):
+        raise TypeError(
+            "value_network must be a torch_homing.qnet.RunBatchedValue (LinearQNetwork, "
+            f"EnsembleValue) or a TensorDictModule wrapping one, got {type(net).__name__}"
+        )
+    check_choice("mode", mode, LossMode)
+    if mode == "prediction" and net.num_actions != 1:
+        raise ValueError(
+            f"prediction mode learns V(s): the network needs num_actions=1, got {net.num_actions}"
+        )
+    if form != "fixed" and lam != 0.0:
+        warnings.warn(
+            f"lam={lam!r} is ignored: form={form!r} sets λ_t itself at every step (lam is "
+            "the constant λ of form='fixed'); drop lam, or use form='fixed' for TD(λ)",
+            UserWarning,
+            stacklevel=3,
+        )
+    if trace_rule(check_trace_kind(trace)).needs_alpha and (alpha is None or not alpha > 0):
+        raise ValueError(
+            f"trace={trace!r} needs alpha > 0, the optimizer's step size (SGD lr; each run's "
+            f"step is alpha * step_weight), got alpha={alpha!r}"
+        )
+
+
+def _check_network_can(net, lambda_from: str, update_rows: str, binary_inputs: bool) -> None:
+    """Fail now, not at the first step, if the network cannot do what the reading asks."""
+    flat = net.flat_params().detach()
+    try:
+        if lambda_from == "state":
+            net.state_part(torch.zeros_like(flat))
+        if update_rows == "taken":
+            net.action_rows(torch.zeros(net.num_runs, dtype=torch.long, device=flat.device))
+    except NotImplementedError as err:
+        raise ValueError(str(err)) from None
+    if binary_inputs and not isinstance(net, LinearQNetwork):
+        raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
 
 
 class TDConjLoss(LossModule):
@@ -192,56 +237,22 @@ class TDConjLoss(LossModule):
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
-        if not isinstance(net, RunBatchedValue):
-            raise TypeError(
-                "value_network must be a torch_homing.qnet.RunBatchedValue (LinearQNetwork, "
-                f"EnsembleValue) or a TensorDictModule wrapping one, got {type(net).__name__}"
-            )
-        check_choice("mode", mode, LossMode)
-        if mode == "prediction" and net.num_actions != 1:
-            raise ValueError(
-                "prediction mode learns V(s): the network needs num_actions=1, "
-                f"got {net.num_actions}"
-            )
+        _check_arguments(net, mode, form, lam, trace, alpha)
         self.spec = LambdaSpec(form=form, lam=lam, gamma=gamma, bounds=bounds, xi=xi)
-        if form != "fixed" and lam != 0.0:
-            warnings.warn(
-                f"lam={lam!r} is ignored: form={form!r} sets λ_t itself at every step (lam is "
-                "the constant λ of form='fixed'); drop lam, or use form='fixed' for TD(λ)",
-                UserWarning,
-                stacklevel=2,
-            )
         self.trace_kind = check_trace_kind(trace)
-        if trace == "dutch" and (alpha is None or not alpha > 0):
-            raise ValueError(
-                "trace='dutch' needs alpha > 0, the optimizer's step size (SGD lr; each run's "
-                f"step is alpha * step_weight), got alpha={alpha!r}"
-            )
+        self._trace_rule = trace_rule(self.trace_kind)
         lambda_from, update_rows = reading_parts(reading, lambda_from, update_rows)
-        self.reading = reading
-        self.alpha = alpha
-        self.mode = mode
+        _check_network_can(net, lambda_from, update_rows, binary_inputs)
+        self.reading, self.alpha, self.mode = reading, alpha, mode
         self.lambda_from, self.update_rows = lambda_from, update_rows
         self.value_network = net
-        runs = net.num_runs
-        flat = net.flat_params().detach()
-        zeros = torch.zeros_like(flat)
-        try:  # fail now, not at the first step, if the network cannot do what was asked
-            if lambda_from == "state":
-                net.state_part(zeros)
-            if update_rows == "taken":
-                net.action_rows(torch.zeros(runs, dtype=torch.long, device=flat.device))
-        except NotImplementedError as err:
-            raise ValueError(str(err)) from None
         self.linear = isinstance(net, LinearQNetwork)
-        if binary_inputs and not self.linear:
-            raise ValueError("binary_inputs=True needs a LinearQNetwork (a Q with rows of u)")
         self.binary_inputs = bool(binary_inputs)
         self._starts_checked = False  # the first call looks for runs that are copies
         # dutch traces under forward + an optimizer: θ and the step of a first forward, to see
         # once that the optimizer moved θ by alpha × the step (() until that step; None: done)
         self._dutch_pending: tuple[Tensor, Tensor] | tuple[()] | None = (
-            () if trace == "dutch" and self.linear else None
+            () if self._trace_rule.needs_alpha and self.linear else None
         )
         self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
         # |weight·c_e| and |weight·c_g| (or None) of the last in-place step_: θ moved by c_e·e
@@ -253,19 +264,24 @@ class TDConjLoss(LossModule):
         # the trace's version it holds for (any other write to the trace: found again, exactly)
         self._row_l1: Tensor | None = None
         self._row_l1_of: tuple[Tensor | None, int] = (None, -1)
-        self.register_buffer("trace", zeros.clone())
+        self._register_state(net)
+
+    def _register_state(self, net: RunBatchedValue) -> None:
+        """The buffers a checkpoint holds: e, what step t − 1 left, and the counters."""
+        runs, flat = net.num_runs, net.flat_params().detach()
+        like = {"dtype": flat.dtype, "device": flat.device}
+        self.register_buffer("trace", torch.zeros_like(flat))
         if self.linear:  # g_{t-1} is u_{t-1} in row a_{t-1}: kept as that pair
-            self.register_buffer("u_prev", torch.zeros(runs, net.row_size, dtype=flat.dtype,
-                                                       device=flat.device))  # fmt: skip
+            self.register_buffer("u_prev", torch.zeros(runs, net.row_size, **like))
             self.register_buffer("a_prev", torch.zeros(runs, dtype=torch.long, device=flat.device))
-            self._register_load_state_dict_pre_hook(_load_dense_state, with_module=True)
+            self._register_load_state_dict_pre_hook(_load_flat_gradient_state, with_module=True)
         else:
-            self.register_buffer("grad_prev", zeros.clone())
-        self.register_buffer("delta_prev", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
+            self.register_buffer("grad_prev", torch.zeros_like(flat))
+        self.register_buffer("delta_prev", torch.zeros(runs, **like))
         self.register_buffer("has_prev", torch.zeros(runs, dtype=torch.bool, device=flat.device))
         # dutch traces: Q_old (this step's Q under the previous θ) and the last step's Q_t − Q_old
-        self.register_buffer("q_old", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
-        self.register_buffer("q_diff", torch.zeros(runs, dtype=flat.dtype, device=flat.device))
+        self.register_buffer("q_old", torch.zeros(runs, **like))
+        self.register_buffer("q_diff", torch.zeros(runs, **like))
         for name in ("n_updates", "n_out_of_bounds", "n_degenerate"):
             self.register_buffer(name, torch.zeros(runs, dtype=torch.long, device=flat.device))
         self.register_buffer("_rows", torch.arange(runs, device=flat.device), persistent=False)
@@ -401,13 +417,22 @@ class TDConjLoss(LossModule):
                     features, action, next_features, next_action
                 )
                 self._check_dutch_step_size()
-                step = self.step_(u, action, reward, terminated, done, next_values,
-                                  next_action, weight, dense=True)  # fmt: skip
+                step = self.step_(
+                    u,
+                    action,
+                    reward,
+                    terminated,
+                    done,
+                    next_values,
+                    next_action,
+                    weight,
+                    return_update=True,
+                )
                 if self._dutch_pending is not None and step.update.any():
                     self._dutch_pending = (net.theta.detach().clone(), step.update.clone())
             loss_td = -(step.update * net.theta).sum()
         else:
-            step, loss_td = self._dense_step(features, action, next_action, reward, terminated,
+            step, loss_td = self._autograd_step(features, action, next_action, reward, terminated,
                                              done, next_features, weight)  # fmt: skip
         return TensorDict({"loss_td": loss_td, **_logged(step)}, batch_size=[])
 
@@ -454,17 +479,13 @@ class TDConjLoss(LossModule):
         features, action, reward, next_features, next_action, done, terminated, weight = (
             self._read_transition(tensordict)
         )
-        alpha = self.alpha  # each run's step size: α × its step weight
-        size = (
-            torch.full_like(reward, alpha)
-            if weight is None
-            else alpha * weight.reshape(-1).to(reward)
-        )
+        weight = torch.ones_like(reward) if weight is None else weight.reshape(-1).to(reward)
+        size = self.alpha * weight  # each run's step size: α × its step weight
         u, action, next_values, next_action = self._linear_inputs(
             features, action, next_features, next_action
         )
-        step = self.step_(u, action, reward, terminated, done, next_values, next_action, size,
-                          step_size=size)  # fmt: skip
+        transition = (u, action, reward, terminated, done, next_values, next_action)
+        step = self.step_(*transition, size, step_size=size)
         return TensorDict(_logged(step), batch_size=[])
 
     def _linear_inputs(
@@ -553,86 +574,67 @@ class TDConjLoss(LossModule):
         next_values: Tensor,
         next_action: Tensor,
         weight: Tensor,
-        dense: bool = False,
+        return_update: bool = False,
         step_size: Tensor | None = None,
     ) -> ConjStep:
-        """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork`, on raw
-        tensors: the kernel that :meth:`forward` calls, and the trainer calls directly.
-
-        Nothing is checked here (the caller validated its inputs once): ``u`` is
+        """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork` on raw,
+        unchecked tensors: the kernel of :meth:`forward`, :meth:`step` and the trainer. ``u`` =
         ``net_input(features)`` ``[runs, m]``, ``next_values`` Q(s', ·) ``[runs, A]`` under the
-        same θ, ``action``/``next_action`` long ``[runs]``, ``reward`` and ``weight`` ``[runs]``
-        in θ's dtype, ``terminated``/``done`` bool ``[runs]``, none of them requiring grad.
-        With ``dense=False`` θ moves in place by ``weight`` × the step (SGD at lr = 1 on
-        :meth:`forward`'s ``loss_td`` gives the same bits, and with ``binary_inputs`` the same
-        to rounding: there θ moves by one fused multiply-add); with ``dense=True`` θ is left alone
-        and the step is returned as ``ConjStep.update``, θ-shaped. ``step_size`` is the dutch
-        trace's α per run (None: ``alpha`` × ``weight``; :meth:`step` passes its own α × weight).
+        same θ, actions long, ``reward``, ``weight`` in θ's dtype, ``terminated``, ``done`` bool
+        (all ``[runs]``, none requiring grad). θ moves in place by ``weight`` × the step (the
+        bits of SGD at lr = 1 on ``loss_td``; to rounding with ``binary_inputs``), or not at all
+        with ``return_update`` (the step is returned as ``ConjStep.update``). ``step_size``:
+        the dutch trace's α per run (None: ``alpha`` × ``weight``).
         """
-        # buffers and θ straight from their dicts: nn.Module's attribute lookup costs µs each
-        b, spec, kind = self._buffers, self.spec, self.trace_kind
+        b, spec = self._buffers, self.spec  # straight from the dicts: nn.Module's lookup costs µs
         theta = self._modules["value_network"]._parameters["theta"].detach()
-        rows = b["_rows"]
-        active = self.active_of(u)
-        if active is None:
-            q = torch.linalg.vecdot(theta[rows, action], u)
-        else:
-            at = RowInputs(rows, action, active)
-            q = at.row_dot(theta, u)
+        rows, active = b["_rows"], self.active_of(u)
+        ones = None if active is None else RowInputs(rows, action, active)
+        q = torch.linalg.vecdot(theta[rows, action], u) if ones is None else ones.row_dot(theta, u)
         q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
-        bootstrap = torch.where(terminated, 0.0, q_next)
-        delta = reward + (bootstrap if spec.gamma == 1.0 else spec.gamma * bootstrap) - q
+        delta = td_error(reward, terminated, q_next, q, spec.gamma)  # δ_t
         _check_finite(delta)
-        first = ~b["has_prev"]
+        first, trace = ~b["has_prev"], b["trace"].view(theta.shape)
         alpha = self._step_size(weight) if step_size is None else step_size
-        trace = b["trace"].view(theta.shape)
+        prev = Previous(b["delta_prev"], b["u_prev"], b["a_prev"], self._previous_active(active))
+        row_l1 = None if active is None else self._tracked_row_l1()
+        kind, reads = self.trace_kind, self.lambda_from
         step = linear_conj_step_(
-            spec, delta, u, action, b["delta_prev"], b["u_prev"], b["a_prev"], trace, first,
-            kind, alpha, self.lambda_from, rows, active, self._previous_active(active),
-            None if active is None else self._tracked_row_l1(),
-        )  # fmt: skip
+            spec, delta, u, action, prev, trace, first, kind, alpha, reads, rows, active, row_l1
+        )  # λ_t and e_t
         if active is not None:
             self._row_l1_of = (b["trace"], trace._version)
-        if kind != "dutch":
-            scale = weight * delta
-            self._moved_by = None if dense else (scale, None)
+        scale, g_scale = self._theta_scales(weight, delta, q, first)  # Δθ = scale·e + g_scale·g
+        taken = self.update_rows == "taken"
+        if return_update:
+            step.update = linear_theta_update(trace, scale, g_scale, u, rows, action, ones, taken)
         else:
-            q_old = torch.where(first, q, b["q_old"])
-            c_e, c_g = step_coefficients(kind, delta, q, q_old)
-            scale, g_scale = weight * c_e, (weight * c_g).unsqueeze(-1)
-            torch.neg(c_g, out=b["q_diff"])  # Q_t − Q_old
-            self._moved_by = None if dense else (scale, g_scale)
-        if self.update_rows == "all" and active is not None and not dense:
-            # binary inputs (their own bits already): one fused pass over θ, then g's ones
-            theta.addcmul_(trace, scale.view(-1, 1, 1))
-            if kind == "dutch":
-                at.row_add_(theta, g_scale * at.dot_values(u))
-        elif self.update_rows == "all":
-            # without dense, the product goes to a reused scratch tensor: a fresh θ-sized one
-            # each step costs more in page faults than the arithmetic (same bits either way)
-            work = None if dense else self._scratch().view(theta.shape)
-            update = torch.mul(trace, scale.view(-1, 1, 1), out=work)
-            if kind == "dutch" and active is not None:
-                at.row_add_(update, g_scale * at.dot_values(u))
-            elif kind == "dutch":
-                update.index_put_((rows, action), g_scale * u, accumulate=True)
-            if dense:
-                step.update = update
-            else:
-                theta.add_(update)
-        elif dense:  # only θ(a_t) moves (eq. 53/56)
-            row = trace[rows, action] * scale.unsqueeze(-1)
-            if kind == "dutch":
-                row = row + g_scale * u
-            step.update = torch.zeros_like(theta).index_put_((rows, action), row)
-        else:  # the same in place: rows a_t of θ's [runs·A, m] view, through a reused row buffer
-            actions, m = theta.shape[1:]
-            taken = rows * actions + action
-            row = torch.index_select(trace.view(-1, m), 0, taken, out=self._scratch(rows_only=True))
-            row.mul_(scale.unsqueeze(-1))
-            if kind == "dutch":
-                row.add_(g_scale * u)
-            theta.view(-1, m).index_add_(0, taken, row)
+            out = self._work_tensor(theta, taken, ones is not None)
+            linear_theta_step_(theta, trace, scale, g_scale, u, rows, action, ones, taken, out)
+        self._moved_by = None if return_update else (scale, g_scale)
+        self._remember_(step, u, active, action, delta, q_next, done)
+        return step
+
+    def _work_tensor(self, theta: Tensor, taken: bool, binary: bool) -> Tensor | None:
+        """The reused work tensor :func:`~.conj.linear_theta_step_` writes to (a 0/1 u moving
+        every row needs none: θ moves by one fused multiply-add)."""
+        if taken:
+            return self._scratch(rows_only=True)
+        return None if binary else self._scratch().view(theta.shape)
+
+    def _theta_scales(self, weight: Tensor, delta: Tensor, q: Tensor, first: Tensor):
+        """(w·c_e, w·c_g as ``[runs, 1]`` or None) of :func:`~.conj.step_coefficients`; for
+        a true-online trace, Q_t − Q_old is kept for :meth:`apply_update_`."""
+        if not self._trace_rule.true_online:
+            return weight * delta, None
+        q_old = torch.where(first, q, self._buffers["q_old"])
+        c_e, c_g = step_coefficients(self.trace_kind, delta, q, q_old)
+        torch.neg(c_g, out=self._buffers["q_diff"])  # Q_t − Q_old
+        return weight * c_e, (weight * c_g).unsqueeze(-1)
+
+    def _remember_(self, step: ConjStep, u, active, action, delta, q_next, done) -> None:
+        """What the next step reads as t − 1, and the λ counters."""
+        b = self._buffers
         b["q_old"].copy_(q_next)
         b["u_prev"].copy_(u)
         self._active_prev = active
@@ -640,15 +642,14 @@ class TDConjLoss(LossModule):
         b["delta_prev"].copy_(delta)
         torch.logical_not(done, out=b["has_prev"])
         b["n_updates"].add_(1)
-        if spec.form != "fixed":  # (a fixed λ is never out of bounds nor degenerate)
+        if self.spec.form != "fixed":  # (a fixed λ is never out of bounds nor degenerate)
             b["n_out_of_bounds"].add_(step.out_of_bounds)
             b["n_degenerate"].add_(step.degenerate)
         else:
-            _report_fixed_lambda(step, spec)
+            _report_fixed_lambda(step, self.spec)
         step.td_error = delta
-        return step
 
-    def _dense_step(
+    def _autograd_step(
         self, features, action, next_action, reward, terminated, done, next_features, weight
     ) -> tuple[ConjStep, Tensor]:
         """Any :class:`~torch_homing.qnet.RunBatchedValue`: g_t by autograd, flattened vectors."""
@@ -657,7 +658,7 @@ class TDConjLoss(LossModule):
         with torch.no_grad():
             next_action = net._check_action(next_action)
             q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
-            delta = reward + self.spec.gamma * torch.where(terminated, 0.0, q_next) - q
+            delta = td_error(reward, terminated, q_next, q, self.spec.gamma)
         _check_finite(delta)
         first = ~self.has_prev
         alpha = self._step_size(weight)
@@ -694,9 +695,10 @@ class TDConjLoss(LossModule):
         flat = net.flat_params().detach().clone()
         alpha = torch.as_tensor(alpha, dtype=flat.dtype, device=flat.device)
         a = alpha.reshape(-1, 1) if alpha.ndim else alpha
-        c_e = td_error + self.q_diff if self.trace_kind == "dutch" else td_error
+        true_online = self._trace_rule.true_online
+        c_e = td_error + self.q_diff if true_online else td_error
         step = c_e.unsqueeze(-1) * self.applied_trace()
-        if self.trace_kind == "dutch":
+        if true_online:
             step = step - self.q_diff.unsqueeze(-1) * self.last_gradient()
         flat.add_(a * step)
         offset = 0
@@ -791,7 +793,9 @@ def _logged(step: ConjStep) -> dict[str, Tensor]:
     }
 
 
-def _load_dense_state(module: TDConjLoss, state_dict, prefix, local_metadata, *_args) -> None:
+def _load_flat_gradient_state(
+    module: TDConjLoss, state_dict, prefix, local_metadata, *_args
+) -> None:
     """Load a state dict saved before the linear kernel: ``grad_prev`` ``[runs, P]`` becomes
     (u_{t-1}, a_{t-1}), and a bias network's ``[W | b]`` layout becomes θ's rows."""
     module._active_prev = None  # u_{t-1} may change: its ones are found again from it
