@@ -39,11 +39,19 @@ def study_step(sparse: bool, steps: int, algo: str = "td_conj_hs", trace: str = 
 
     register_configs()
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        cfg = compose("config", overrides=[
-            "+experiment=param_study", "env=acrobot", f"+study_algo={algo}",
-            f"algo.trace={trace}", "episodes=1", f"env.kwargs.max_episode_steps={steps}",
-            f"env.features.sparse={str(sparse).lower()}", "checkpoint_every=0",
-        ])  # fmt: skip
+        cfg = compose(
+            "config",
+            overrides=[
+                "+experiment=param_study",
+                "env=acrobot",
+                f"+study_algo={algo}",
+                f"algo.trace={trace}",
+                "episodes=1",
+                f"env.kwargs.max_episode_steps={steps}",
+                f"env.features.sparse={str(sparse).lower()}",
+                "checkpoint_every=0",
+            ],
+        )
     run, loop_s = train_module.Loop.run, []
 
     def timed_run(loop) -> str:
@@ -70,8 +78,13 @@ def binary_vs_dense(steps: int = 60, rounds: int = 2) -> dict:
         for name, sparse in (("dense", False), ("binary", True)):
             times[name].append(study_step(sparse, steps))
     median = {k: float(np.median(v)) for k, v in times.items()}
-    return {"runs": 180, "steps": steps, "rounds": times, "median_s": median,
-            "ratio_binary_to_dense": median["binary"] / median["dense"]}  # fmt: skip
+    return {
+        "runs": 180,
+        "steps": steps,
+        "rounds": times,
+        "median_s": median,
+        "ratio_binary_to_dense": median["binary"] / median["dense"],
+    }
 
 
 def _step_in_process(pythonpath: Path | None, steps: int, algo: str, trace: str) -> float:
@@ -79,14 +92,24 @@ def _step_in_process(pythonpath: Path | None, steps: int, algo: str, trace: str)
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     if pythonpath is not None:
         env["PYTHONPATH"] = str(pythonpath)
-    cmd = [sys.executable, __file__, "--one", "--steps", str(steps), "--algo", algo,
-           "--trace", trace]  # fmt: skip
+    cmd = [
+        sys.executable,
+        __file__,
+        "--one",
+        "--steps",
+        str(steps),
+        "--algo",
+        algo,
+        "--trace",
+        trace,
+    ]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def versus(baseline: str, steps: int = 60, rounds: int = 3, algo: str = "td_conj_hs",
-           trace: str = "dutch") -> dict:  # fmt: skip
+def versus(
+    baseline: str, steps: int = 60, rounds: int = 3, algo: str = "td_conj_hs", trace: str = "dutch"
+) -> dict:
     """Seconds per binary-input study step of ``baseline`` and of this code, in turns."""
     from bench_default import baseline_tree
 
@@ -98,9 +121,16 @@ def versus(baseline: str, steps: int = 60, rounds: int = 3, algo: str = "td_conj
             times["after"].append(_step_in_process(None, steps, algo, trace))
     median = {k: float(np.median(v)) for k, v in times.items()}
     ratio = median["after"] / median["before"]
-    return {"baseline": baseline, "algo": algo, "trace": trace, "runs": 180, "steps": steps,
-            "rounds": times,
-            "median_s": median, "ratio_after_to_before": ratio}  # fmt: skip
+    return {
+        "baseline": baseline,
+        "algo": algo,
+        "trace": trace,
+        "runs": 180,
+        "steps": steps,
+        "rounds": times,
+        "median_s": median,
+        "ratio_after_to_before": ratio,
+    }
 
 
 def main() -> None:
@@ -122,16 +152,20 @@ def main() -> None:
     if args.baseline:
         r = versus(args.baseline, args.steps, args.rounds, args.algo, args.trace)
         m = r["median_s"]
-        print(f"Acrobot study step, 180 runs, {args.algo} {args.trace}: {args.baseline} "
-              f"{m['before'] * 1e3:.1f} ms, this code {m['after'] * 1e3:.1f} ms, ratio "
-              f"{r['ratio_after_to_before']:.2f} (rounds: {r['rounds']})")  # fmt: skip
+        print(
+            f"Acrobot study step, 180 runs, {args.algo} {args.trace}: {args.baseline} "
+            f"{m['before'] * 1e3:.1f} ms, this code {m['after'] * 1e3:.1f} ms, ratio "
+            f"{r['ratio_after_to_before']:.2f} (rounds: {r['rounds']})"
+        )
         if args.json:
             Path(args.json).write_text(json.dumps(r, indent=2))
         return
     r = binary_vs_dense(args.steps, args.rounds)
     m = r["median_s"]
-    print(f"Acrobot study step, 180 runs: dense {m['dense'] * 1e3:.1f} ms, binary inputs "
-          f"{m['binary'] * 1e3:.1f} ms, ratio {r['ratio_binary_to_dense']:.2f}")  # fmt: skip
+    print(
+        f"Acrobot study step, 180 runs: dense {m['dense'] * 1e3:.1f} ms, binary inputs "
+        f"{m['binary'] * 1e3:.1f} ms, ratio {r['ratio_binary_to_dense']:.2f}"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(r, f, indent=2)

@@ -26,8 +26,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = {"torch_homing": "torch_homing", "envs": "torch_homing/envs",
-            "trainers": "torch_homing/trainers", "conf": "torch_homing/conf"}  # fmt: skip
+PACKAGES = {
+    "torch_homing": "torch_homing",
+    "envs": "torch_homing/envs",
+    "trainers": "torch_homing/trainers",
+    "conf": "torch_homing/conf",
+}
 TICK = os.sysconf("SC_CLK_TCK")
 
 
@@ -65,19 +69,32 @@ def _tree_cpu(root: int, seen: dict[int, float]) -> float:
     return sum(seen.values())
 
 
-def run_default(pythonpath: Path | None, runs: int, episodes: int, steps: int,
-                extra: list[str]) -> dict[str, float]:  # fmt: skip
+def run_default(
+    pythonpath: Path | None, runs: int, episodes: int, steps: int, extra: list[str]
+) -> dict[str, float]:
     """One default training run; its loop rate and the cores its processes used."""
     with tempfile.TemporaryDirectory() as out:
         env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
         if pythonpath is not None:
             env["PYTHONPATH"] = str(pythonpath)
-        cmd = [sys.executable, "-m", "torch_homing.trainers.train", f"runs={runs}",
-               f"episodes={episodes}", f"env.kwargs.max_episode_steps={steps}",
-               "env.kwargs.psi_upper=1.01", "eval.episodes=0", "logger.plots=false",
-               "progress=false", "checkpoint_every=0", f"hydra.run.dir={out}", *extra]  # fmt: skip
-        proc = subprocess.Popen(cmd, env=env, cwd=out, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE)  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "torch_homing.trainers.train",
+            f"runs={runs}",
+            f"episodes={episodes}",
+            f"env.kwargs.max_episode_steps={steps}",
+            "env.kwargs.psi_upper=1.01",
+            "eval.episodes=0",
+            "logger.plots=false",
+            "progress=false",
+            "checkpoint_every=0",
+            f"hydra.run.dir={out}",
+            *extra,
+        ]
+        proc = subprocess.Popen(
+            cmd, env=env, cwd=out, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
         seen: dict[int, float] = {}
         start = cpu0 = None
         while proc.poll() is None:
@@ -91,13 +108,16 @@ def run_default(pythonpath: Path | None, runs: int, episodes: int, steps: int,
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{err[-2000:]}")
         results = json.loads((Path(out) / "results.json").read_text())
     cpu = sum(seen.values())
-    return {"agent_steps_per_s": results["steps_per_second"] * runs,
-            "cores_used": (cpu - cpu0) / (end - start) if start else float("nan"),
-            "loop_wall_s": results["wall_time"]}  # fmt: skip
+    return {
+        "agent_steps_per_s": results["steps_per_second"] * runs,
+        "cores_used": (cpu - cpu0) / (end - start) if start else float("nan"),
+        "loop_wall_s": results["wall_time"],
+    }
 
 
-def compare(baseline: str, rounds: int, runs: int, episodes: int, steps: int,
-            extra: list[str]) -> dict:  # fmt: skip
+def compare(
+    baseline: str, rounds: int, runs: int, episodes: int, steps: int, extra: list[str]
+) -> dict:
     """``rounds`` × (baseline, this code), alternating; the median of each."""
     with tempfile.TemporaryDirectory() as tmp:
         tree = baseline_tree(baseline, Path(tmp))
@@ -110,12 +130,19 @@ def compare(baseline: str, rounds: int, runs: int, episodes: int, steps: int,
         values = sorted(r[key] for r in out[label])
         return values[len(values) // 2]
 
-    summary = {label: {k: median(label, k) for k in ("agent_steps_per_s", "cores_used")}
-               for label in out}  # fmt: skip
-    return {"baseline": baseline, "runs": runs, "episodes": episodes, "steps": steps,
-            "extra": extra, "rounds": out, "median": summary,
-            "speedup": summary["after"]["agent_steps_per_s"]
-            / summary["before"]["agent_steps_per_s"]}  # fmt: skip
+    summary = {
+        label: {k: median(label, k) for k in ("agent_steps_per_s", "cores_used")} for label in out
+    }
+    return {
+        "baseline": baseline,
+        "runs": runs,
+        "episodes": episodes,
+        "steps": steps,
+        "extra": extra,
+        "rounds": out,
+        "median": summary,
+        "speedup": summary["after"]["agent_steps_per_s"] / summary["before"]["agent_steps_per_s"],
+    }
 
 
 def main() -> None:
@@ -130,8 +157,9 @@ def main() -> None:
     r = compare(args.baseline, args.rounds, args.runs, args.episodes, args.steps, args.overrides)
     for label in ("before", "after"):
         m = r["median"][label]
-        print(f"{label:>7}: {m['agent_steps_per_s']:7.0f} agent-steps/s, "
-              f"{m['cores_used']:.2f} cores")  # fmt: skip
+        print(
+            f"{label:>7}: {m['agent_steps_per_s']:7.0f} agent-steps/s, {m['cores_used']:.2f} cores"
+        )
     print(f"speed-up: {r['speedup']:.2f}x")
 
 

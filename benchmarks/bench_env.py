@@ -94,9 +94,11 @@ def bench(steps: int, width: int, height: int, seed: int = 0, block: int = 250) 
     total = {"env": [0.0, 0.0], "bare": [0.0, 0.0], "ref": [0.0, 0.0]}
     for start in range(0, steps, block):
         part = slice(start, start + block)
-        clocks = {"env": env_time(env, actions[part], seed if start == 0 else None),
-                  "bare": render_time(env, poses[part]),
-                  "ref": render_time(env, poses[part], ref)}  # fmt: skip
+        clocks = {
+            "env": env_time(env, actions[part], seed if start == 0 else None),
+            "bare": render_time(env, poses[part]),
+            "ref": render_time(env, poses[part], ref),
+        }
         for key, clock in clocks.items():
             total[key][0] += clock.wall
             total[key][1] += clock.cpu
@@ -173,10 +175,12 @@ def main() -> None:
             r[f"env_steps_per_s_{args.cores}_processes"]
             / r[f"bare_render_fps_{args.cores}_processes"]
         )
-        print(f"{args.cores} processes: bare render "
-              f"{r[f'bare_render_fps_{args.cores}_processes']:.0f} frames/s, env "
-              f"{r[f'env_steps_per_s_{args.cores}_processes']:.0f} steps/s, ratio "
-              f"{r['ratio_env_to_bare_all_processes']:.2f}")  # fmt: skip
+        print(
+            f"{args.cores} processes: bare render "
+            f"{r[f'bare_render_fps_{args.cores}_processes']:.0f} frames/s, env "
+            f"{r[f'env_steps_per_s_{args.cores}_processes']:.0f} steps/s, ratio "
+            f"{r['ratio_env_to_bare_all_processes']:.2f}"
+        )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(r, fh, indent=2)

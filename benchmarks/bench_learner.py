@@ -99,8 +99,16 @@ class Agent:
             u_next = self.q.net_input(t["next", "features"])
             values = self.q.values(u_next)
             next_action, _ = self.policy(values, t["epsilon"])
-        self.loss.step_(t["u"], t["action"], t["next", "reward_1d"], t["next", "terminated_1d"],
-                        t["next", "done_1d"], values, next_action, t["step_weight"])  # fmt: skip
+        self.loss.step_(
+            t["u"],
+            t["action"],
+            t["next", "reward_1d"],
+            t["next", "terminated_1d"],
+            t["next", "done_1d"],
+            values,
+            next_action,
+            t["step_weight"],
+        )
         return next_action
 
 
@@ -133,16 +141,18 @@ def _agents(runs: int, n: int, device: str, separate: bool):
     return [Agent(runs, n, device=device)], [[td] for td in full]
 
 
-def agent_step(runs: int, repeats: int, n: int = 774, device: str = "cpu",
-               separate: bool = False) -> float:  # fmt: skip
+def agent_step(
+    runs: int, repeats: int, n: int = 774, device: str = "cpu", separate: bool = False
+) -> float:
     """Median seconds per step of ``runs`` runs: one batched agent, or ``runs`` single-run ones."""
     agents, batches = _agents(runs, n, device, separate)
     time_agent_steps(agents, batches, min(50, repeats))  # warm up
     return time_agent_steps(agents, batches, repeats)
 
 
-def batched_vs_separate(runs: int, repeats: int, n: int = 774, device: str = "cpu",
-                        rounds: int = 5) -> tuple[float, float]:  # fmt: skip
+def batched_vs_separate(
+    runs: int, repeats: int, n: int = 774, device: str = "cpu", rounds: int = 5
+) -> tuple[float, float]:
     """Seconds per step of ``runs`` batched and of ``runs`` separate agents, timed in turns
     (``rounds`` of each; the median round of each), so that both see the same machine."""
     batched, separate = _agents(runs, n, device, False), _agents(runs, n, device, True)
@@ -175,8 +185,16 @@ def public_call(path: str, q, loss, opt, td: TensorDict) -> None:
         with torch.no_grad():
             values = q.values(q.net_input(td["next", "features"]))
         nxt = td["next"]
-        loss.step_(td["u"], td["action"], nxt["reward_1d"], nxt["terminated_1d"], nxt["done_1d"],
-                   values, nxt["action"], td["step_weight"])  # fmt: skip
+        loss.step_(
+            td["u"],
+            td["action"],
+            nxt["reward_1d"],
+            nxt["terminated_1d"],
+            nxt["done_1d"],
+            values,
+            nxt["action"],
+            td["step_weight"],
+        )
     elif path == "step":
         loss.step(td)
     else:
@@ -197,8 +215,14 @@ def time_public(learners: dict, batches: list[TensorDict], calls: int) -> dict[s
     return out
 
 
-def public_paths(runs_list=(1, 8, 32), n: int = 5000, calls: int = 200, rounds: int = 7,
-                 threads=THREADS, verbose: bool = False) -> dict:  # fmt: skip
+def public_paths(
+    runs_list=(1, 8, 32),
+    n: int = 5000,
+    calls: int = 200,
+    rounds: int = 7,
+    threads=THREADS,
+    verbose: bool = False,
+) -> dict:
     """Per-call seconds of the three paths at each runs and thread count: ``rounds`` rounds,
     each running every (threads, path) in turn, so all see the same machine; the median round
     of each. The first round warms up and is dropped."""
@@ -224,14 +248,16 @@ def public_paths(runs_list=(1, 8, 32), n: int = 5000, calls: int = 200, rounds: 
     return results
 
 
-def print_public(results: dict, runs_list=(1, 8, 32), threads=THREADS,
-                 header: bool = True) -> None:  # fmt: skip
+def print_public(results: dict, runs_list=(1, 8, 32), threads=THREADS, header: bool = True) -> None:
     if header:
         names = "".join(f"{f'{p} ({t} thr)':>17}" for t in threads for p in PUBLIC_PATHS)
         print(f"{'runs':<6}{names}{'step/kernel':>13}{'sgd/kernel':>12}  ms per call, wall")
     for runs in runs_list:
-        row = "".join(f"{results[f'runs{runs}_threads{t}_{p}'] * 1e3:>17.3f}"
-                      for t in threads for p in PUBLIC_PATHS)  # fmt: skip
+        row = "".join(
+            f"{results[f'runs{runs}_threads{t}_{p}'] * 1e3:>17.3f}"
+            for t in threads
+            for p in PUBLIC_PATHS
+        )
         kernel = results[f"runs{runs}_threads1_kernel"]
         step, sgd = results[f"runs{runs}_threads1_step"], results[f"runs{runs}_threads1_sgd"]
         print(f"{runs:<6}{row}{step / kernel:>13.2f}{sgd / kernel:>12.2f}", flush=True)
@@ -244,9 +270,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--json", default=None, help="also write the results to this file")
-    parser.add_argument("--public", action="store_true",
-                        help="the public paths vs the trainer's kernel, runs 1/8/32, 1 thread "
-                        "vs torch's default threads")  # fmt: skip
+    parser.add_argument(
+        "--public",
+        action="store_true",
+        help="the public paths vs the trainer's kernel, runs 1/8/32, 1 thread "
+        "vs torch's default threads",
+    )
     parser.add_argument("--calls", type=int, default=200, help="--public: calls per round")
     parser.add_argument("--rounds", type=int, default=7, help="--public: rounds in turns")
     args = parser.parse_args()
@@ -282,8 +311,10 @@ def main() -> None:
             print(f"{form:<6}{path:<9}{tb * 1e3:>12.3f}{ts * 1e3:>13.3f}{tb / ts:>8.3f}")
             results[f"{form}_{path}"] = {"batched_s": tb, "separate_s": ts, "ratio": tb / ts}
     tb, ts = batched_vs_separate(runs, args.repeats, n, args.device)
-    print(f"agent step (policy + loss + SGD), {args.device}: batched {tb * 1e3:.3f} ms, "
-          f"{runs} separate {ts * 1e3:.3f} ms, ratio {tb / ts:.3f}")  # fmt: skip
+    print(
+        f"agent step (policy + loss + SGD), {args.device}: batched {tb * 1e3:.3f} ms, "
+        f"{runs} separate {ts * 1e3:.3f} ms, ratio {tb / ts:.3f}"
+    )
     results["agent_step"] = {"batched_s": tb, "separate_s": ts, "ratio": tb / ts}
     if args.json:
         with open(args.json, "w") as f:

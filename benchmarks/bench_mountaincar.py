@@ -33,8 +33,12 @@ from tensordict import TensorDict
 from torch_homing import DivergenceError, LinearQNetwork, TDConjLoss
 from torch_homing.transforms import TileCoding
 
-NAMES = {"fixed": "Sarsa(λ=0.9)", "hs": "Sarsa-conj(0) hs", "fr": "Sarsa-conj(0) fr",
-         "pr": "Sarsa-conj(0) pr"}  # fmt: skip
+NAMES = {
+    "fixed": "Sarsa(λ=0.9)",
+    "hs": "Sarsa-conj(0) hs",
+    "fr": "Sarsa-conj(0) fr",
+    "pr": "Sarsa-conj(0) pr",
+}
 
 
 def greedy(values: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
@@ -74,14 +78,21 @@ def run(form: str, trace: str, runs: int, episodes: int, cap: int, seed: int) ->
         next_feats = tc.features(torch.as_tensor(final))
         with torch.no_grad():
             next_action = greedy(q(next_feats), gen)
-        td = TensorDict({
-            "features": feats, "action": action,
-            "step_weight": torch.as_tensor(active, dtype=torch.float32),
-            "next": {"features": next_feats, "action": next_action,
-                     "reward": torch.as_tensor(reward, dtype=torch.float32),
-                     "terminated": torch.as_tensor(terminated),
-                     "done": torch.as_tensor(done)},
-        }, batch_size=[runs])  # fmt: skip
+        td = TensorDict(
+            {
+                "features": feats,
+                "action": action,
+                "step_weight": torch.as_tensor(active, dtype=torch.float32),
+                "next": {
+                    "features": next_feats,
+                    "action": next_action,
+                    "reward": torch.as_tensor(reward, dtype=torch.float32),
+                    "terminated": torch.as_tensor(terminated),
+                    "done": torch.as_tensor(done),
+                },
+            },
+            batch_size=[runs],
+        )
         try:
             out = loss(td)
         except DivergenceError:
@@ -125,12 +136,23 @@ def trainer_loop(runs: int, steps: int, vector: str = "native", *overrides: str)
 
     register_configs()
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        cfg = compose("config", overrides=[
-            "env=mountaincar", f"vector={vector}", f"runs={runs}",
-            f"episodes={max(1, steps // 200)}", "env.kwargs.max_episode_steps=200",
-            "eval.episodes=0", "progress=false", "checkpoint_every=0", "logger=csv",
-            "logger.plots=false", "logger.sample_runs=[]", *overrides,
-        ])  # fmt: skip
+        cfg = compose(
+            "config",
+            overrides=[
+                "env=mountaincar",
+                f"vector={vector}",
+                f"runs={runs}",
+                f"episodes={max(1, steps // 200)}",
+                "env.kwargs.max_episode_steps=200",
+                "eval.episodes=0",
+                "progress=false",
+                "checkpoint_every=0",
+                "logger=csv",
+                "logger.plots=false",
+                "logger.sample_runs=[]",
+                *overrides,
+            ],
+        )
     with tempfile.TemporaryDirectory() as tmp:
         start = time.process_time()
         out = train(cfg, tmp)
@@ -195,31 +217,46 @@ def main() -> None:
     args = parser.parse_args()
     if args.scaling:
         r = scaling(tuple(args.scaling_runs), args.scaling_steps, tuple(args.scaling_vectors))
-        print(f"homing-train env=mountaincar (hs, 8x8x8 tiles), {r['steps_per_run']} steps per "
-              "run: CPU µs per agent-step", end="\n\n")  # fmt: skip
-        print("| vector | " + " | ".join(f"runs={n}" for n in args.scaling_runs)
-              + " | runs=32 / runs=1 |")  # fmt: skip
+        print(
+            f"homing-train env=mountaincar (hs, 8x8x8 tiles), {r['steps_per_run']} steps per "
+            "run: CPU µs per agent-step",
+            end="\n\n",
+        )
+        print(
+            "| vector | "
+            + " | ".join(f"runs={n}" for n in args.scaling_runs)
+            + " | runs=32 / runs=1 |"
+        )
         print("|---" * (len(args.scaling_runs) + 2) + "|")
         for vector, times in r["us_per_agent_step"].items():
             ratio = r["ratio_32_to_1"].get(vector, float("nan"))
-            print(f"| {vector} | " + " | ".join(f"{times[str(n)]:.0f}" for n in args.scaling_runs)
-                  + f" | {ratio:.3f} |")  # fmt: skip
+            print(
+                f"| {vector} | "
+                + " | ".join(f"{times[str(n)]:.0f}" for n in args.scaling_runs)
+                + f" | {ratio:.3f} |"
+            )
         return
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)
-    print(f"MountainCar-v0, 8 tilings of 8x8, α = 0.5/8, ε = 0, γ = 1; steps per episode "
-          f"over the first {args.episodes} episodes x {args.runs} runs (± s.e.m. over runs)",
-          end="\n\n")  # fmt: skip
-    print("| algorithm | trace | steps/episode | episode 1 | capped | µs/agent-step (all) "
-          "| µs/agent-step (learner) |")  # fmt: skip
+    print(
+        f"MountainCar-v0, 8 tilings of 8x8, α = 0.5/8, ε = 0, γ = 1; steps per episode "
+        f"over the first {args.episodes} episodes x {args.runs} runs (± s.e.m. over runs)",
+        end="\n\n",
+    )
+    print(
+        "| algorithm | trace | steps/episode | episode 1 | capped | µs/agent-step (all) "
+        "| µs/agent-step (learner) |"
+    )
     print("|---|---|---|---|---|---|---|")
     for trace in args.traces:
         for form in args.forms:
             r = run(form, trace, args.runs, args.episodes, args.cap, args.seed)
             mean = "diverged" if r["diverged"] else f"{r['mean']:.0f} ± {r['sem']:.0f}"
-            print(f"| {NAMES[form]} | {trace} | {mean} | {r['first']:.0f} | {r['capped']} | "
-                  f"{r['us_per_agent_step']:.0f} | {r['learner_us_per_agent_step']:.0f} |",
-                  flush=True)  # fmt: skip
+            print(
+                f"| {NAMES[form]} | {trace} | {mean} | {r['first']:.0f} | {r['capped']} | "
+                f"{r['us_per_agent_step']:.0f} | {r['learner_us_per_agent_step']:.0f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -276,9 +276,12 @@ def main() -> None:
     if not mushroom_available():
         print("MushroomRL is not installed: only our rows are measured (see the docstring).")
     rows = measure(args.episodes, args.repeats, tuple(args.runs), args.steps, args.seed)
-    print(f"MountainCar-v0, {N_TILINGS}x{N_TILES}x{N_TILES} tiles, α = {ALPHA}, λ = {LAM}, "
-          f"greedy; steps per episode over the first {args.episodes} episodes (seed {args.seed}); "
-          "CPU µs per agent-step, fastest of the repeats", end="\n\n")  # fmt: skip
+    print(
+        f"MountainCar-v0, {N_TILINGS}x{N_TILES}x{N_TILES} tiles, α = {ALPHA}, λ = {LAM}, "
+        f"greedy; steps per episode over the first {args.episodes} episodes (seed {args.seed}); "
+        "CPU µs per agent-step, fastest of the repeats",
+        end="\n\n",
+    )
     print_table(rows)
 
 

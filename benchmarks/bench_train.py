@@ -32,12 +32,21 @@ def config(runs: int, steps: int, *overrides: str):
     episodes = -(-steps // 1000)  # the env's 1000-step limit: equal episodes of at most 1000
     episode = steps // episodes
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
-        return compose("config", overrides=[
-            f"runs={runs}", f"episodes={episodes}", "eval.episodes=0",
-            "progress=false", "checkpoint_every=0", "logger.plots=false",
-            "logger.sample_runs=[]",  # 3 episodes of 500 in a real run: not worth timing
-            f"env.kwargs.max_episode_steps={episode}", "env.kwargs.psi_upper=1.01", *overrides,
-        ])  # fmt: skip
+        return compose(
+            "config",
+            overrides=[
+                f"runs={runs}",
+                f"episodes={episodes}",
+                "eval.episodes=0",
+                "progress=false",
+                "checkpoint_every=0",
+                "logger.plots=false",
+                "logger.sample_runs=[]",  # 3 episodes of 500 in a real run: not worth timing
+                f"env.kwargs.max_episode_steps={episode}",
+                "env.kwargs.psi_upper=1.01",
+                *overrides,
+            ],
+        )
 
 
 def _make(cfg):
@@ -88,11 +97,17 @@ def bench(runs: int, steps: int, *overrides: str, rounds: int = 2) -> dict[str, 
         local, workers = vector.default_split(runs)
     elif not workers:  # the code of before the local slice
         workers = getattr(vector, "default_workers", lambda r: 0)(runs)
-    out = {"runs": runs, "steps_per_run": steps, "vector": cfg.vector,
-           "workers": workers if cfg.vector == "workers" else None,
-           "local_envs": local if cfg.vector == "workers" else None,
-           "env_steps_per_s": alone, "train_steps_per_s": trained,
-           "ratio": trained / alone, "rounds": {"train": loops, "env": envs}}  # fmt: skip
+    out = {
+        "runs": runs,
+        "steps_per_run": steps,
+        "vector": cfg.vector,
+        "workers": workers if cfg.vector == "workers" else None,
+        "local_envs": local if cfg.vector == "workers" else None,
+        "env_steps_per_s": alone,
+        "train_steps_per_s": trained,
+        "ratio": trained / alone,
+        "rounds": {"train": loops, "env": envs},
+    }
     if cfg.vector != "sync":  # one core, no messages: what the processes must beat
         sync = env_only(config(runs, steps, *overrides, "vector=sync"), steps)
         out |= {"env_sync_steps_per_s": sync, "ratio_to_sync_env": trained / sync}
@@ -109,14 +124,18 @@ def main() -> None:
     args = p.parse_args()
     extra = [f"vector={args.vector}"] if args.vector else []
     results = []
-    print(f"{'runs':>5}{'env-only steps/s':>18}{'train steps/s':>15}{'ratio':>8}"
-          f"{'env-only in 1 process':>23}")  # fmt: skip
+    print(
+        f"{'runs':>5}{'env-only steps/s':>18}{'train steps/s':>15}{'ratio':>8}"
+        f"{'env-only in 1 process':>23}"
+    )
     for runs in args.runs:
         r = bench(runs, args.steps, *extra, rounds=args.rounds)
         results.append(r)
         sync = r.get("env_sync_steps_per_s", float("nan"))
-        print(f"{runs:>5}{r['env_steps_per_s']:>18.0f}{r['train_steps_per_s']:>15.0f}"
-              f"{r['ratio']:>8.2f}{sync:>23.0f}")  # fmt: skip
+        print(
+            f"{runs:>5}{r['env_steps_per_s']:>18.0f}{r['train_steps_per_s']:>15.0f}"
+            f"{r['ratio']:>8.2f}{sync:>23.0f}"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

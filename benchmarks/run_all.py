@@ -55,17 +55,22 @@ import bench_peers  # noqa: E402
 import bench_train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-TARGETS = {"loop_to_env": 0.90, "batched10_to_separate10": 0.10, "env_to_bare": 0.70,
-           "learner_to_frame_runs1": 0.25, "learner_to_frame_runs32": 0.50,
-           "default_cores_used": 1.6, "default_speedup": 3.0,
-           "mountaincar_runs32_to_runs1": 0.10}  # fmt: skip
+TARGETS = {
+    "loop_to_env": 0.90,
+    "batched10_to_separate10": 0.10,
+    "env_to_bare": 0.70,
+    "learner_to_frame_runs1": 0.25,
+    "learner_to_frame_runs32": 0.50,
+    "default_cores_used": 1.6,
+    "default_speedup": 3.0,
+    "mountaincar_runs32_to_runs1": 0.10,
+}
 # steps per episode of the sweep's projection: a learned policy, and the 1000-step time limit
 STEPS_LEARNED, STEPS_TRUNCATED = 160, 1000
 SIZES = {  # steps per process / per run, and repeats, of each section
-    "full": {"frames": 3000, "train": {1: 3000, 10: 1000, 32: 500}, "repeats": 2000,
-             "sweep": 1000},
+    "full": {"frames": 3000, "train": {1: 3000, 10: 1000, 32: 500}, "repeats": 2000, "sweep": 1000},
     "quick": {"frames": 300, "train": {1: 200, 10: 60, 32: 30}, "repeats": 100, "sweep": 60},
-}  # fmt: skip
+}
 
 
 # ----------------------------------------------------------------------------- machine
@@ -115,28 +120,42 @@ def machine() -> dict:
 
     mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
     return {
-        "host": socket.gethostname(), "platform": platform.platform(), "cpu": _cpu_model(),
-        "cores": _cores(), "memory_gib": round(mem, 1),
+        "host": socket.gethostname(),
+        "platform": platform.platform(),
+        "cpu": _cpu_model(),
+        "cores": _cores(),
+        "memory_gib": round(mem, 1),
         "python": platform.python_version(),
-        "versions": {"torch": torch.__version__, "mujoco": mujoco.__version__,
-                     "numpy": np.__version__, "gymnasium": gymnasium.__version__,
-                     "tensordict": tensordict.__version__, "torchrl": torchrl.__version__},
-        "MUJOCO_GL": os.environ.get("MUJOCO_GL"), "gl_renderer": _gl_renderer(),
+        "versions": {
+            "torch": torch.__version__,
+            "mujoco": mujoco.__version__,
+            "numpy": np.__version__,
+            "gymnasium": gymnasium.__version__,
+            "tensordict": tensordict.__version__,
+            "torchrl": torchrl.__version__,
+        },
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
+        "gl_renderer": _gl_renderer(),
         "library": str(Path(torch_homing.__file__).parent),  # what was measured
         "git_commit": _run("git", "rev-parse", "HEAD").strip() or None,
         "git_dirty": bool(_run("git", "status", "--porcelain", "--untracked-files=no").strip()),
-    }  # fmt: skip
+    }
 
 
 # ----------------------------------------------------------------------------- sections
 def render_and_env(frames: int, cores: int) -> dict:
     one = bench_env.bench(frames, 80, 60)
-    out = {"camera": one["camera"], "frames": frames,
-           "bare_render_fps": {"1": one["bare_render_fps"]},
-           "env_steps_per_s": {"1": one["env_steps_per_s"]},
-           "mujoco_renderer_fps": one["mujoco_renderer_fps"],
-           "cpu_time": {"bare_render_fps": one["bare_render_fps_cpu"],
-                        "env_steps_per_s": one["env_steps_per_s_cpu"]}}  # fmt: skip
+    out = {
+        "camera": one["camera"],
+        "frames": frames,
+        "bare_render_fps": {"1": one["bare_render_fps"]},
+        "env_steps_per_s": {"1": one["env_steps_per_s"]},
+        "mujoco_renderer_fps": one["mujoco_renderer_fps"],
+        "cpu_time": {
+            "bare_render_fps": one["bare_render_fps_cpu"],
+            "env_steps_per_s": one["env_steps_per_s_cpu"],
+        },
+    }
     if cores > 1:
         for kind, key in (("render", "bare_render_fps"), ("env", "env_steps_per_s")):
             out[key][str(cores)] = bench_env.bench_parallel(kind, cores, frames, 80, 60)
@@ -224,20 +243,31 @@ def paper_sweep() -> dict:
     algos = str(sweep.hydra.sweeper.params["+paper_algo"]).split(",")
     preset = OmegaConf.load(str(conf / "preset" / "paper.yaml"))
     evals = preset.eval.episodes * 2  # from the training start and from random starts
-    return {"algorithms": len(algos), "runs": preset.runs, "episodes": preset.episodes,
-            "eval_episodes": evals}  # fmt: skip
+    return {
+        "algorithms": len(algos),
+        "runs": preset.runs,
+        "episodes": preset.episodes,
+        "eval_episodes": evals,
+    }
 
 
 def projection(rate: float, bare_all: float, mixes: dict[str, float]) -> dict:
     s = paper_sweep()
-    out = {"sweep": s, "agent_steps_per_s": rate, "bare_render_fps_all_cores": bare_all,
-           "cases": {}}  # fmt: skip
+    out = {
+        "sweep": s,
+        "agent_steps_per_s": rate,
+        "bare_render_fps_all_cores": bare_all,
+        "cases": {},
+    }
     for name, per_episode in mixes.items():
         episodes = s["algorithms"] * (s["runs"] * s["episodes"] + s["eval_episodes"])
         steps = episodes * per_episode
-        out["cases"][name] = {"steps_per_episode": per_episode, "agent_steps": steps,
-                              "hours": steps / rate / 3600,
-                              "render_only_hours": steps / bare_all / 3600}  # fmt: skip
+        out["cases"][name] = {
+            "steps_per_episode": per_episode,
+            "agent_steps": steps,
+            "hours": steps / rate / 3600,
+            "render_only_hours": steps / bare_all / 3600,
+        }
     return out
 
 
@@ -289,11 +319,14 @@ def _print_machine(r: dict) -> None:
     m = r["machine"]
     if r["mode"] == "quick":
         print("\n--quick: a smoke run; too few steps for the numbers below to mean much")
-    print(f"\ntorch-homing benchmarks · {r['date']} · {m['host']} · {m['cores']} cores · "
-          f"{m['cpu']}")  # fmt: skip
+    print(
+        f"\ntorch-homing benchmarks · {r['date']} · {m['host']} · {m['cores']} cores · {m['cpu']}"
+    )
     commit = (m["git_commit"] or "?")[:10] + (" (dirty)" if m["git_dirty"] else "")
-    print(f"commit {commit} · torch {m['versions']['torch']} · mujoco {m['versions']['mujoco']}"
-          f" · GL {m['gl_renderer']}")  # fmt: skip
+    print(
+        f"commit {commit} · torch {m['versions']['torch']} · mujoco {m['versions']['mujoco']}"
+        f" · GL {m['gl_renderer']}"
+    )
     if not m["library"].startswith(str(ROOT)):
         print(f"measuring the torch_homing of {m['library']}, not this checkout's")
     la0, la1 = r["load_average_start"], r["load_average_end"]
@@ -314,16 +347,22 @@ def _print_throughput(r: dict, cores: int) -> None:
         print(f"{label:44}{vals['1']:>12,.0f}{vals.get(str(cores), float('nan')):>14,.0f}")
     print(f"{'mujoco.Renderer (reference) frames/s':44}{env['mujoco_renderer_fps']:>12,.0f}")
     cpu = env["cpu_time"]
-    print(f"{'per CPU second of the process (1 process)':44}{cpu['bare_render_fps']:>12,.0f} "
-          f"frames/s, {cpu['env_steps_per_s']:,.0f} steps/s")  # fmt: skip
-    print(f"\n{'training loop, agent-steps/s':30}{'runs':>5}{'vector':>11}{'env only':>10}"
-          f"{'loop':>8}{'loop/env':>10}{'env in 1 process':>18}{'loop/that':>11}")  # fmt: skip
+    print(
+        f"{'per CPU second of the process (1 process)':44}{cpu['bare_render_fps']:>12,.0f} "
+        f"frames/s, {cpu['env_steps_per_s']:,.0f} steps/s"
+    )
+    print(
+        f"\n{'training loop, agent-steps/s':30}{'runs':>5}{'vector':>11}{'env only':>10}"
+        f"{'loop':>8}{'loop/env':>10}{'env in 1 process':>18}{'loop/that':>11}"
+    )
     for t in r["training"]:
         kind = t["vector"] + (f" x{t['workers']}" if t.get("workers") else "")
         sync = t.get("env_sync_steps_per_s", t["env_steps_per_s"])
-        print(f"{'':30}{t['runs']:>5}{kind:>11}{t['env_steps_per_s']:>10,.0f}"
-              f"{t['train_steps_per_s']:>8,.0f}{t['ratio']:>10.2f}{sync:>18,.0f}"
-              f"{t['train_steps_per_s'] / sync:>11.2f}")  # fmt: skip
+        print(
+            f"{'':30}{t['runs']:>5}{kind:>11}{t['env_steps_per_s']:>10,.0f}"
+            f"{t['train_steps_per_s']:>8,.0f}{t['ratio']:>10.2f}{sync:>18,.0f}"
+            f"{t['train_steps_per_s'] / sync:>11.2f}"
+        )
 
 
 def _print_learner(r: dict) -> None:
@@ -352,8 +391,10 @@ def _print_learner(r: dict) -> None:
         )
         for label in ("before", "after"):
             m = d["median"][label]
-            print(f"  {label:>7} {m['agent_steps_per_s']:8,.0f} agent-steps/s "
-                  f"{m['cores_used']:6.2f} cores")  # fmt: skip
+            print(
+                f"  {label:>7} {m['agent_steps_per_s']:8,.0f} agent-steps/s "
+                f"{m['cores_used']:6.2f} cores"
+            )
 
 
 def _print_ratios(r: dict) -> None:
@@ -388,11 +429,15 @@ def _print_projection(r: dict, cores: int) -> None:
         + "):"
     )
     for name, c in p["cases"].items():
-        print(f"  {name:44} {c['steps_per_episode']:6.0f} steps/episode  {c['hours']:6.2f} h"
-              f"   (rendering alone, all cores: {c['render_only_hours']:.2f} h)")  # fmt: skip
+        print(
+            f"  {name:44} {c['steps_per_episode']:6.0f} steps/episode  {c['hours']:6.2f} h"
+            f"   (rendering alone, all cores: {c['render_only_hours']:.2f} h)"
+        )
     split = r["time_split"]
-    print("  CPU time per agent-step in the sweep: " + ", ".join(
-        f"{k} {v * 1e6:.0f} µs" for k, v in split.items()))  # fmt: skip
+    print(
+        "  CPU time per agent-step in the sweep: "
+        + ", ".join(f"{k} {v * 1e6:.0f} µs" for k, v in split.items())
+    )
 
 
 def time_split(r: dict, cores: int) -> dict:
@@ -404,9 +449,13 @@ def time_split(r: dict, cores: int) -> dict:
     env_other = 1 / cpu["env_steps_per_s"] - render
     learner = r["learner"]["cpu"]["batched_s"]["10"] / 10
     total = cores / r["projection"]["agent_steps_per_s"]
-    return {"render": render, "env other": env_other, "learner": learner,
-            "rest of the loop": total - render - env_other - learner,
-            "total": total}  # fmt: skip
+    return {
+        "render": render,
+        "env other": env_other,
+        "learner": learner,
+        "rest of the loop": total - render - env_other - learner,
+        "total": total,
+    }
 
 
 def _measure_cuda(r: dict, repeats: int, no_cuda: bool) -> None:
@@ -418,8 +467,11 @@ def _measure_cuda(r: dict, repeats: int, no_cuda: bool) -> None:
             per = features(repeats, runs, "cuda") / runs
             r["features_s_per_image"][f"cuda (torch, {runs} images per call)"] = per
     else:
-        why = ("--no-cuda" if no_cuda else
-               f"torch.cuda.is_available() is False (torch {torch.__version__})")  # fmt: skip
+        why = (
+            "--no-cuda"
+            if no_cuda
+            else f"torch.cuda.is_available() is False (torch {torch.__version__})"
+        )
         r["cuda"] = {"skipped": True, "reason": why}
         r["learner"]["cuda"] = {"skipped": True, "reason": why}
 
@@ -458,9 +510,13 @@ def main() -> None:
     torch.set_flush_denormal(True)
     cores = _cores()
     started = time.perf_counter()
-    r: dict = {"date": datetime.datetime.now().isoformat(timespec="seconds"),
-               "mode": "quick" if args.quick else "full", "load_average_start": os.getloadavg(),
-               "machine": machine(), "targets": TARGETS}  # fmt: skip
+    r: dict = {
+        "date": datetime.datetime.now().isoformat(timespec="seconds"),
+        "mode": "quick" if args.quick else "full",
+        "load_average_start": os.getloadavg(),
+        "machine": machine(),
+        "targets": TARGETS,
+    }
     print(f"[1/5] render and env, {size['frames']} frames per process ...", flush=True)
     r["render_env"] = render_and_env(size["frames"], cores)
     print("[2/5] training loop at runs = 1, 10, 32 ...", flush=True)
@@ -512,10 +568,16 @@ def main() -> None:
     r["load_average_end"] = os.getloadavg()
     r["seconds"] = time.perf_counter() - started
     print_report(r, cores)
-    out = Path(args.json) if args.json else (
-        ROOT / "benchmarks" / "results"
-        / f"{datetime.date.today().isoformat()}-{socket.gethostname()}.json"
-    )  # fmt: skip
+    out = (
+        Path(args.json)
+        if args.json
+        else (
+            ROOT
+            / "benchmarks"
+            / "results"
+            / f"{datetime.date.today().isoformat()}-{socket.gethostname()}.json"
+        )
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(r, indent=2, default=float))
     print(f"\nwrote {out} ({r['seconds']:.0f} s)")

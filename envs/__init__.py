@@ -48,8 +48,9 @@ CLASSIC_IDS = {
 }
 for _id, (_entry, _vector_entry, _limit) in CLASSIC_IDS.items():
     if _id not in gymnasium.registry:
-        gymnasium.register(id=_id, entry_point=_entry, vector_entry_point=_vector_entry,
-                           max_episode_steps=_limit)  # fmt: skip
+        gymnasium.register(
+            id=_id, entry_point=_entry, vector_entry_point=_vector_entry, max_episode_steps=_limit
+        )
 
 
 def __getattr__(name: str):  # lazy: importing the package must not compile the world

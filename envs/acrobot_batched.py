@@ -109,13 +109,16 @@ class AcrobotVectorEnv(BatchedClassicEnv):
 
     def _reset_obs(self, states: np.ndarray) -> np.ndarray:
         s = states.astype(np.float32)  # AcrobotEnv's first observation: float32 sin and cos
-        return np.stack([np.cos(s[:, 0]), np.sin(s[:, 0]), np.cos(s[:, 1]), np.sin(s[:, 1]),
-                         s[:, 2], s[:, 3]], 1).astype(np.float32)  # fmt: skip
+        return np.stack(
+            [np.cos(s[:, 0]), np.sin(s[:, 0]), np.cos(s[:, 1]), np.sin(s[:, 1]), s[:, 2], s[:, 3]],
+            1,
+        ).astype(np.float32)
 
     def _observe(self, state):
         xp, s0, s1 = self.xp, state[:, 0], state[:, 1]
-        return xp.stack([xp.cos(s0), xp.sin(s0), xp.cos(s1), xp.sin(s1), state[:, 2],
-                         state[:, 3]], axis=1)  # fmt: skip
+        return xp.stack(
+            [xp.cos(s0), xp.sin(s0), xp.cos(s1), xp.sin(s1), state[:, 2], state[:, 3]], axis=1
+        )
 
     def _dynamics(self, state, action):
         xp = self.xp

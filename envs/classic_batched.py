@@ -211,8 +211,12 @@ class BatchedClassicEnv(VectorEnv):
             final = np.full(self.num_envs, None, dtype=object)
             for i in ended:
                 final[i] = obs[i].copy()
-            info = {"final_obs": final, "_final_obs": done.copy(),
-                    "final_info": {}, "_final_info": done.copy()}  # fmt: skip
+            info = {
+                "final_obs": final,
+                "_final_obs": done.copy(),
+                "final_info": {},
+                "_final_info": done.copy(),
+            }
             self._obs = obs
             obs = self._reset_envs(ended, {})
         else:

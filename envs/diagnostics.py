@@ -263,10 +263,14 @@ def calibrate(
     # for reporting: the stored view a pose is closest to (position first, then heading)
     j = np.argmin(d_all / 0.03 + a_all / 12.0, axis=1)
     zones = {
-        "poses": poses, "outside_term": outside_term, "outside_hap": outside_hap,
-        "at_home": _near(d_all, a_all, 1e-6, 1e-6), "beyond_30cm": (d_all > 0.30).all(axis=1),
-        "dist": d_all[np.arange(len(poses)), j], "dyaw": a_all[np.arange(len(poses)), j],
-    }  # fmt: skip
+        "poses": poses,
+        "outside_term": outside_term,
+        "outside_hap": outside_hap,
+        "at_home": _near(d_all, a_all, 1e-6, 1e-6),
+        "beyond_30cm": (d_all > 0.30).all(axis=1),
+        "dist": d_all[np.arange(len(poses)), j],
+        "dyaw": a_all[np.arange(len(poses)), j],
+    }
     labelled = [("initial", sig0)] + [
         (f"after {k + 1} random episodes", v) for k, v in enumerate(sig_rand)
     ]

@@ -188,8 +188,12 @@ class KheperaHomingEnv(gym.Env):
 
         # home: m snapshots taken now, when the world is built
         self.stored_views = np.stack([self._snapshot(p) for p in self.stored_view_poses()])
-        self.features = HistogramRBF(self.stored_views, bin_size=bin_size, nrb_reduce=nrb_reduce,
-                                     freeze_after=sigma2_freeze_after)  # fmt: skip
+        self.features = HistogramRBF(
+            self.stored_views,
+            bin_size=bin_size,
+            nrb_reduce=nrb_reduce,
+            freeze_after=sigma2_freeze_after,
+        )
         # what a seeded reset restores σ̂² and its statistics to: the initial state, or the last
         # one set (feature_state), so reset(seed=s) reproduces exactly
         self._seed_features = self.features.feature_state()

@@ -172,17 +172,21 @@ def probe_features(
     if poses < 10:
         raise ValueError(f"--poses {poses}: the held-out R² needs at least 10 poses")
     emit(f"{poses} random free poses, seed {seed}; ridge R² of distance to home, held out (20 %)")
-    emit("| fovy | held-out R² | share of φ at 1 | features at 1 in every view | "
-         "mean ‖φ‖² | mean ‖φ−μ‖² | top eig E[φφᵀ] | top eig Cov(φ) |")  # fmt: skip
+    emit(
+        "| fovy | held-out R² | share of φ at 1 | features at 1 in every view | "
+        "mean ‖φ‖² | mean ‖φ−μ‖² | top eig E[φφᵀ] | top eig Cov(φ) |"
+    )
     emit("|---|---|---|---|---|---|---|---|")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for fovy in fovys:
             r = _probe_one(fovy, poses, seed, Path(tmp))
             rows.append(r)
-            emit(f"| {fovy:g}° | {r['r2']:.3f} | {r['ones']:.3f} | {r['always_one']:.3f} | "
-                 f"{r['norm2']:.0f} | {r['norm2_centred']:.1f} | {r['eig']:.0f} | "
-                 f"{r['eig_centred']:.1f} |")  # fmt: skip
+            emit(
+                f"| {fovy:g}° | {r['r2']:.3f} | {r['ones']:.3f} | {r['always_one']:.3f} | "
+                f"{r['norm2']:.0f} | {r['norm2_centred']:.1f} | {r['eig']:.0f} | "
+                f"{r['eig_centred']:.1f} |"
+            )
     return rows
 
 
@@ -324,8 +328,9 @@ def lstd(Z: np.ndarray, G: np.ndarray, ends: np.ndarray, lam: float, ridge: floa
     return np.linalg.solve(A + ridge * np.eye(len(b)), b)
 
 
-def online_td(Z: np.ndarray, G: np.ndarray, ends: np.ndarray, lam: float, alpha: float,
-              passes: int) -> np.ndarray:  # fmt: skip
+def online_td(
+    Z: np.ndarray, G: np.ndarray, ends: np.ndarray, lam: float, alpha: float, passes: int
+) -> np.ndarray:
     """Linear TD(λ) with accumulating traces replayed ``passes`` times over the episodes."""
     w = np.zeros(Z.shape[1])
     for _ in range(passes):

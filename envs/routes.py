@@ -109,8 +109,16 @@ def _ray_targets(model: Any, data: Any, z: float) -> list[tuple[str, np.ndarray,
         for ang in np.linspace(0, 2 * np.pi, 4, endpoint=False):
             u = np.array([math.cos(ang), math.sin(ang), 0.0])
             gid = np.array([-1], dtype=np.int32)
-            dist = mujoco.mj_ray(model, data, c + 0.3 * u * np.array([1, 1, 0]) + [0, 0, z - c[2]],
-                                 -u, None, 1, robot, gid)  # fmt: skip
+            dist = mujoco.mj_ray(
+                model,
+                data,
+                c + 0.3 * u * np.array([1, 1, 0]) + [0, 0, z - c[2]],
+                -u,
+                None,
+                1,
+                robot,
+                gid,
+            )
             if dist >= 0 and gid[0] == g:
                 hits.append(0.3 - dist)
         if hits:
@@ -280,16 +288,26 @@ class RouteTable:
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, cost=self.cost.astype(np.float32), origin=np.array(self.origin),
-                            cell=self.cell, motion=self.motion,
-                            info=json.dumps(self.info))  # fmt: skip
+        np.savez_compressed(
+            tmp,
+            cost=self.cost.astype(np.float32),
+            origin=np.array(self.origin),
+            cell=self.cell,
+            motion=self.motion,
+            info=json.dumps(self.info),
+        )
         os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: Path) -> RouteTable:
         with np.load(path) as f:
-            return cls(f["cost"], tuple(f["origin"].tolist()), float(f["cell"]), f["motion"],
-                       json.loads(str(f["info"])))  # fmt: skip
+            return cls(
+                f["cost"],
+                tuple(f["origin"].tolist()),
+                float(f["cell"]),
+                f["motion"],
+                json.loads(str(f["info"])),
+            )
 
 
 class PlannerPolicy:
@@ -309,17 +327,24 @@ class PlannerPolicy:
         return self.table.best_action(info["pose"])
 
 
-def _cache_key(env: KheperaHomingEnv, sigma2: float, cell: float, n_headings: int,
-               bounds: np.ndarray) -> str:  # fmt: skip
+def _cache_key(
+    env: KheperaHomingEnv, sigma2: float, cell: float, n_headings: int, bounds: np.ndarray
+) -> str:
     src = Path(world.world_file(getattr(env, "xml_file", None))).read_bytes()
     settings = {
-        "format": _FORMAT, "cell": cell, "n_headings": n_headings, "sigma2": f"{sigma2:.4g}",
+        "format": _FORMAT,
+        "cell": cell,
+        "n_headings": n_headings,
+        "sigma2": f"{sigma2:.4g}",
         "bounds": np.round(bounds, 4).tolist(),
-        "psi_upper": env.psi_upper, "views": env.view_angles, "nrb": env.features.nrb_reduce,
-        "camera": (env.camera_width, env.camera_height), "bin": env.features.bin_size,
+        "psi_upper": env.psi_upper,
+        "views": env.view_angles,
+        "nrb": env.features.nrb_reduce,
+        "camera": (env.camera_width, env.camera_height),
+        "bin": env.features.bin_size,
         "speeds": (env.forward_speed, env.turn_rate, env.control_period, env.frame_skip),
         "ir": (env.ir_front, env.ir_diag, env.ir_side),
-    }  # fmt: skip
+    }
     return hashlib.sha1(src + json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -374,9 +399,14 @@ def plan_routes(
         env.feature_state = saved
     cost, sweeps = _value_iteration(allowed, home, motion, cell, d_h, max_sweeps)
     cost = cost.astype(np.float32)
-    info = {"sigma2": sigma2, "psi_upper": env.psi_upper, "home_poses": int(home.sum()),
-            "allowed_share": float(allowed.mean()), "sweeps": sweeps,
-            "seconds": round(time.perf_counter() - started, 1)}  # fmt: skip
+    info = {
+        "sigma2": sigma2,
+        "psi_upper": env.psi_upper,
+        "home_poses": int(home.sum()),
+        "allowed_share": float(allowed.mean()),
+        "sweeps": sweeps,
+        "seconds": round(time.perf_counter() - started, 1),
+    }
     table = RouteTable(cost, (float(xs[0]), float(ys[0])), cell, motion, info)
     if cache:
         table.save(path)
@@ -432,10 +462,12 @@ def _value_iteration(allowed, home, motion, cell: float, d_h: float, max_sweeps:
     def corners(layer, ix, iy, weights):
         r0, c0 = _PAD + iy, _PAD + ix
         w00, w10, w01, w11 = weights
-        return (w00 * layer[r0 : r0 + ny, c0 : c0 + nx]
-                + w10 * layer[r0 : r0 + ny, c0 + 1 : c0 + 1 + nx]
-                + w01 * layer[r0 + 1 : r0 + 1 + ny, c0 : c0 + nx]
-                + w11 * layer[r0 + 1 : r0 + 1 + ny, c0 + 1 : c0 + 1 + nx])  # fmt: skip
+        return (
+            w00 * layer[r0 : r0 + ny, c0 : c0 + nx]
+            + w10 * layer[r0 : r0 + ny, c0 + 1 : c0 + 1 + nx]
+            + w01 * layer[r0 + 1 : r0 + 1 + ny, c0 : c0 + nx]
+            + w11 * layer[r0 + 1 : r0 + 1 + ny, c0 + 1 : c0 + 1 + nx]
+        )
 
     moves = []  # per heading, per action: target layer, integer shift, bilinear weights
     for h in range(n_h):

@@ -42,17 +42,26 @@ def main(
     env = independent_runs(lambda: make_env(preset, max_steps), runs, seed)
     spec = env.action_spec_unbatched  # the policy modules take the per-env spec
     n_tilings = preset.env.features.n_tilings
-    q = LinearQNetwork(env.observation_spec["features"].shape[-1], int(spec.n), num_runs=runs,
-                       init=q0 / n_tilings)  # fmt: skip
+    q = LinearQNetwork(
+        env.observation_spec["features"].shape[-1], int(spec.n), num_runs=runs, init=q0 / n_tilings
+    )
     eps = preset.epsilon
-    actor = SarsaActor(TensorDictSequential(
-        QValueActor(q, in_keys=["features"], spec=spec),
-        EGreedyModule(spec, eps_init=eps, eps_end=eps),
-    ))  # fmt: skip
+    actor = SarsaActor(
+        TensorDictSequential(
+            QValueActor(q, in_keys=["features"], spec=spec),
+            EGreedyModule(spec, eps_init=eps, eps_end=eps),
+        )
+    )
     # the trainer's sparse products where the config asks for them (Acrobot's 20,736 tiles)
     loss = TDConjLoss(q, form=form, alpha=preset.alpha, binary_inputs=preset.env.features.sparse)
-    collector = Collector(env, actor, frames_per_batch=runs, total_frames=-1,
-                          postproc=actor.pair, auto_register_policy_transforms=False)  # fmt: skip
+    collector = Collector(
+        env,
+        actor,
+        frames_per_batch=runs,
+        total_frames=-1,
+        postproc=actor.pair,
+        auto_register_policy_transforms=False,
+    )
 
     lengths: list[list[int]] = [[] for _ in range(runs)]
     printed = 0  # episodes of the curve printed so far

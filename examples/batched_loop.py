@@ -71,8 +71,9 @@ def main(
     env = independent_runs(lambda: make_env(preset, max_steps), runs, seed)
     n_features = env.observation_spec["features"].shape[-1]
     n_tilings = preset.env.features.n_tilings
-    q = LinearQNetwork(n_features, int(env.action_spec_unbatched.n), num_runs=runs,
-                       init=q0 / n_tilings)  # fmt: skip
+    q = LinearQNetwork(
+        n_features, int(env.action_spec_unbatched.n), num_runs=runs, init=q0 / n_tilings
+    )
     # the trainer's sparse products where the config asks for them (Acrobot's 20,736 tiles)
     loss = TDConjLoss(q, form=form, alpha=preset.alpha, binary_inputs=preset.env.features.sparse)
     policy = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=seed)  # ε-greedy, ties at random
@@ -111,8 +112,12 @@ def cli(main, doc: str) -> None:
     parser.add_argument("--runs", type=int, default=8)
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--form", default="hs", help="hs | fr | pr")
-    parser.add_argument("--q0", type=float, default=None,
-                        help="every Q(s, a)'s start (default: 50 on CartPole, else 0)")  # fmt: skip
+    parser.add_argument(
+        "--q0",
+        type=float,
+        default=None,
+        help="every Q(s, a)'s start (default: 50 on CartPole, else 0)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-steps", type=int, default=None, help="TimeLimit (the preset's)")
     args = parser.parse_args()

@@ -43,14 +43,22 @@ def main(
     spec = env.action_spec_unbatched
     alpha = 0.5 / 8
     q = LinearQNetwork(env.observation_spec["features"].shape[-1], num_actions=3, num_runs=1)
-    actor = SarsaActor(TensorDictSequential(
-        QValueActor(q, in_keys=["features"], spec=spec),
-        EGreedyModule(spec, eps_init=epsilon, eps_end=epsilon),
-    ))  # fmt: skip
+    actor = SarsaActor(
+        TensorDictSequential(
+            QValueActor(q, in_keys=["features"], spec=spec),
+            EGreedyModule(spec, eps_init=epsilon, eps_end=epsilon),
+        )
+    )
     loss = TDConjLoss(q, form=form, lam=0.9, gamma=1.0)
     optim = torch.optim.SGD(q.parameters(), lr=alpha)
-    collector = Collector(env, actor, frames_per_batch=frames_per_batch, total_frames=-1,
-                          postproc=actor.pair, auto_register_policy_transforms=False)  # fmt: skip
+    collector = Collector(
+        env,
+        actor,
+        frames_per_batch=frames_per_batch,
+        total_frames=-1,
+        postproc=actor.pair,
+        auto_register_policy_transforms=False,
+    )
     collector.reset(seed=seed)
 
     steps_per_episode, steps = [], 0

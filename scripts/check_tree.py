@@ -50,8 +50,10 @@ def main() -> int:
     for line in found:
         print(line)
     if found:
-        print(f"check_tree: {len(found)} problem(s); write paths relative to the checkout "
-              "(outputs/..., docs/...) and keep large files out of git")  # fmt: skip
+        print(
+            f"check_tree: {len(found)} problem(s); write paths relative to the checkout "
+            "(outputs/..., docs/...) and keep large files out of git"
+        )
         return 1
     print(f"check_tree: {len(tracked(root))} tracked files, no machine paths, none over 1 MB")
     return 0

@@ -56,8 +56,10 @@ def summarize(table: Path, block: int) -> str:
         steps = sum(float(r["steps"]) for r in sel) / len(sel)
         success = sum(float(r["success"]) for r in sel) / len(sel)
         parts.append(f"{lo + 1}: {steps:.0f} {success:.2f}")
-    return (f"{table.parent} ({progress(table.parent, len(rows))}; episode: mean steps, "
-            f"success)\n  " + " | ".join(parts))  # fmt: skip
+    return (
+        f"{table.parent} ({progress(table.parent, len(rows))}; episode: mean steps, "
+        f"success)\n  " + " | ".join(parts)
+    )
 
 
 def main() -> None:

@@ -153,8 +153,11 @@ def eval_columns(job: Job, run: int) -> dict[str, Any]:
     out["eval_theta"] = "per_run" if job.per_run_eval else "mean"
     for start in STARTS:
         # the runs' mean θ (older jobs) was evaluated once: each run's row repeats the job's
-        mine = [e for e in job.eval_rows if e.get("start") == start
-                and (e.get("env") == run or not job.per_run_eval)]  # fmt: skip
+        mine = [
+            e
+            for e in job.eval_rows
+            if e.get("start") == start and (e.get("env") == run or not job.per_run_eval)
+        ]
         if not any(e.get("start") == start for e in job.eval_rows):
             continue
         steps = np.array([e["steps"] for e in mine], dtype=float)
@@ -244,8 +247,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.blocks:
         tables = sorted(t for f in args.folders for t in Path(f).glob("*.csv"))
         write_table([r for t in tables for r in block_rows(t, args.blocks)], args.out)
-        meta = {"table": args.out.name, "command": path_free(args.command), "note": args.note,
-                "tables": [t.stem for t in tables], "block": args.blocks}  # fmt: skip
+        meta = {
+            "table": args.out.name,
+            "command": path_free(args.command),
+            "note": args.note,
+            "tables": [t.stem for t in tables],
+            "block": args.blocks,
+        }
         args.out.with_suffix(".json").write_text(
             json.dumps(meta, indent=1, ensure_ascii=False) + "\n"
         )

@@ -56,10 +56,27 @@ def test_tiny_grid_end_to_end(env, tmp_path):
 
 
 def test_failures_count_against_every_measure():
-    rows = [{"home": 1, "steps": 100, "shortest": 90.0, "efficiency": 0.9, "within_125": 1,
-             "angle_error_deg": 5.0, "reactive_share": 0.0}] * 3 + [
-            {"home": 0, "steps": 500, "shortest": 90.0, "efficiency": 0.0, "within_125": 0,
-             "angle_error_deg": 95.0, "reactive_share": 0.1}]  # fmt: skip
+    rows = [
+        {
+            "home": 1,
+            "steps": 100,
+            "shortest": 90.0,
+            "efficiency": 0.9,
+            "within_125": 1,
+            "angle_error_deg": 5.0,
+            "reactive_share": 0.0,
+        }
+    ] * 3 + [
+        {
+            "home": 0,
+            "steps": 500,
+            "shortest": 90.0,
+            "efficiency": 0.0,
+            "within_125": 0,
+            "angle_error_deg": 95.0,
+            "reactive_share": 0.1,
+        }
+    ]
     s = cm.summarise(rows)
     assert s["return_ratio"] == 0.75 and s["within_125"] == 0.75
     assert s["median_efficiency"] == pytest.approx(0.9) and s["median_steps_home"] == 100
@@ -100,16 +117,29 @@ def test_trainer_and_command_write_the_catchment(tmp_path):
     from tests.test_train import config
 
     region = "[" + ",".join(str(v) for v in REGION) + "]"
-    cfg = config("eval.catchment.enabled=true", "eval.catchment.spacing=0.1",
-                 "eval.catchment.headings=1", "eval.catchment.max_steps=20",
-                 f"eval.catchment.region={region}")  # fmt: skip
+    cfg = config(
+        "eval.catchment.enabled=true",
+        "eval.catchment.spacing=0.1",
+        "eval.catchment.headings=1",
+        "eval.catchment.max_steps=20",
+        f"eval.catchment.region={region}",
+    )
     results = train(cfg, tmp_path)
     assert results["catchment"]["starts"] >= 1
     assert json.loads((tmp_path / "eval.json").read_text())["catchment"]["starts"] >= 1
     assert (tmp_path / "catchment" / "catchment.png").is_file()
     assert any(line.startswith("Catchment") for line in summary_lines(results, tmp_path))
-    args = [str(tmp_path), "--spacing", "0.1", "--headings", "1", "--max-steps", "20",
-            "--region", *(str(v) for v in REGION)]  # fmt: skip
+    args = [
+        str(tmp_path),
+        "--spacing",
+        "0.1",
+        "--headings",
+        "1",
+        "--max-steps",
+        "20",
+        "--region",
+        *(str(v) for v in REGION),
+    ]
     assert cm.main([*args, "--policy", "snapshot"]) == 0
     assert json.loads((tmp_path / "catchment-snapshot" / "catchment.json").read_text())["starts"]
     assert cm.main([*args, "--theta", "run", "--run", "1"]) == 0

@@ -16,8 +16,10 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-PAIRS = [("torch_homing/MountainCar-v0", "MountainCar-v0", 200),
-         ("torch_homing/Acrobot-v1", "Acrobot-v1", 500)]  # fmt: skip
+PAIRS = [
+    ("torch_homing/MountainCar-v0", "MountainCar-v0", 200),
+    ("torch_homing/Acrobot-v1", "Acrobot-v1", 500),
+]
 
 
 def batched(env_id: str, n: int, **kwargs) -> gym.vector.VectorEnv:
@@ -99,8 +101,9 @@ def test_registration_and_kwargs():
     assert envs.max_episode_steps == 200
     assert envs.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
     assert batched("torch_homing/Acrobot-v1", 2).max_episode_steps == 500
-    assert isinstance(gym.make("torch_homing/MountainCar-v0").unwrapped,
-                      gym.envs.classic_control.MountainCarEnv)  # fmt: skip
+    assert isinstance(
+        gym.make("torch_homing/MountainCar-v0").unwrapped, gym.envs.classic_control.MountainCarEnv
+    )
     with pytest.raises(ValueError, match="takes no argument.*accepted are"):
         vector._make_native("torch_homing/MountainCar-v0", 2, {"gravity": 1.0})
     with pytest.raises(ValueError, match="has none: use one of torch_homing/Acrobot-v1"):
@@ -151,8 +154,15 @@ def test_paused_env_holds_still():
 
 
 def config(*overrides):
-    fast = ["runs=3", "episodes=3", "eval.episodes=3", "progress=false", "checkpoint_every=1",
-            "logger=csv", "logger.plots=false"]  # fmt: skip
+    fast = [
+        "runs=3",
+        "episodes=3",
+        "eval.episodes=3",
+        "progress=false",
+        "checkpoint_every=1",
+        "logger=csv",
+        "logger.plots=false",
+    ]
     return compose_config(*fast, *overrides)
 
 
@@ -184,8 +194,13 @@ def test_native_training_equals_sync_training(tmp_path, env):
     [("mountaincar", "accumulating"), ("acrobot", "dutch")],
 )
 def test_native_resume_is_exact(tmp_path, env, trace):
-    over = [f"env={env}", "algo=td_conj_hs", f"algo.trace={trace}", "episodes=4",
-            "env.kwargs.max_episode_steps=60"]  # fmt: skip
+    over = [
+        f"env={env}",
+        "algo=td_conj_hs",
+        f"algo.trace={trace}",
+        "episodes=4",
+        "env.kwargs.max_episode_steps=60",
+    ]
     assert config(*over).env.features.sparse == (env == "acrobot")
     full, part = tmp_path / "full", tmp_path / "part"
     train(config(*over), full)

@@ -17,8 +17,16 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-FAST = ["runs=2", "episodes=3", "eval.episodes=2", "progress=false", "checkpoint_every=1",
-        "logger=csv", "logger.plots=false", "env.kwargs.max_episode_steps=60"]  # fmt: skip
+FAST = [
+    "runs=2",
+    "episodes=3",
+    "eval.episodes=2",
+    "progress=false",
+    "checkpoint_every=1",
+    "logger=csv",
+    "logger.plots=false",
+    "env.kwargs.max_episode_steps=60",
+]
 
 
 def config(*overrides):

@@ -34,21 +34,27 @@ def batch(obs, action, next_obs, done, terminated) -> TensorDict:
     """A collector-shaped batch [envs, T] with one-number observations."""
     t = lambda v, dtype=None: torch.tensor(v, dtype=dtype)  # noqa: E731
     done, terminated = t(done, torch.bool).unsqueeze(-1), t(terminated, torch.bool).unsqueeze(-1)
-    return TensorDict({
-        "obs": t(obs), "action": t(action),
-        "next": {"obs": t(next_obs), "done": done, "terminated": terminated},
-    }, batch_size=t(obs).shape)  # fmt: skip
+    return TensorDict(
+        {
+            "obs": t(obs),
+            "action": t(action),
+            "next": {"obs": t(next_obs), "done": done, "terminated": terminated},
+        },
+        batch_size=t(obs).shape,
+    )
 
 
 def test_pair_takes_a_prime_from_the_next_frame_the_final_state_or_nowhere():
     actor = SarsaActor(scripted_policy())
     # env 0: an episode goes on across the batch end; env 1: terminates at t=1, is truncated at
     # t=2 (final obs 2.7, the next episode starts elsewhere at 0.5) and ends the batch done
-    data = batch(obs=[[0.0, 0.1, 0.2, 0.3], [1.0, 1.1, 0.4, 0.5]],
-                 action=[[7, 8, 9, 4], [5, 6, 3, 2]],
-                 next_obs=[[0.1, 0.2, 0.3, 0.9], [1.1, 1.9, 2.7, 0.6]],
-                 done=[[0, 0, 0, 0], [0, 1, 1, 1]],
-                 terminated=[[0, 0, 0, 0], [0, 1, 0, 1]])  # fmt: skip
+    data = batch(
+        obs=[[0.0, 0.1, 0.2, 0.3], [1.0, 1.1, 0.4, 0.5]],
+        action=[[7, 8, 9, 4], [5, 6, 3, 2]],
+        next_obs=[[0.1, 0.2, 0.3, 0.9], [1.1, 1.9, 2.7, 0.6]],
+        done=[[0, 0, 0, 0], [0, 1, 1, 1]],
+        terminated=[[0, 0, 0, 0], [0, 1, 0, 1]],
+    )
     out = actor.pair(data)
     assert out["next", "action"].tolist() == [
         [8, 9, 4, 9],  # the next frames' actions; at the batch end π(0.9) = 9, kept
@@ -72,10 +78,20 @@ def test_pair_rejects_split_trajectories_and_a_policy_without_the_action():
 
 
 def trainer_run(tmp_path, episodes: int, limit: int, form: str):
-    over = ["env=cartpole", "epsilon0=0.0", f"algo=td_conj_{form}", "runs=1",
-            f"episodes={episodes}", f"env.kwargs.max_episode_steps={limit}", "vector=sync",
-            "eval.episodes=1", "progress=false", "checkpoint_every=0", "logger=csv",
-            "logger.plots=false"]  # fmt: skip
+    over = [
+        "env=cartpole",
+        "epsilon0=0.0",
+        f"algo=td_conj_{form}",
+        "runs=1",
+        f"episodes={episodes}",
+        f"env.kwargs.max_episode_steps={limit}",
+        "vector=sync",
+        "eval.episodes=1",
+        "progress=false",
+        "checkpoint_every=0",
+        "logger=csv",
+        "logger.plots=false",
+    ]
     with initialize_config_module("torch_homing.conf", version_base="1.3"):
         cfg = compose("config", overrides=over)
     train(cfg, tmp_path)
@@ -97,8 +113,9 @@ def collector_run(cfg, frames_per_batch: int = 1):
     spec = env.action_spec_unbatched
     q = LinearQNetwork(env.observation_spec["features"].shape[-1], num_actions=2, num_runs=1)
     greedy = EGreedyModule(spec, eps_init=cfg.epsilon0, eps_end=cfg.epsilon0)
-    actor = SarsaActor(TensorDictSequential(QValueActor(q, in_keys=["features"], spec=spec),
-                                            greedy))  # fmt: skip
+    actor = SarsaActor(
+        TensorDictSequential(QValueActor(q, in_keys=["features"], spec=spec), greedy)
+    )
     loss = TDConjLoss(q, form=cfg.algo.form, gamma=cfg.gamma, alpha=1.0)
     optim = torch.optim.SGD(q.parameters(), lr=1.0)
     collector = Collector(

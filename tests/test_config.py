@@ -37,11 +37,19 @@ def test_the_default_is_the_configuration_that_homes():
     2 runs x 150 episodes of <= 1000 steps, 10 evaluation episodes per start of the better run."""
     cfg = make()
     assert (cfg.algo.name, cfg.algo.form, cfg.algo.lam, cfg.algo.trace) == (
-        "sarsa_lambda_0.98", "fixed", 0.98, "dutch"
-    )  # fmt: skip
+        "sarsa_lambda_0.98",
+        "fixed",
+        0.98,
+        "dutch",
+    )
     assert (cfg.alpha0, cfg.n0, cfg.epsilon0, cfg.n0_epsilon, cfg.gamma, cfg.gibbs_weight) == (
-        0.01, 0.75, 0.05, 0.5, 1.0, 0.0
-    )  # fmt: skip
+        0.01,
+        0.75,
+        0.05,
+        0.5,
+        1.0,
+        0.0,
+    )
     assert cfg.feature_centering and cfg.centering_bias == "rms"
     assert (cfg.env.kwargs.psi_upper, cfg.env.kwargs.psi_lower) == (0.96, 0.94)
     assert cfg.env.id == "torch_homing/KheperaHoming-v0"  # the world is the paper's, unchanged
@@ -57,8 +65,11 @@ def test_the_default_is_the_configuration_that_homes():
     # the old default, Table 1 on the 40-episode budget, is two overrides away
     old = make(["tuning=paper", "preset=quick"])
     assert (old.algo.name, old.runs, old.episodes, old.env.kwargs.max_episode_steps) == (
-        "td_conj_hs", 2, 40, 1000
-    )  # fmt: skip
+        "td_conj_hs",
+        2,
+        40,
+        1000,
+    )
 
 
 def test_tuning_paper_is_table_1():
@@ -164,9 +175,15 @@ def test_every_value_out_of_its_range_is_named_with_the_range(override, rule):
 def test_the_defaults_and_every_shipped_config_are_valid():
     from torch_homing.config import validate
 
-    for overrides in ([], ["env=mountaincar"], ["env=cartpole"], ["env=khepera_pose_oracle"],
-                      ["tuning=calibrated"], ["+experiment=paper", "+paper_algo=td_conj_fr"],
-                      *([f"algo={a}"] for a in ALGOS)):  # fmt: skip
+    for overrides in (
+        [],
+        ["env=mountaincar"],
+        ["env=cartpole"],
+        ["env=khepera_pose_oracle"],
+        ["tuning=calibrated"],
+        ["+experiment=paper", "+paper_algo=td_conj_fr"],
+        *([f"algo={a}"] for a in ALGOS),
+    ):
         validate(make(overrides))
 
 
@@ -174,8 +191,11 @@ def test_bad_values_on_the_command_line_exit_2_naming_each_and_write_nothing(tmp
     bad = ["alpha0=0", "epsilon0=1.5", "dtype=float99", "gamma=2"]
     proc = subprocess.run(
         [sys.executable, "-m", "torch_homing.trainers.train", *bad],
-        capture_output=True, text=True, timeout=120, cwd=tmp_path,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 2, proc.stdout + proc.stderr
     for override in bad:
         assert override.split("=")[0] + "=" in proc.stderr
@@ -184,8 +204,12 @@ def test_bad_values_on_the_command_line_exit_2_naming_each_and_write_nothing(tmp
 
 
 def test_schemas_are_not_choices():
-    proc = subprocess.run([sys.executable, "-m", "torch_homing.trainers.train", "--help"],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "torch_homing.trainers.train", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0 and "algo: sarsa_lambda" in proc.stdout
     assert "_schema" not in proc.stdout.split("== Config ==")[0]
     for group in ("algo", "env", "logger"):

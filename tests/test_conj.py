@@ -81,8 +81,15 @@ def test_hs_lambda_settles_at_one_over_two_gamma_while_the_gradient_repeats(gamm
     trace, delta_prev = torch.zeros_like(g), torch.zeros(1, dtype=torch.float64)
     lams = []
     for t, d in enumerate(deltas):
-        step = conj_trace_step(spec, torch.tensor([d], dtype=torch.float64), g, delta_prev, g,
-                               trace, torch.tensor([t == 0]))  # fmt: skip
+        step = conj_trace_step(
+            spec,
+            torch.tensor([d], dtype=torch.float64),
+            g,
+            delta_prev,
+            g,
+            trace,
+            torch.tensor([t == 0]),
+        )
         trace, delta_prev = step.trace, torch.tensor([d], dtype=torch.float64)
         lams.append(step.lam.item())
     assert lams[0] == 0.0 and lams[1] == pytest.approx(min(1.0, 1 / gamma))  # e_0 = g

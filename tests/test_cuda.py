@@ -51,8 +51,7 @@ def test_a_cpu_env_drives_a_cuda_learner_like_a_cpu_one():
         out = gpu.step(td.to("cuda"))
         assert out["td_error"].is_cuda
         done = td["next", "done"].reshape(RUNS)
-        root["action"] = torch.where(done, q_cpu(root["features"]).argmax(-1),
-                                     td["next", "action"])  # fmt: skip
+        root["action"] = torch.where(done, q_cpu(root["features"]).argmax(-1), td["next", "action"])
         td = root
     env.close()
     torch.testing.assert_close(q_gpu.theta.cpu(), q_cpu.theta, rtol=1e-4, atol=1e-4)

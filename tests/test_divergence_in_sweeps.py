@@ -9,13 +9,28 @@ import sys
 from tests.test_train import TINY, read_rows
 from torch_homing.trainers.launch import ExitCode
 
-BASE = [sys.executable, "-m", "torch_homing.trainers.train", *TINY, "episodes=2",
-        "eval.episodes=0", "logger=csv", "logger.plots=false"]  # fmt: skip
+BASE = [
+    sys.executable,
+    "-m",
+    "torch_homing.trainers.train",
+    *TINY,
+    "episodes=2",
+    "eval.episodes=0",
+    "logger=csv",
+    "logger.plots=false",
+]
 
 
 def test_one_diverging_job_leaves_the_rest_of_the_sweep_running(tmp_path):
-    args = [*BASE[:3], "-m", *BASE[3:], "alpha0=1e30,1e-3", f"hydra.sweep.dir={tmp_path}",
-            "hydra.sweep.subdir=${alpha0}", "hydra.launcher.n_jobs=1"]  # fmt: skip
+    args = [
+        *BASE[:3],
+        "-m",
+        *BASE[3:],
+        "alpha0=1e30,1e-3",
+        f"hydra.sweep.dir={tmp_path}",
+        "hydra.sweep.subdir=${alpha0}",
+        "hydra.launcher.n_jobs=1",
+    ]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     diverged = json.loads((tmp_path / "1e+30" / "results.json").read_text())
@@ -30,8 +45,12 @@ def test_one_diverging_job_leaves_the_rest_of_the_sweep_running(tmp_path):
 
 
 def test_a_single_diverging_run_exits_non_zero_with_its_status_recorded(tmp_path):
-    proc = subprocess.run([*BASE, "alpha0=1e30", f"hydra.run.dir={tmp_path}"],
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [*BASE, "alpha0=1e30", f"hydra.run.dir={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == ExitCode.DIVERGED == 4  # not 2, bad input
     assert "DivergenceError" in proc.stdout + proc.stderr
     assert json.loads((tmp_path / "results.json").read_text())["status"] == "diverged"

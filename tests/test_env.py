@@ -294,8 +294,9 @@ def test_a_restored_env_truncates_where_the_saved_one_would():
         states = checkpoint.get_states(saved)
         checkpoint.set_states(restored, states)
         checkpoint.set_states(old, [states[0]["env"]])  # the layout before TimeLimitState
-        truncated = [[bool(e.step(np.array([2]))[3][0]) for e in (saved, restored, old)]
-                     for _ in range(2)]  # fmt: skip
+        truncated = [
+            [bool(e.step(np.array([2]))[3][0]) for e in (saved, restored, old)] for _ in range(2)
+        ]
         assert truncated == [[False] * 3, [True] * 3]
     finally:
         for envs in (saved, restored, old):

@@ -35,8 +35,9 @@ def test_collector_example_runs():
 
 def run_batched(script: str, *args: str) -> tuple[list[list[float]], list[list[int]]]:
     """Run a batched recipe; its runs' first observations and per-run steps per episode."""
-    proc = subprocess.run([sys.executable, str(EXAMPLES / script), *args], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     first = re.search(r"first observations: (\[.*\])", proc.stdout)
     curve = re.findall(r"episode \d+: mean [\d.]+ steps, per run (\[.*\])", proc.stdout)

@@ -44,26 +44,36 @@ def episode_stream(seed: int, dtype=torch.float64):
             weight,
         )
         done = terminated | truncated
-        feats = torch.where(done.unsqueeze(-1), torch.rand(RUNS, N, generator=g, dtype=dtype),
-                            next_feats)  # fmt: skip
+        feats = torch.where(
+            done.unsqueeze(-1), torch.rand(RUNS, N, generator=g, dtype=dtype), next_feats
+        )
         action = torch.where(done, torch.randint(ACTIONS, (RUNS,), generator=g), next_action)
 
 
 def make(form: str, trace: str, reading: str, bias: bool, center: bool = False):
     q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, center=center, dtype=torch.float64)
-    loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
-                      reading=reading)  # fmt: skip
+    loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, reading=reading)
     return q, loss
 
 
 def transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight):
     from tensordict import TensorDict
 
-    return TensorDict({
-        "features": feats, "action": action, "step_weight": weight,
-        "next": {"features": next_feats, "action": next_action, "reward": reward.unsqueeze(-1),
-                 "done": done.unsqueeze(-1), "terminated": terminated.unsqueeze(-1)},
-    }, batch_size=[RUNS])  # fmt: skip
+    return TensorDict(
+        {
+            "features": feats,
+            "action": action,
+            "step_weight": weight,
+            "next": {
+                "features": next_feats,
+                "action": next_action,
+                "reward": reward.unsqueeze(-1),
+                "done": done.unsqueeze(-1),
+                "terminated": terminated.unsqueeze(-1),
+            },
+        },
+        batch_size=[RUNS],
+    )
 
 
 CASES = list(itertools.product(LAMBDA_FORMS, TRACE_KINDS, READINGS, (False, True)))
@@ -79,11 +89,13 @@ def test_step_in_place_equals_forward_and_sgd_bit_for_bit(form, trace, reading, 
     ):
         with torch.no_grad():
             u, u_next = q_fast.net_input(feats), q_fast.net_input(next_feats)
-            step = fast.step_(u, action, reward, terminated, done, q_fast.values(u_next),
-                              next_action, weight)  # fmt: skip
+            step = fast.step_(
+                u, action, reward, terminated, done, q_fast.values(u_next), next_action, weight
+            )
         opt.zero_grad()
-        out = slow(transition_td(feats, action, reward, terminated, done, next_feats,
-                                 next_action, weight))  # fmt: skip
+        out = slow(
+            transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight)
+        )
         out["loss_td"].backward()
         opt.step()
         assert torch.equal(step.td_error, out["td_error"])
@@ -100,8 +112,12 @@ def test_linear_kernel_matches_the_generic_dense_path(form, trace):
     """The row kernel of a LinearQNetwork and autograd's flattened g over a vmapped nn.Linear
     (no bias) compute the same TD(λ_t), to rounding."""
     q_lin, lin = make(form, trace, "gradient", bias=False)
-    q_gen = EnsembleValue(lambda: nn.Linear(N, ACTIONS, bias=False, dtype=torch.float64),
-                          num_runs=RUNS, in_features=N, num_actions=ACTIONS)  # fmt: skip
+    q_gen = EnsembleValue(
+        lambda: nn.Linear(N, ACTIONS, bias=False, dtype=torch.float64),
+        num_runs=RUNS,
+        in_features=N,
+        num_actions=ACTIONS,
+    )
     with torch.no_grad():
         q_gen.p0.zero_()
     gen = TDConjLoss(q_gen, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0)
@@ -122,8 +138,16 @@ def test_old_checkpoints_with_weight_bias_and_dense_gradient_load():
     for values in itertools.islice(episode_stream(3), 20):
         with torch.no_grad():
             u, u_next = q.net_input(values[0]), q.net_input(values[5])
-            loss.step_(u, values[1], values[2], values[3], values[4], q.values(u_next),
-                       values[6], values[7])  # fmt: skip
+            loss.step_(
+                u,
+                values[1],
+                values[2],
+                values[3],
+                values[4],
+                q.values(u_next),
+                values[6],
+                values[7],
+            )
     state = loss.state_dict()
     theta = state.pop("value_network.theta")
     old = dict(state)
@@ -170,14 +194,31 @@ def test_binary_inputs_match_the_dense_products(form, trace, reading, bias):
     for binary in (False, True):
         q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
         nn.init.normal_(q.theta, std=0.05, generator=torch.Generator().manual_seed(3))
-        loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
-                          reading=reading, binary_inputs=binary)  # fmt: skip
+        loss = TDConjLoss(
+            q,
+            form=form,
+            lam=0.7,
+            gamma=0.9,
+            trace=trace,
+            alpha=1.0,
+            reading=reading,
+            binary_inputs=binary,
+        )
         nets.append((q, loss))
-    for feats, action, reward, terminated, done, next_feats, next_action, weight in \
-            binary_stream(7):  # fmt: skip
+    for feats, action, reward, terminated, done, next_feats, next_action, weight in binary_stream(
+        7
+    ):
         for q, loss in nets:
-            loss.step_(q.net_input(feats), action, reward, terminated, done,
-                       q.values(q.net_input(next_feats)), next_action, weight)  # fmt: skip
+            loss.step_(
+                q.net_input(feats),
+                action,
+                reward,
+                terminated,
+                done,
+                q.values(q.net_input(next_feats)),
+                next_action,
+                weight,
+            )
     (dense_q, dense), (sparse_q, sparse) = nets
     torch.testing.assert_close(sparse_q.theta, dense_q.theta, rtol=1e-10, atol=1e-12)
     torch.testing.assert_close(sparse.trace, dense.trace, rtol=1e-10, atol=1e-12)
@@ -192,20 +233,31 @@ def test_binary_inputs_forward_and_sgd_follow_the_fast_step(form, trace, reading
     pair = []
     for _ in range(2):
         q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
-        loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
-                          reading=reading, binary_inputs=True)  # fmt: skip
+        loss = TDConjLoss(
+            q,
+            form=form,
+            lam=0.7,
+            gamma=0.9,
+            trace=trace,
+            alpha=1.0,
+            reading=reading,
+            binary_inputs=True,
+        )
         pair.append((q, loss))
     (q_fast, fast), (q_sgd, slow) = pair
     opt = torch.optim.SGD(q_sgd.parameters(), lr=1.0)
-    for feats, action, reward, terminated, done, next_feats, next_action, weight in \
-            binary_stream(11):  # fmt: skip
+    for feats, action, reward, terminated, done, next_feats, next_action, weight in binary_stream(
+        11
+    ):
         with torch.no_grad():
             u, u_next = q_fast.net_input(feats), q_fast.net_input(next_feats)
-            fast.step_(u, action, reward, terminated, done, q_fast.values(u_next),
-                       next_action, weight)  # fmt: skip
+            fast.step_(
+                u, action, reward, terminated, done, q_fast.values(u_next), next_action, weight
+            )
         opt.zero_grad()
-        slow(transition_td(feats, action, reward, terminated, done, next_feats, next_action,
-                           weight))["loss_td"].backward()  # fmt: skip
+        slow(
+            transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight)
+        )["loss_td"].backward()
         opt.step()
     assert q_fast.theta.abs().sum() > 0
     torch.testing.assert_close(q_sgd.theta, q_fast.theta, rtol=1e-10, atol=1e-12)
@@ -226,8 +278,9 @@ def test_binary_inputs_resume_bit_for_bit(form, trace):
 
     steps = list(binary_stream(11))
     (q, loss), (q2, loss2) = make_pair(), make_pair()
-    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in \
-            enumerate(steps):  # fmt: skip
+    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in enumerate(
+        steps
+    ):
         if i == 120:  # interrupt: a fresh network and loss from the saved states
             q2.load_state_dict(q.state_dict())
             loss2.load_state_dict(loss.state_dict())
@@ -278,8 +331,16 @@ def test_the_tile_coders_indices_spare_the_search_for_the_ones(bias, monkeypatch
     phi = TileCoding(low=[-1.0, -2.0, 0.0], high=[1.0, 2.0, 3.0], n_tilings=4, tiles=3)
     q = LinearQNetwork(phi.n_features, ACTIONS, runs, bias=bias, dtype=torch.float64)
     loss = TDConjLoss(q, form="hs", trace="dutch", alpha=1.0, binary_inputs=True)
-    agent = Agent(q, loss, GibbsEpsilonGreedy(1.0, 0.0, seed=0), phi, phi.n_features, ACTIONS,
-                  torch.device("cpu"), torch.float64)  # fmt: skip
+    agent = Agent(
+        q,
+        loss,
+        GibbsEpsilonGreedy(1.0, 0.0, seed=0),
+        phi,
+        phi.n_features,
+        ACTIONS,
+        torch.device("cpu"),
+        torch.float64,
+    )
     obs = np.random.default_rng(0).uniform([-1.5, -2.5, -0.5], [1.5, 2.5, 3.5], (runs, 3))
     u = agent.net_input(agent.features(obs))
     searched = active_inputs(u)
@@ -299,12 +360,28 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
     streams = ((False, episode_stream(5)), (True, binary_stream(5, features=N, ones=2)))
     for binary, stream in streams:
         q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
-        loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0,
-                          reading=reading, binary_inputs=binary)  # fmt: skip
+        loss = TDConjLoss(
+            q,
+            form=form,
+            lam=0.7,
+            gamma=0.9,
+            trace=trace,
+            alpha=1.0,
+            reading=reading,
+            binary_inputs=binary,
+        )
         for feats, action, reward, terminated, done, next_feats, next_action, weight in stream:
             before = q.theta.clone()
-            loss.step_(q.net_input(feats), action, reward, terminated, done,
-                       q.values(q.net_input(next_feats)), next_action, 4 * weight)  # fmt: skip
+            loss.step_(
+                q.net_input(feats),
+                action,
+                reward,
+                terminated,
+                done,
+                q.values(q.net_input(next_feats)),
+                next_action,
+                4 * weight,
+            )
             change = (q.theta - before).abs().flatten(1).amax(1)
             bound = loss.theta_change_bound(loss.applied_trace_l1())
             assert bound is not None and torch.isfinite(bound).all()
@@ -312,8 +389,9 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
             if trace != "dutch":  # then the bound is ‖Δθ‖₁ itself, not an inflated one
                 total = (q.theta - before).abs().flatten(1).sum(1)
                 torch.testing.assert_close(bound, total, rtol=1e-9, atol=1e-300)
-        loss(transition_td(feats, action, reward, terminated, done, next_feats, next_action,
-                           weight))  # fmt: skip
+        loss(
+            transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight)
+        )
         assert loss.theta_change_bound(loss.applied_trace_l1()) is None  # θ moves by SGD now
 
 
@@ -328,21 +406,47 @@ def test_binary_inputs_keep_the_trace_norm_the_trainer_reads(form, trace, readin
     rtol = 1e-12 if dtype == torch.float64 else 1e-5
     q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype)
     bounds = "none" if form == "hs" else "clip"  # raw λ: negative decays too
-    loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, bounds=bounds,
-                      reading=reading, binary_inputs=True)  # fmt: skip
-    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in \
-            enumerate(binary_stream(11)):  # fmt: skip
-        loss.step_(q.net_input(feats), action, reward.to(dtype), terminated, done,
-                   q.values(q.net_input(next_feats)), next_action, weight.to(dtype))  # fmt: skip
+    loss = TDConjLoss(
+        q,
+        form=form,
+        lam=0.7,
+        gamma=0.9,
+        trace=trace,
+        alpha=1.0,
+        bounds=bounds,
+        reading=reading,
+        binary_inputs=True,
+    )
+    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in enumerate(
+        binary_stream(11)
+    ):
+        loss.step_(
+            q.net_input(feats),
+            action,
+            reward.to(dtype),
+            terminated,
+            done,
+            q.values(q.net_input(next_feats)),
+            next_action,
+            weight.to(dtype),
+        )
         exact = loss.applied_trace().double().abs().sum(-1).to(dtype)
         torch.testing.assert_close(loss.applied_trace_l1(), exact, rtol=rtol, atol=1e-12)
         if i == 100:  # as study.freeze_runs does: the kept norms are stale, and found again
             loss.trace[1] = 0.0
             assert loss.applied_trace_l1()[1] == 0.0
     assert loss.applied_trace_l1().sum() > 0
-    other = TDConjLoss(LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype),
-                       form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, bounds=bounds,
-                       reading=reading, binary_inputs=True)  # fmt: skip
+    other = TDConjLoss(
+        LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype),
+        form=form,
+        lam=0.7,
+        gamma=0.9,
+        trace=trace,
+        alpha=1.0,
+        bounds=bounds,
+        reading=reading,
+        binary_inputs=True,
+    )
     other.applied_trace_l1()  # (norms of its zero trace, kept)
     other.load_state_dict(loss.state_dict())
     exact = loss.applied_trace().double().abs().sum(-1).to(dtype)

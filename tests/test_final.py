@@ -32,8 +32,15 @@ STUDY = [  # (algorithm label, trace, best α₀, edge): a study_best.csv as the
     ("TD(0.9)", "dutch", 0.141, "highest α of the grid"),
     ("TD-conj hs [paper]", "accumulating", 0.2, ""),
 ]
-CLI = [sys.executable, "-m", "torch_homing.trainers.train", "-m", "+experiment=final",
-       "env=mountaincar", "hydra/launcher=basic"]  # fmt: skip
+CLI = [
+    sys.executable,
+    "-m",
+    "torch_homing.trainers.train",
+    "-m",
+    "+experiment=final",
+    "env=mountaincar",
+    "hydra/launcher=basic",
+]
 
 
 def study_csv(path: Path, rows=STUDY) -> Path:
@@ -52,9 +59,11 @@ def config(*overrides, env="mountaincar"):
 
 def test_each_algorithm_gets_its_own_best_alpha0_and_the_domains_scale(tmp_path):
     best = f"final.best={study_csv(tmp_path / 'best.csv')}"
-    for algo, trace, alpha0 in (("sarsa_lambda_0.9", "accumulating", 0.05),
-                                ("sarsa_lambda_0.9", "dutch", 0.141),
-                                ("td_conj_hs_paper", "accumulating", 0.2)):  # fmt: skip
+    for algo, trace, alpha0 in (
+        ("sarsa_lambda_0.9", "accumulating", 0.05),
+        ("sarsa_lambda_0.9", "dutch", 0.141),
+        ("td_conj_hs_paper", "accumulating", 0.2),
+    ):
         cfg = config(f"+study_algo={algo}", f"algo.trace={trace}", best)
         assert cfg.alpha0 == alpha0 and final.is_final(cfg)
         assert (cfg.seed, cfg.runs, cfg.episodes) == (1000, 30, 50)
@@ -72,8 +81,10 @@ def test_each_algorithm_gets_its_own_best_alpha0_and_the_domains_scale(tmp_path)
 
 def test_the_final_sweeps_the_studys_algorithms():
     conf = Path(torch_homing.conf.__file__).parent / "experiment"
-    params = [yaml.safe_load((conf / f"{name}.yaml").read_text())["hydra"]["sweeper"]["params"]
-              for name in ("param_study", "final")]  # fmt: skip
+    params = [
+        yaml.safe_load((conf / f"{name}.yaml").read_text())["hydra"]["sweeper"]["params"]
+        for name in ("param_study", "final")
+    ]
     assert params[0] == params[1]
 
 
@@ -114,9 +125,18 @@ def test_a_best_alpha0_at_the_grid_edge_is_a_warning(tmp_path, caplog):
 def test_a_sweep_with_a_missing_row_writes_nothing_and_exits_2(tmp_path):
     sweep = tmp_path / "sweep"
     best = study_csv(tmp_path / "best.csv")
-    run = subprocess.run([*CLI, "+study_algo=sarsa_lambda_0.9,td_conj_pr", "algo.trace=dutch",
-                          f"final.best={best}", f"hydra.sweep.dir={sweep}"],
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    run = subprocess.run(
+        [
+            *CLI,
+            "+study_algo=sarsa_lambda_0.9,td_conj_pr",
+            "algo.trace=dutch",
+            f"final.best={best}",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 2, run.stderr[-2000:]
     assert "no row for 'TD-conj pr [gradient]' with dutch traces" in run.stderr
     assert not sweep.exists()
@@ -125,10 +145,20 @@ def test_a_sweep_with_a_missing_row_writes_nothing_and_exits_2(tmp_path):
 def test_a_tiny_final_sweep_and_its_answer(tmp_path):
     sweep, out = tmp_path / "sweep", tmp_path / "report"
     best = study_csv(tmp_path / "best.csv")
-    subprocess.run([*CLI, "+study_algo=sarsa_lambda_0.5,td_conj_hs_paper",
-                    "algo.trace=accumulating", "runs=4", "episodes=4", f"final.best={best}",
-                    f"hydra.sweep.dir={sweep}"],
-                   check=True, capture_output=True, timeout=300)  # fmt: skip
+    subprocess.run(
+        [
+            *CLI,
+            "+study_algo=sarsa_lambda_0.5,td_conj_hs_paper",
+            "algo.trace=accumulating",
+            "runs=4",
+            "episodes=4",
+            f"final.best={best}",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
     assert jobs == ["sarsa_lambda_0.5_accumulating", "td_conj_hs_paper_accumulating"]
     for job, alpha0 in zip(jobs, (0.141, 0.2), strict=True):
@@ -145,9 +175,11 @@ def test_a_tiny_final_sweep_and_its_answer(tmp_path):
     assert "+experiment=final" in md and "commit:" in md
     with open(out / "final_answer.csv") as f:
         answer = list(csv.DictReader(f))
-    assert [r["comparison"] for r in answer] == ["best TD-conj vs best TD(λ)",
-                                                 "paper-faithful hs vs best TD(λ)",
-                                                 "hs vs its TD(0.5) control"]  # fmt: skip
+    assert [r["comparison"] for r in answer] == [
+        "best TD-conj vs best TD(λ)",
+        "paper-faithful hs vs best TD(λ)",
+        "hs vs its TD(0.5) control",
+    ]
     for r in answer:
         assert (r["a"], r["b"]) == ("TD-conj hs [paper]", "TD(0.5)")
         assert 0 <= float(r["welch_p"]) <= 1 and 0 <= float(r["mann_whitney_p"]) <= 1
@@ -165,13 +197,28 @@ def test_a_tiny_final_sweep_and_its_answer(tmp_path):
 def job(tmp_path: Path, name: str, algo: dict, steps: np.ndarray, edge: str = "") -> Job:
     """A finished MountainCar-like job: steps[r, e] of run r's episode e + 1."""
     runs, episodes = steps.shape
-    cfg = OmegaConf.create({
-        "runs": runs, "episodes": episodes, "seed": 1000, "env": {"homing": False},
-        "algo": {"bounds": "clip", "trace": "accumulating", "reading": "gradient", **algo},
-        "eval": {"success_steps": [175, 185], "theta": "per_run"}, "final": {"best": None},
-    })  # fmt: skip
-    rows = [{"run": r, "episode": e + 1, "steps": float(s), "return": -float(s),
-             "success": 1, "alpha0": 0.1} for (r, e), s in np.ndenumerate(steps)]  # fmt: skip
+    cfg = OmegaConf.create(
+        {
+            "runs": runs,
+            "episodes": episodes,
+            "seed": 1000,
+            "env": {"homing": False},
+            "algo": {"bounds": "clip", "trace": "accumulating", "reading": "gradient", **algo},
+            "eval": {"success_steps": [175, 185], "theta": "per_run"},
+            "final": {"best": None},
+        }
+    )
+    rows = [
+        {
+            "run": r,
+            "episode": e + 1,
+            "steps": float(s),
+            "return": -float(s),
+            "success": 1,
+            "alpha0": 0.1,
+        }
+        for (r, e), s in np.ndenumerate(steps)
+    ]
     path = tmp_path / name
     path.mkdir()
     if edge:
@@ -232,8 +279,10 @@ def test_the_reports_command_comes_from_each_jobs_own_overrides(tmp_path):
 
     def job(name, *own):
         (tmp_path / name / ".hydra").mkdir(parents=True)
-        OmegaConf.save(OmegaConf.create([*own, "+experiment=final", "env=mountaincar"]),
-                       tmp_path / name / ".hydra" / "overrides.yaml")  # fmt: skip
+        OmegaConf.save(
+            OmegaConf.create([*own, "+experiment=final", "env=mountaincar"]),
+            tmp_path / name / ".hydra" / "overrides.yaml",
+        )
         return Job(tmp_path / name, OmegaConf.create({}), [])
 
     algos, traces = ("td_conj_hs", "sarsa_lambda_0.9"), ("dutch", "accumulating")
@@ -335,8 +384,9 @@ def test_versus_tests_the_pairs_a_reader_names(tmp_path):
     ((_, a, b),) = asked(jobs, [("td09", "hs")])  # folder names still choose one each
     assert (a.label, b.label) == ("TD(0.9)", "TD-conj hs [gradient]")
     summary = final_report.summary_rows(jobs, 3, 0.95)
-    md = final_report.markdown(summary, final_report.answer(jobs, 3, 0.95), jobs, 3, 0.95,
-                               "final.png", asked=rows)  # fmt: skip
+    md = final_report.markdown(
+        summary, final_report.answer(jobs, 3, 0.95), jobs, 3, 0.95, "final.png", asked=rows
+    )
     assert "## Asked comparisons" in md and "| asked #1: **TD(0.9)** vs **TD(0.8)** |" in md
     assert "| A not finished | | | | | | not tested |" in md
 

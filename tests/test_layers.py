@@ -67,8 +67,11 @@ def modules(root: Path) -> dict[str, Path]:
 
 def layer(module: str) -> int:
     """The index in :data:`LAYERS` of the layer ``module`` belongs to."""
-    best = max((len(prefix), i) for i, (_, prefix) in enumerate(LAYERS)
-               if module == prefix or module.startswith(prefix + "."))  # fmt: skip
+    best = max(
+        (len(prefix), i)
+        for i, (_, prefix) in enumerate(LAYERS)
+        if module == prefix or module.startswith(prefix + ".")
+    )
     return best[1]
 
 
@@ -107,8 +110,9 @@ def imports_of(module: str, path: Path, root: Path, known: set[str]) -> list[Imp
                 if node.level:  # relative: from the package, up level - 1
                     up = package.split(".")[: len(package.split(".")) - node.level + 1]
                     base = ".".join([*up, *([base] if base else [])])
-                names = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base
-                         for a in node.names]  # fmt: skip
+                names = [
+                    f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names
+                ]
                 add(node, names, where)
             elif isinstance(node, ast.If) and _is_type_checking(node.test):
                 visit(node.body, "type_checking")
@@ -217,8 +221,12 @@ def test_the_checker_sees_this_tree():
     """Guards against a checker that passes because it reads nothing."""
     imports = every_import(ROOT)
     sources = {i.source for i in imports}
-    assert {"torch_homing.loss", "torch_homing.envs", "torch_homing.trainers.train",
-            "torch_homing.trainers.report.cli"} <= sources  # fmt: skip
+    assert {
+        "torch_homing.loss",
+        "torch_homing.envs",
+        "torch_homing.trainers.train",
+        "torch_homing.trainers.report.cli",
+    } <= sources
     where = {i.where for i in imports}
     assert where == {"module", "function", "type_checking"}
     assert any(i.target == "torch_homing.trainers.report.runs" for i in imports)
@@ -277,29 +285,44 @@ def test_a_planted_core_import_of_training_is_named(tmp_path):
 @pytest.mark.parametrize(
     ("file", "text", "named"),
     [
-        ("envs/world.py", "from torch_homing.trainers import train\n",
-         "envs/world.py:1 `from torch_homing.trainers import train`: worlds"),
-        ("trainers/train.py", "def f():\n    from torch_homing.trainers.report.cli import x\n",
-         "trainers/train.py:2 `from torch_homing.trainers.report.cli import x`, in a function: "
-         "training (torch_homing.trainers.train) imports reporting"),
-        ("torch_homing/conj.py", "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
-         "    from torch_homing.envs.world import W\n",
-         "torch_homing/conj.py:3 `from torch_homing.envs.world import W`, TYPE_CHECKING: core"),
-        ("torch_homing/conj.py", "from . import envs\n",
-         "torch_homing/conj.py:1 `from . import envs`: core (torch_homing.conj) imports worlds"),
+        (
+            "envs/world.py",
+            "from torch_homing.trainers import train\n",
+            "envs/world.py:1 `from torch_homing.trainers import train`: worlds",
+        ),
+        (
+            "trainers/train.py",
+            "def f():\n    from torch_homing.trainers.report.cli import x\n",
+            "trainers/train.py:2 `from torch_homing.trainers.report.cli import x`, in a function: "
+            "training (torch_homing.trainers.train) imports reporting",
+        ),
+        (
+            "torch_homing/conj.py",
+            "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+            "    from torch_homing.envs.world import W\n",
+            "torch_homing/conj.py:3 `from torch_homing.envs.world import W`, TYPE_CHECKING: core",
+        ),
+        (
+            "torch_homing/conj.py",
+            "from . import envs\n",
+            "torch_homing/conj.py:1 `from . import envs`: core (torch_homing.conj) imports worlds",
+        ),
     ],
-)  # fmt: skip
+)
 def test_a_planted_layer_violation_is_named(tmp_path, file, text, named):
     found = [p for p in problems(_tree(tmp_path, {file: text})) if not p.startswith("import cycle")]
     assert len(found) == 1 and found[0].startswith(named), found
 
 
 def test_a_cycle_hidden_in_a_function_is_named(tmp_path):
-    root = _tree(tmp_path, {
-        "trainers/final.py": "from torch_homing.trainers.launch import ExitCode\n",
-        "trainers/launch.py": "import os\n\n\ndef check():\n"
-                              "    from torch_homing.trainers import final\n",
-    })  # fmt: skip
+    root = _tree(
+        tmp_path,
+        {
+            "trainers/final.py": "from torch_homing.trainers.launch import ExitCode\n",
+            "trainers/launch.py": "import os\n\n\ndef check():\n"
+            "    from torch_homing.trainers import final\n",
+        },
+    )
     assert problems(root) == [
         "import cycle torch_homing.trainers.final → torch_homing.trainers.launch → "
         "torch_homing.trainers.final: trainers/final.py:1 `from torch_homing.trainers.launch "
@@ -309,14 +332,17 @@ def test_a_cycle_hidden_in_a_function_is_named(tmp_path):
 
 
 def test_a_three_module_cycle_is_named_and_type_checking_imports_close_none(tmp_path):
-    root = _tree(tmp_path, {
-        "trainers/homing.py": "from torch_homing.trainers import vector\n",
-        "trainers/vector.py": "from torch_homing.trainers import adapters\n",
-        "trainers/adapters.py": "from torch_homing.trainers.homing import HomingAdapter\n",
-        "trainers/metrics.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
-                               "    from torch_homing.trainers.state import S\n",
-        "trainers/state.py": "from torch_homing.trainers.metrics import M\n",
-    })  # fmt: skip
+    root = _tree(
+        tmp_path,
+        {
+            "trainers/homing.py": "from torch_homing.trainers import vector\n",
+            "trainers/vector.py": "from torch_homing.trainers import adapters\n",
+            "trainers/adapters.py": "from torch_homing.trainers.homing import HomingAdapter\n",
+            "trainers/metrics.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+            "    from torch_homing.trainers.state import S\n",
+            "trainers/state.py": "from torch_homing.trainers.metrics import M\n",
+        },
+    )
     (cycle,) = problems(root)
     assert cycle.startswith(
         "import cycle torch_homing.trainers.adapters → torch_homing.trainers.homing → "
@@ -345,12 +371,15 @@ WORK, ROOT_HOME = "/" + "work/exp4", "/" + "root/x"
 
 
 def test_machine_paths_and_large_files_are_named(tmp_path):
-    root = repo(tmp_path, {
-        "notes.md": f"ran in {WORK}/outputs and {ROOT_HOME}\nsee outputs/final and https://a.b/work/x\n".encode(),
-        "big.csv": b"0" * (check_tree.MAX_BYTES + 1),
-        "image.png": b"\x89PNG\0/work/inside/a/binary",
-        "slurm.sh": b"DIR=${SLURM_LOCAL_DIR:-${TMPDIR:-/tmp}/torch-homing-slurm}\n",
-    })  # fmt: skip
+    root = repo(
+        tmp_path,
+        {
+            "notes.md": f"ran in {WORK}/outputs and {ROOT_HOME}\nsee outputs/final and https://a.b/work/x\n".encode(),
+            "big.csv": b"0" * (check_tree.MAX_BYTES + 1),
+            "image.png": b"\x89PNG\0/work/inside/a/binary",
+            "slurm.sh": b"DIR=${SLURM_LOCAL_DIR:-${TMPDIR:-/tmp}/torch-homing-slurm}\n",
+        },
+    )
     found = check_tree.problems(root)
     assert f"notes.md:1: machine path '{WORK}'" in found
     assert f"notes.md:1: machine path '{ROOT_HOME}'" in found

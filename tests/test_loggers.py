@@ -20,9 +20,19 @@ register_configs()
 # MountainCar: fast, deterministic (greedy) and exactly resumable; the 30-step limit makes
 # every sample episode 30 points long, longer than the number of episodes (the old purge_step
 # cut sample curves at the resumed episode number)
-FAST = ["env=mountaincar", "algo=td_conj_hs", "runs=2", "episodes=4", "eval.episodes=2",
-        "progress=false", "checkpoint_every=1", "logger.plots=false", "vector=sync",
-        "env.kwargs.max_episode_steps=30", "logger.sample_episodes=[1,3]"]  # fmt: skip
+FAST = [
+    "env=mountaincar",
+    "algo=td_conj_hs",
+    "runs=2",
+    "episodes=4",
+    "eval.episodes=2",
+    "progress=false",
+    "checkpoint_every=1",
+    "logger.plots=false",
+    "vector=sync",
+    "env.kwargs.max_episode_steps=30",
+    "logger.sample_episodes=[1,3]",
+]
 
 
 def config(*overrides):
@@ -100,8 +110,9 @@ def test_wandb_offline_run(tmp_path, monkeypatch):
     assert list(run.glob("run-*.wandb"))
     assert list((run / "files" / "media" / "images" / "plots").glob("learning_curves_*.png"))
     # what went in (wandb ships no reader of its offline records): the live run's summary
-    logger = RunLogger(tmp_path / "unit", 1, "wandb", columns=PlainAdapter.episode_columns,
-                       offline=True)  # fmt: skip
+    logger = RunLogger(
+        tmp_path / "unit", 1, "wandb", columns=PlainAdapter.episode_columns, offline=True
+    )
     row = {"run": 0, "episode": 1, "return": -7.0, "steps": 7, "success": 1}
     logger.log_episode({**row, **{c: 0.0 for c in logger.columns if c not in row}})
     results = {"evaluation": {"train_start": {"mean_steps": 5.0}}, "steps_per_second": 9.0}

@@ -12,14 +12,20 @@ from torch_homing.loss import MissingKeyError
 
 def step(runs=2, n=5, action=None, next_action=None, drop=()):
     g = torch.Generator().manual_seed(0)
-    td = TensorDict({
-        "features": torch.rand(runs, n, generator=g),
-        "action": torch.tensor([0, 2][:runs]) if action is None else action,
-        "next": {"features": torch.rand(runs, n, generator=g),
-                 "action": torch.tensor([1, 1][:runs]) if next_action is None else next_action,
-                 "reward": -torch.ones(runs, 1), "done": torch.zeros(runs, 1, dtype=torch.bool),
-                 "terminated": torch.zeros(runs, 1, dtype=torch.bool)},
-    }, batch_size=[runs])  # fmt: skip
+    td = TensorDict(
+        {
+            "features": torch.rand(runs, n, generator=g),
+            "action": torch.tensor([0, 2][:runs]) if action is None else action,
+            "next": {
+                "features": torch.rand(runs, n, generator=g),
+                "action": torch.tensor([1, 1][:runs]) if next_action is None else next_action,
+                "reward": -torch.ones(runs, 1),
+                "done": torch.zeros(runs, 1, dtype=torch.bool),
+                "terminated": torch.zeros(runs, 1, dtype=torch.bool),
+            },
+        },
+        batch_size=[runs],
+    )
     for key in drop:
         del td[key]
     return td
@@ -36,10 +42,14 @@ def learn(td, runs=2, steps=3, **kw):
 
 def test_an_unbatched_step_is_one_run():
     batched = step(runs=1)
-    unbatched = TensorDict({
-        "features": batched["features"][0], "action": batched["action"][0],
-        "next": {k: v[0] for k, v in batched["next"].items()},
-    }, batch_size=[])  # fmt: skip
+    unbatched = TensorDict(
+        {
+            "features": batched["features"][0],
+            "action": batched["action"][0],
+            "next": {k: v[0] for k, v in batched["next"].items()},
+        },
+        batch_size=[],
+    )
     assert unbatched["features"].shape == (5,) and unbatched["action"].shape == ()
     _, _, a = learn(batched, runs=1)
     _, _, b = learn(unbatched, runs=1)
@@ -53,8 +63,10 @@ def test_an_unbatched_step_is_one_run():
 
 
 def test_one_hot_actions_are_read_by_their_argmax():
-    onehot = step(action=torch.tensor([[1, 0, 0], [0, 0, 1]], dtype=torch.bool),
-                  next_action=torch.tensor([[0, 1, 0], [0, 1, 0]]))  # fmt: skip
+    onehot = step(
+        action=torch.tensor([[1, 0, 0], [0, 0, 1]], dtype=torch.bool),
+        next_action=torch.tensor([[0, 1, 0], [0, 1, 0]]),
+    )
     _, la, a = learn(step())
     _, lb, b = learn(onehot)
     for x, y in zip(a, b, strict=True):
@@ -62,24 +74,30 @@ def test_one_hot_actions_are_read_by_their_argmax():
     assert torch.equal(la.trace, lb.trace)
 
 
-@pytest.mark.parametrize("action", [
-    torch.tensor([[1, 1, 0], [0, 0, 1]]),  # two actions at once
-    torch.tensor([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]),  # probabilities, not one-hot
-    torch.tensor([[0, 1], [1, 0]]),  # two columns for three actions
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "action",
+    [
+        torch.tensor([[1, 1, 0], [0, 0, 1]]),  # two actions at once
+        torch.tensor([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]),  # probabilities, not one-hot
+        torch.tensor([[0, 1], [1, 0]]),  # two columns for three actions
+    ],
+)
 def test_other_action_shapes_name_the_fix(action):
     with pytest.raises(ValueError, match="categorical_action_encoding=True"):
         learn(step(action=action), steps=1)
 
 
-@pytest.mark.parametrize("drop, key, fix", [
-    ("features", "'features'", "set_keys(features="),
-    ("action", "'action'", "set_keys(action="),
-    (("next", "reward"), "('next', 'reward')", "set_keys(reward="),
-    (("next", "done"), "('next', 'done')", "set_keys(done="),
-    (("next", "terminated"), "('next', 'terminated')", "set_keys(terminated="),
-    (("next", "features"), "('next', 'features')", "set_keys(features="),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "drop, key, fix",
+    [
+        ("features", "'features'", "set_keys(features="),
+        ("action", "'action'", "set_keys(action="),
+        (("next", "reward"), "('next', 'reward')", "set_keys(reward="),
+        (("next", "done"), "('next', 'done')", "set_keys(done="),
+        (("next", "terminated"), "('next', 'terminated')", "set_keys(terminated="),
+        (("next", "features"), "('next', 'features')", "set_keys(features="),
+    ],
+)
 def test_a_missing_key_names_the_key_and_the_set_keys_call(drop, key, fix):
     with pytest.raises(MissingKeyError) as info:
         learn(step(drop=[drop]), steps=1)

@@ -31,17 +31,34 @@ from torch_homing.trainers.train import train
 register_configs()
 
 # test_train's tiny world (32x24 camera, 2 runs), with shorter episodes and a CSV-only logger
-TINY = [*TRAIN_TINY, "env.kwargs.max_episode_steps=25", "episodes=4", "eval.episodes=2",
-        "checkpoint_every=0", "logger=csv", "logger.plots=false"]  # fmt: skip
+TINY = [
+    *TRAIN_TINY,
+    "env.kwargs.max_episode_steps=25",
+    "episodes=4",
+    "eval.episodes=2",
+    "checkpoint_every=0",
+    "logger=csv",
+    "logger.plots=false",
+]
 JOBS = ["sarsa_lambda_0.9_seed0", "td_conj_hs_seed0"]
-FIGURES = ["fig5_learning", "fig6_internals", "fig7_trajectories", "fig7_timing", "fig8_returns",
-           "fig9_measures"]  # fmt: skip
+FIGURES = [
+    "fig5_learning",
+    "fig6_internals",
+    "fig7_trajectories",
+    "fig7_timing",
+    "fig8_returns",
+    "fig9_measures",
+]
 PAPER_ALGOS = {
-    "sarsa_lambda_0": ("fixed", 0.0), "sarsa_lambda_0.4": ("fixed", 0.4),
-    "sarsa_lambda_0.8": ("fixed", 0.8), "sarsa_lambda_0.9": ("fixed", 0.9),
-    "sarsa_lambda_0.95": ("fixed", 0.95), "td_conj_hs": ("hs", 0.0), "td_conj_fr": ("fr", 0.0),
+    "sarsa_lambda_0": ("fixed", 0.0),
+    "sarsa_lambda_0.4": ("fixed", 0.4),
+    "sarsa_lambda_0.8": ("fixed", 0.8),
+    "sarsa_lambda_0.9": ("fixed", 0.9),
+    "sarsa_lambda_0.95": ("fixed", 0.95),
+    "td_conj_hs": ("hs", 0.0),
+    "td_conj_fr": ("fr", 0.0),
     "td_conj_pr": ("pr", 0.0),
-}  # fmt: skip
+}
 
 
 def compose_cfg(*overrides, hydra: bool = True):
@@ -52,9 +69,17 @@ def compose_cfg(*overrides, hydra: bool = True):
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("paper_sweep")
-    args = [sys.executable, "-m", "torch_homing.trainers.train", "-m", "+experiment=paper",
-            "hydra/launcher=submitit_local", "+paper_algo=sarsa_lambda_0.9,td_conj_hs", *TINY,
-            f"hydra.sweep.dir={out}"]  # fmt: skip
+    args = [
+        sys.executable,
+        "-m",
+        "torch_homing.trainers.train",
+        "-m",
+        "+experiment=paper",
+        "hydra/launcher=submitit_local",
+        "+paper_algo=sarsa_lambda_0.9,td_conj_hs",
+        *TINY,
+        f"hydra.sweep.dir={out}",
+    ]
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
@@ -107,10 +132,14 @@ def test_submitit_launcher_ran_both_jobs_and_collected_their_results(sweep):
 def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
     out = tmp_path / "report"
     script = Path(sys.executable).parent / "homing-report"
-    cmd = [str(script)] if script.exists() else [sys.executable, "-m",
-                                                  "torch_homing.trainers.report.cli"]  # fmt: skip
-    proc = subprocess.run([*cmd, str(sweep), "--out", str(out)], capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+    cmd = (
+        [str(script)]
+        if script.exists()
+        else [sys.executable, "-m", "torch_homing.trainers.report.cli"]
+    )
+    proc = subprocess.run(
+        [*cmd, str(sweep), "--out", str(out)], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     for name in FIGURES:
         assert (out / f"{name}.png").stat().st_size > 10_000, name
@@ -241,9 +270,17 @@ def test_success_share_intervals_stay_inside_zero_one_with_per_run_theta(sweep, 
     OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
     rows = ["start,env,steps,return,success"] + [
         f"train_start,{env},{steps},-1,{int(steps < 100)}"
-        for env, steps in ((0, 50), (0, 300), (1, 300), (1, 300), (2, 300), (2, 300),
-                           (3, 300), (3, 300))
-    ]  # fmt: skip
+        for env, steps in (
+            (0, 50),
+            (0, 300),
+            (1, 300),
+            (1, 300),
+            (2, 300),
+            (2, 300),
+            (3, 300),
+            (3, 300),
+        )
+    ]
     (folder / "eval_episodes.csv").write_text("\n".join(rows) + "\n")
     (run,) = load_runs([folder])
     share = next(m for m in MEASURES if m.key == "eval_success_0")
@@ -269,15 +306,19 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
 
     best = tmp_path / "study_best.csv"
     alpha0 = {p: float(load_runs([sweep / p])[0].cfg.alpha0) for p in JOBS}
-    best.write_text("algorithm,trace,best_alpha0,edge\n"
-                    f"TD(0.9),dutch,{alpha0[JOBS[0]]},\nTD(0.9),accumulating,{alpha0[JOBS[0]]},\n"
-                    f"TD(0.9),replacing,{alpha0[JOBS[0]]},\n"
-                    f"TD-conj hs [gradient],accumulating,{alpha0[JOBS[1]]},\n")  # fmt: skip
+    best.write_text(
+        "algorithm,trace,best_alpha0,edge\n"
+        f"TD(0.9),dutch,{alpha0[JOBS[0]]},\nTD(0.9),accumulating,{alpha0[JOBS[0]]},\n"
+        f"TD(0.9),replacing,{alpha0[JOBS[0]]},\n"
+        f"TD-conj hs [gradient],accumulating,{alpha0[JOBS[1]]},\n"
+    )
     final_dir = tmp_path / "final"
-    jobs = [as_final_job(sweep / JOBS[0], final_dir / "td09_dutch", best, "dutch"),
-            as_final_job(sweep / JOBS[0], final_dir / "td09_acc", best, "accumulating"),
-            as_final_job(sweep / JOBS[0], final_dir / "td09_repl", best, "replacing"),
-            as_final_job(sweep / JOBS[1], final_dir / "hs", best, "accumulating")]  # fmt: skip
+    jobs = [
+        as_final_job(sweep / JOBS[0], final_dir / "td09_dutch", best, "dutch"),
+        as_final_job(sweep / JOBS[0], final_dir / "td09_acc", best, "accumulating"),
+        as_final_job(sweep / JOBS[0], final_dir / "td09_repl", best, "replacing"),
+        as_final_job(sweep / JOBS[1], final_dir / "hs", best, "accumulating"),
+    ]
     out = tmp_path / "report"
     assert main([*map(str, jobs), "--out", str(out), "--versus", "TD(0.9) [dutch]", "hs"]) == 0
     md = (out / "final.md").read_text()

@@ -223,11 +223,15 @@ def test_the_study_figure_names_every_algorithm_of_every_trace_kind():
 
     points = [
         StudyPoint(algorithm, trace, alpha0, measure, stats.mean_ci([v, v + 10.0]), 0, 2)
-        for algorithm, trace in [("TD(0.9)", "dutch"), ("TD-conj hs [gradient]", "dutch"),
-                                 ("TD(0.5)", "accumulating"), ("TD(0.9)", "accumulating")]
+        for algorithm, trace in [
+            ("TD(0.9)", "dutch"),
+            ("TD-conj hs [gradient]", "dutch"),
+            ("TD(0.5)", "accumulating"),
+            ("TD(0.9)", "accumulating"),
+        ]
         for alpha0, v in [(0.005, 700.0), (0.01, 600.0)]
         for measure in ("return", "steps", "success")
-    ]  # fmt: skip
+    ]
     fig = draw(points, "150", 0.95)
     (legend,) = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
     assert [t.get_text() for t in legend.get_texts()] == [
@@ -263,9 +267,11 @@ def test_a_study_resumes_exactly_with_its_diverged_runs(tmp_path):
 @pytest.mark.parametrize(("tuning", "alpha0"), [("paper", 2e-6), ("calibrated", 0.01)])
 def test_the_homing_world_gets_the_reduced_study_around_its_tunings_alpha(tuning, alpha0):
     cfg = compose_config(
-        "+experiment=param_study", "env=khepera_homing", f"tuning={tuning}",
+        "+experiment=param_study",
+        "env=khepera_homing",
+        f"tuning={tuning}",
         "+study_algo=td_conj_hs_paper",
-    )  # fmt: skip
+    )
     assert (cfg.runs, cfg.episodes, cfg.env.kwargs.max_episode_steps) == (20, 30, 500)
     assert list(cfg.study.alphas) == pytest.approx([alpha0 * f for f in (0.25, 0.5, 1, 2, 4)])
     assert (cfg.algo.reading, cfg.eval.episodes) == ("paper", 0)
@@ -275,9 +281,14 @@ def test_a_tiny_homing_study_trains(tmp_path):
     from tests.test_train import TINY
 
     cfg = compose_config(
-        "+experiment=param_study", "env=khepera_homing", *TINY, "study.alphas=[1e-4,1e-3]",
-        "study.seeds_per_alpha=1", "episodes=2", "env.kwargs.max_episode_steps=20",
-    )  # fmt: skip
+        "+experiment=param_study",
+        "env=khepera_homing",
+        *TINY,
+        "study.alphas=[1e-4,1e-3]",
+        "study.seeds_per_alpha=1",
+        "episodes=2",
+        "env.kwargs.max_episode_steps=20",
+    )
     assert train(cfg, tmp_path)["status"] == "finished"
     assert sorted({(int(r["run"]), float(r["alpha0"])) for r in rows(tmp_path)}) == [
         (0, 1e-4),
@@ -286,13 +297,25 @@ def test_a_tiny_homing_study_trains(tmp_path):
 
 
 DIVERGING = {  # (overrides, runs): studies in which some α diverge, over the update paths
-    "dense, TD(0.9), accumulating": (["algo=sarsa_lambda", "algo.lam=0.9",
-                                      "study.alphas=[0.07,0.1,0.14,0.2]", "episodes=8"], 8),
-    "binary inputs, hs, dutch": (["env=acrobot", "+study_algo=td_conj_hs", "algo.trace=dutch",
-                                  "study.alphas=[0.05,1.0,4.0]", "episodes=3"], 6),
-    "binary inputs, hs [paper], θ(a_t) only": (["env=acrobot", "+study_algo=td_conj_hs_paper",
-                                                "study.alphas=[0.05,4.0]", "episodes=3"], 4),
-}  # fmt: skip
+    "dense, TD(0.9), accumulating": (
+        ["algo=sarsa_lambda", "algo.lam=0.9", "study.alphas=[0.07,0.1,0.14,0.2]", "episodes=8"],
+        8,
+    ),
+    "binary inputs, hs, dutch": (
+        [
+            "env=acrobot",
+            "+study_algo=td_conj_hs",
+            "algo.trace=dutch",
+            "study.alphas=[0.05,1.0,4.0]",
+            "episodes=3",
+        ],
+        6,
+    ),
+    "binary inputs, hs [paper], θ(a_t) only": (
+        ["env=acrobot", "+study_algo=td_conj_hs_paper", "study.alphas=[0.05,4.0]", "episodes=3"],
+        4,
+    ),
+}
 
 
 def test_theta_extent_is_max_abs_theta_per_run():
@@ -310,8 +333,13 @@ def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(
     from torch_homing.trainers import train as train_module
 
     overrides, runs = DIVERGING[case]
-    over = [*overrides, f"runs={runs}", "study.seeds_per_alpha=2",
-            "env.kwargs.max_episode_steps=300", "checkpoint_every=1"]  # fmt: skip
+    over = [
+        *overrides,
+        f"runs={runs}",
+        "study.seeds_per_alpha=2",
+        "env.kwargs.max_episode_steps=300",
+        "checkpoint_every=1",
+    ]
     reads = []
     extent = study.theta_extent
     monkeypatch.setattr(study, "theta_extent", lambda w: reads.append(1) or extent(w))
@@ -343,10 +371,13 @@ def test_the_study_report_orders_td_lambda_by_lambda(tmp_path):
         job = tmp_path / "sweep" / f"sarsa_lambda_{lam}_dutch"
         (job / ".hydra").mkdir(parents=True)
         cfg = {
-            "runs": 2, "episodes": 1, "seed": 0, "eval": {"episodes": 0},
+            "runs": 2,
+            "episodes": 1,
+            "seed": 0,
+            "eval": {"episodes": 0},
             "algo": {"name": "sarsa_lambda", "form": "fixed", "lam": lam, "trace": "dutch"},
             "study": {"alphas": [0.1, 0.2], "seeds_per_alpha": 1},
-        }  # fmt: skip
+        }
         OmegaConf.save(OmegaConf.create(cfg), job / ".hydra" / "config.yaml")
         with open(job / "episodes.csv", "w", newline="") as f:
             w = csv.writer(f)

@@ -17,11 +17,23 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-HOMING = ["tuning=paper", "env.kwargs.camera_width=32", "env.kwargs.camera_height=24",
-          "env.kwargs.max_episode_steps=50"]  # fmt: skip
+HOMING = [
+    "tuning=paper",
+    "env.kwargs.camera_width=32",
+    "env.kwargs.camera_height=24",
+    "env.kwargs.max_episode_steps=50",
+]
 # CartPole's episodes end at different steps in each run, so runs finish at different times
-CARTPOLE = ["env=cartpole", "runs=3", "episodes=4", "eval.episodes=5", "progress=false",
-            "checkpoint_every=0", "logger=csv", "logger.plots=false"]  # fmt: skip
+CARTPOLE = [
+    "env=cartpole",
+    "runs=3",
+    "episodes=4",
+    "eval.episodes=5",
+    "progress=false",
+    "checkpoint_every=0",
+    "logger=csv",
+    "logger.plots=false",
+]
 
 
 def config(*overrides):

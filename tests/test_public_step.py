@@ -22,15 +22,16 @@ N, ACTIONS, ALPHA = 6, 3, 0.3
 def make(form: str, trace: str, reading: str = "gradient", bias: bool = False):
     q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
     lam = 0.7 if form == "fixed" else 0.0
-    loss = TDConjLoss(q, form=form, lam=lam, gamma=0.9, trace=trace, alpha=ALPHA,
-                      reading=reading)  # fmt: skip
+    loss = TDConjLoss(q, form=form, lam=lam, gamma=0.9, trace=trace, alpha=ALPHA, reading=reading)
     return q, loss
 
 
 # every form and trace kind (the kernel's own cases are tests/test_fast_path.py's), and the
 # paper reading with a bias
-CASES = [*((f, t, "gradient", False) for f, t in itertools.product(LAMBDA_FORMS, TRACE_KINDS)),
-         *(("hs", t, "paper", True) for t in TRACE_KINDS)]  # fmt: skip
+CASES = [
+    *((f, t, "gradient", False) for f, t in itertools.product(LAMBDA_FORMS, TRACE_KINDS)),
+    *(("hs", t, "paper", True) for t in TRACE_KINDS),
+]
 
 
 @pytest.mark.parametrize("form,trace,reading,bias", CASES)
@@ -80,8 +81,9 @@ def test_step_moves_by_alpha_times_step_weight():
     loss = TDConjLoss(q, form="hs", alpha=ALPHA)
     feats, action, reward, term, done, next_feats, next_action, _ = next(episode_stream(1))
     weight = torch.tensor([0.0, 1.0, 2.0], dtype=torch.float64)
-    out = loss.step(transition_td(feats, action, reward, term, done, next_feats, next_action,
-                                  weight))  # fmt: skip
+    out = loss.step(
+        transition_td(feats, action, reward, term, done, next_feats, next_action, weight)
+    )
     moved = q.theta[torch.arange(RUNS), action]  # e = φ in row a on a first step
     want = ALPHA * (weight * out["td_error"]).unsqueeze(-1) * feats
     torch.testing.assert_close(moved, want)
@@ -126,12 +128,15 @@ def test_a_conj_form_reports_zero_at_an_episodes_first_step():
         assert (out["lambda"][first] == 0).all()
 
 
-@pytest.mark.parametrize("optimizer,ok", [
-    (lambda p: torch.optim.SGD(p, lr=ALPHA), True),
-    (lambda p: torch.optim.SGD(p, lr=ALPHA, momentum=0.9), True),  # a first step is lr·grad
-    (lambda p: torch.optim.SGD(p, lr=2 * ALPHA), False),
-    (lambda p: torch.optim.Adam(p, lr=ALPHA), False),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "optimizer,ok",
+    [
+        (lambda p: torch.optim.SGD(p, lr=ALPHA), True),
+        (lambda p: torch.optim.SGD(p, lr=ALPHA, momentum=0.9), True),  # a first step is lr·grad
+        (lambda p: torch.optim.SGD(p, lr=2 * ALPHA), False),
+        (lambda p: torch.optim.Adam(p, lr=ALPHA), False),
+    ],
+)
 def test_a_dutch_trace_under_an_optimizer_whose_step_is_not_alpha_is_refused(optimizer, ok):
     """The dutch trace assumes θ moves by α × the step: an optimizer that moves it otherwise
     is caught at the next call (once), with the fix in the message."""

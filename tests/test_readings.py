@@ -169,8 +169,9 @@ def test_per_run_evaluation_plays_each_runs_own_theta(tmp_path):
     from tests.test_train import config
     from torch_homing.trainers.train import train
 
-    results = train(config("eval.theta=per_run", "eval.random_starts=false",
-                           "eval.kidnap_step=null"), tmp_path)  # fmt: skip
+    results = train(
+        config("eval.theta=per_run", "eval.random_starts=false", "eval.kidnap_step=null"), tmp_path
+    )
     assert set(results["evaluation"]) == {"train_start"}
     assert results["evaluation"]["train_start"]["episodes"] == 4
     with open(tmp_path / "eval_episodes.csv") as f:
@@ -184,8 +185,11 @@ def test_best_run_is_the_one_that_homed_most_in_its_last_episodes():
     from torch_homing.trainers.evaluate import best_run
 
     def rows(*runs):  # runs[r] = that run's (steps, success) per episode
-        return [{"run": r, "episode": e + 1, "steps": s, "success": ok}
-                for r, eps in enumerate(runs) for e, (s, ok) in enumerate(eps)]  # fmt: skip
+        return [
+            {"run": r, "episode": e + 1, "steps": s, "success": ok}
+            for r, eps in enumerate(runs)
+            for e, (s, ok) in enumerate(eps)
+        ]
 
     early_then_lost = [(200, 1), (200, 1), (1000, 0), (1000, 0)]
     late = [(1000, 0), (1000, 0), (400, 1), (300, 1)]
@@ -223,8 +227,15 @@ def test_best_evaluation_plays_the_chosen_runs_theta(tmp_path):
     from torch_homing.trainers.evaluate import best_run
     from torch_homing.trainers.train import train
 
-    results = train(config("eval.theta=best", "eval.best_window=2", "eval.random_starts=false",
-                           "eval.kidnap_step=null"), tmp_path)  # fmt: skip
+    results = train(
+        config(
+            "eval.theta=best",
+            "eval.best_window=2",
+            "eval.random_starts=false",
+            "eval.kidnap_step=null",
+        ),
+        tmp_path,
+    )
     ev = results["evaluation"]["train_start"]
     assert ev["episodes"] == 4
     import csv
@@ -263,9 +274,12 @@ def test_each_env_can_be_given_its_own_feature_state(mode):
     from torch_homing.trainers import adapters, vector
 
     env_cfg = OmegaConf.create(
-        {"id": "torch_homing/KheperaHoming-v0", "features_key": "features",
-         "kwargs": {"camera_width": 32, "camera_height": 24, "sigma2_freeze_after": 0}}
-    )  # fmt: skip
+        {
+            "id": "torch_homing/KheperaHoming-v0",
+            "features_key": "features",
+            "kwargs": {"camera_width": 32, "camera_height": 24, "sigma2_freeze_after": 0},
+        }
+    )
     envs = vector.make(env_cfg, 2, mode, 2)
     try:
         states = [dict(s) for s in envs.call("feature_state")]
@@ -313,21 +327,29 @@ def hand_sarsa_conj_hs(reading, w, phis, actions, rewards, alpha, gamma):
             diff = [delta * x - delta_prev * y for x, y in zip(g, gp, strict=True)]
             lam_raw = _dot(diff, g) / (gamma * _dot(diff, e))
             lam = min(max(lam_raw, 0.0), 1.0)
-        trace = [[gamma * lam * trace[b][i] + grad[b][i] for i in range(n)]
-                 for b in range(n_actions)]  # fmt: skip
+        trace = [
+            [gamma * lam * trace[b][i] + grad[b][i] for i in range(n)] for b in range(n_actions)
+        ]
         rows = [a] if reading == "paper" else range(n_actions)
         for b in rows:
             w[b] = [w[b][i] + alpha * delta * trace[b][i] for i in range(n)]
-        out.append({"delta": delta, "lambda_raw": lam_raw, "lambda": lam,
-                    "weight": [row[:] for row in w]})  # fmt: skip
+        out.append(
+            {"delta": delta, "lambda_raw": lam_raw, "lambda": lam, "weight": [row[:] for row in w]}
+        )
         grad_prev, delta_prev = grad, delta
     return out
 
 
 # a_t: 0, 0 (repeat), 2 (switch), 1, 1; features and rewards chosen so that both readings clip
 # some λ and keep others inside [0, 1]
-PHIS = [[0.9, 0.2, 0.4], [0.7, 0.5, 0.1], [0.3, 0.8, 0.6], [0.6, 0.1, 0.9], [0.2, 0.7, 0.5],
-        [0.8, 0.4, 0.3]]  # fmt: skip
+PHIS = [
+    [0.9, 0.2, 0.4],
+    [0.7, 0.5, 0.1],
+    [0.3, 0.8, 0.6],
+    [0.6, 0.1, 0.9],
+    [0.2, 0.7, 0.5],
+    [0.8, 0.4, 0.3],
+]
 ACTIONS = [0, 0, 2, 1, 1, 0]
 REWARDS = [-1.0, -1.0, -0.5, -1.0, 0.3]
 W0 = [[0.3, -0.2, 0.1], [-0.4, 0.5, 0.2], [0.1, 0.0, -0.3]]
@@ -365,17 +387,24 @@ def test_a_reading_equals_its_steps_made_by_hand(reading):
 def test_the_readings_differ_and_gradient_is_the_default():
     """``reading="gradient"`` is the library's old default step, bit for bit; ``paper`` is not."""
     runs = {}
-    for name, kw in (("default", {}), ("gradient", {"reading": "gradient"}),
-                     ("parts", {"lambda_from": "gradient", "update_rows": "all"}),
-                     ("paper", {"reading": "paper"})):  # fmt: skip
+    for name, kw in (
+        ("default", {}),
+        ("gradient", {"reading": "gradient"}),
+        ("parts", {"lambda_from": "gradient", "update_rows": "all"}),
+        ("paper", {"reading": "paper"}),
+    ):
         q = LinearQNetwork(3, 3, 1, dtype=torch.float64)
         with torch.no_grad():
             q.weight.copy_(torch.tensor([W0], dtype=torch.float64))
         loss = TDConjLoss(q, form="hs", gamma=0.9, **kw)
         phis = torch.tensor(PHIS, dtype=torch.float64).unsqueeze(1)
         for t in range(len(REWARDS)):
-            update(loss, q, step_td(phis[t], [ACTIONS[t]], phis[t + 1], [ACTIONS[t + 1]],
-                                    REWARDS[t]), alpha=0.3)  # fmt: skip
+            update(
+                loss,
+                q,
+                step_td(phis[t], [ACTIONS[t]], phis[t + 1], [ACTIONS[t + 1]], REWARDS[t]),
+                alpha=0.3,
+            )
         runs[name] = q.weight.detach().clone()
     assert torch.equal(runs["default"], runs["gradient"])
     assert torch.equal(runs["default"], runs["parts"])

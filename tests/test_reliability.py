@@ -43,8 +43,11 @@ MC = [*TRAIN_MC, "eval.episodes=2", "logger=csv"]
 
 def digests(folder: Path) -> dict[str, str]:
     """Every file under ``folder`` by its SHA-256: equal before and after means byte-identical."""
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}  # fmt: skip
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def run_cli(*args: str, cwd: Path | None = None, prelude: str = "") -> tuple[int, str]:
@@ -53,8 +56,14 @@ def run_cli(*args: str, cwd: Path | None = None, prelude: str = "") -> tuple[int
     then the trainer's ``main`` as the command line calls it."""
     code = f"import sys\n{prelude}\nfrom torch_homing.trainers.train import main\nmain()"
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                          timeout=300, cwd=cwd, env=env)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+        env=env,
+    )
     return proc.returncode, proc.stdout + proc.stderr
 
 
@@ -105,8 +114,9 @@ def test_a_resume_auto_sweep_is_refused_while_one_of_its_jobs_runs(tmp_path):
     sweep = tmp_path / "sweep"
     job = sweep / f"0_{compose_config(*MC).algo.name}_seed0"  # hydra.sweep.subdir's name
     with RunLock(job):
-        code, out = run_cli("-m", *MC, "episodes=1", "seed=0,1", "resume=auto",
-                       f"hydra.sweep.dir={sweep}")  # fmt: skip
+        code, out = run_cli(
+            "-m", *MC, "episodes=1", "seed=0,1", "resume=auto", f"hydra.sweep.dir={sweep}"
+        )
     assert code == ExitCode.BAD_INPUT, out
     assert "1 of 2 jobs of this sweep would be refused" in out
     assert "job 0 (" in out and f"in use by pid {os.getpid()}" in out
@@ -121,8 +131,10 @@ def _record_span(path: Path, name_part: str) -> tuple[int, int, str]:
     with zipfile.ZipFile(path) as z:
         info = max((i for i in z.infolist() if name_part in i.filename), key=lambda i: i.file_size)
     raw = path.read_bytes()
-    name_len, extra_len = (int.from_bytes(raw[info.header_offset + k : info.header_offset + k + 2],
-                                          "little") for k in (26, 28))  # fmt: skip
+    name_len, extra_len = (
+        int.from_bytes(raw[info.header_offset + k : info.header_offset + k + 2], "little")
+        for k in (26, 28)
+    )
     start = info.header_offset + 30 + name_len + extra_len
     return start, info.file_size, info.filename
 
@@ -201,9 +213,11 @@ SIGNAL_AT = {  # where the signal comes: a function patched to send it first
 @pytest.mark.parametrize("where", list(SIGNAL_AT))
 def test_a_signal_after_the_training_loop_exits_3_and_the_run_resumes(run, where):
     module, name, sig = SIGNAL_AT[where]
-    prelude = (f"import os, signal, {module} as m\nreal = m.{name}\n"
-               f"def hit(*a, **k):\n    os.kill(os.getpid(), signal.{sig})\n"
-               f"    return real(*a, **k)\nm.{name} = hit")  # fmt: skip
+    prelude = (
+        f"import os, signal, {module} as m\nreal = m.{name}\n"
+        f"def hit(*a, **k):\n    os.kill(os.getpid(), signal.{sig})\n"
+        f"    return real(*a, **k)\nm.{name} = hit"
+    )
     code, out = run_cli(*MC, "eval.episodes=2", f"resume={run}", prelude=prelude)
     assert code == ExitCode.INTERRUPTED, out
     assert f"stopped by {sig} after the training loop" in out
@@ -214,12 +228,14 @@ def test_a_signal_after_the_training_loop_exits_3_and_the_run_resumes(run, where
 
 
 def test_a_second_signal_while_stopping_is_reported_and_the_stop_completes(run):
-    prelude = ("import os, signal\nfrom torch_homing.trainers import train as t, state\n"
-               "step = t.Loop.checkpoint_or_stop\n"
-               "def first(self):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return step(self)\n"
-               "t.Loop.checkpoint_or_stop = first\nsave = state.TrainState.save\n"
-               "def second(self, path):\n    os.kill(os.getpid(), signal.SIGINT)\n"
-               "    return save(self, path)\nstate.TrainState.save = second")  # fmt: skip
+    prelude = (
+        "import os, signal\nfrom torch_homing.trainers import train as t, state\n"
+        "step = t.Loop.checkpoint_or_stop\n"
+        "def first(self):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return step(self)\n"
+        "t.Loop.checkpoint_or_stop = first\nsave = state.TrainState.save\n"
+        "def second(self, path):\n    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return save(self, path)\nstate.TrainState.save = second"
+    )
     code, out = run_cli(*MC, f"resume={run}", prelude=prelude)
     assert code == ExitCode.INTERRUPTED, out
     assert "SIGINT: already stopping after SIGTERM" in out
@@ -231,9 +247,14 @@ def test_a_second_signal_while_stopping_is_reported_and_the_stop_completes(run):
 
 # -- 5. I/O errors: their own code, the path and the cause named ------------------------------
 
-ENOSPC = "\n".join(["import errno, os", "def full(fd):",
-                    "    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))",
-                    "os.fsync = full"])  # fmt: skip
+ENOSPC = "\n".join(
+    [
+        "import errno, os",
+        "def full(fd):",
+        "    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))",
+        "os.fsync = full",
+    ]
+)
 
 
 def test_a_full_disk_exits_5_naming_the_file_and_keeps_the_checkpoint(run):
@@ -263,11 +284,12 @@ class _ReadOnly:
 
 @pytest.mark.parametrize(
     ("fault", "cause"),
-    [(("access", lambda *a, **k: False), "permission denied (EACCES"),  # (root passes chmod)
-     (("statvfs", lambda path: _ReadOnly()), "the file system is read-only (EROFS")],
-)  # fmt: skip
-def test_a_read_only_folder_is_refused_before_anything_is_made(tmp_path, monkeypatch, fault,
-                                                               cause):  # fmt: skip
+    [
+        (("access", lambda *a, **k: False), "permission denied (EACCES"),  # (root passes chmod)
+        (("statvfs", lambda path: _ReadOnly()), "the file system is read-only (EROFS"),
+    ],
+)
+def test_a_read_only_folder_is_refused_before_anything_is_made(tmp_path, monkeypatch, fault, cause):
     monkeypatch.setattr(os, *fault)
     with pytest.raises(RunIOError, match=re.escape(f"cannot write {tmp_path}: {cause}")):
         check_before_run(compose_config(*MC), tmp_path / "run")
@@ -275,8 +297,11 @@ def test_a_read_only_folder_is_refused_before_anything_is_made(tmp_path, monkeyp
 
 
 def test_stale_temp_files_are_removed_when_the_next_writer_starts(run):
-    stale = [run / ".checkpoint.pt.x1y2.tmp", run / ".results.json.a.tmp",
-             run / "samples" / ".run0_episode1.csv.b.tmp"]  # fmt: skip
+    stale = [
+        run / ".checkpoint.pt.x1y2.tmp",
+        run / ".results.json.a.tmp",
+        run / "samples" / ".run0_episode1.csv.b.tmp",
+    ]
     for path in stale:
         path.write_bytes(b"half a file")
     assert train(compose_config(*MC, f"resume={run}"), run)["status"] == "finished"
@@ -336,10 +361,19 @@ def test_non_finite_features_are_named_by_the_loss():
     loss = TDConjLoss(q)
     features = torch.ones(2, 3)
     features[1, 0] = math.nan
-    td = TensorDict({"features": features, "action": torch.tensor([0, 1]),
-                     "next": {"features": torch.ones(2, 3), "action": torch.tensor([1, 0]),
-                              "reward": torch.zeros(2), "done": torch.zeros(2, dtype=torch.bool),
-                              "terminated": torch.zeros(2, dtype=torch.bool)}},
-                    batch_size=[2])  # fmt: skip
+    td = TensorDict(
+        {
+            "features": features,
+            "action": torch.tensor([0, 1]),
+            "next": {
+                "features": torch.ones(2, 3),
+                "action": torch.tensor([1, 0]),
+                "reward": torch.zeros(2),
+                "done": torch.zeros(2, dtype=torch.bool),
+                "terminated": torch.zeros(2, dtype=torch.bool),
+            },
+        },
+        batch_size=[2],
+    )
     with pytest.raises(ValueError, match=r"non-finite 'features' for runs \[1\]"):
         loss(td)

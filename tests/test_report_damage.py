@@ -19,9 +19,18 @@ from torch_homing.trainers.train import train
 
 register_configs()
 
-JOB = ["env=mountaincar", "runs=2", "episodes=3", "eval.episodes=2", "progress=false",
-       "checkpoint_every=0", "logger=csv", "logger.plots=false", "vector=sync",
-       "env.kwargs.max_episode_steps=30"]  # fmt: skip
+JOB = [
+    "env=mountaincar",
+    "runs=2",
+    "episodes=3",
+    "eval.episodes=2",
+    "progress=false",
+    "checkpoint_every=0",
+    "logger=csv",
+    "logger.plots=false",
+    "vector=sync",
+    "env.kwargs.max_episode_steps=30",
+]
 
 
 @pytest.fixture(scope="module")
@@ -58,8 +67,9 @@ def results_cut(job: Path) -> None:
 
 
 def short_table(job: Path) -> None:  # 4 of the 6 rows results.json records
-    (job / "episodes.csv").write_text("".join(line for line in lines(job)
-                                              if not line.split(",")[1] == "3"))  # fmt: skip
+    (job / "episodes.csv").write_text(
+        "".join(line for line in lines(job) if not line.split(",")[1] == "3")
+    )
 
 
 def duplicate_row(job: Path) -> None:  # as two writers left it
@@ -76,16 +86,25 @@ def non_numeric(job: Path) -> None:
 
 
 DAMAGES = {
-    "cut mid-line": (cut_mid_line, r"episodes.csv, line 7: \d+ cells for the \d+ columns "
-                     r"\(the line is cut"),
+    "cut mid-line": (
+        cut_mid_line,
+        r"episodes.csv, line 7: \d+ cells for the \d+ columns "
+        r"\(the line is cut",
+    ),
     "binary": (binary, r"episodes.csv is not a text table \(binary data at byte 140\)"),
     "results.json cut": (results_cut, r"results.json is cut or damaged"),
-    "short table": (short_table, r"episodes.csv holds 2 episodes of run 0, but .*results.json "
-                    r"records 3 \(and 1 more runs are short\)"),
+    "short table": (
+        short_table,
+        r"episodes.csv holds 2 episodes of run 0, but .*results.json "
+        r"records 3 \(and 1 more runs are short\)",
+    ),
     "duplicate row": (duplicate_row, r"episodes.csv, line 8: a second copy of run \d's episode"),
-    "non-numeric cell": (non_numeric, r"episodes.csv, line 3, column 'return': 'abc' is not a "
-                         r"number"),
-}  # fmt: skip
+    "non-numeric cell": (
+        non_numeric,
+        r"episodes.csv, line 3, column 'return': 'abc' is not a "
+        r"number",
+    ),
+}
 
 
 @pytest.mark.parametrize("damage", list(DAMAGES))

@@ -126,10 +126,15 @@ def recompute(row: dict[str, str]) -> dict[str, float | str]:
     welch, mwu = stats.welch_t_test(x, y), stats.mann_whitney_u(x, y)
     diff = ca.mean - cb.mean
     return {
-        "a": ca.mean, "a_half": ca.half_width, "b": cb.mean, "b_half": cb.half_width,
-        "diff": diff, "welch": welch.p_value, "mwu": mwu.p_value,
+        "a": ca.mean,
+        "a_half": ca.half_width,
+        "b": cb.mean,
+        "b_half": cb.half_width,
+        "diff": diff,
+        "welch": welch.p_value,
+        "mwu": mwu.p_value,
         "verdict": stats.verdict(welch.p_value, better=diff < 0),  # fewer steps is better
-    }  # fmt: skip
+    }
 
 
 def expected_pair(row: dict[str, str]) -> tuple[str, str]:
@@ -158,9 +163,11 @@ def mismatches(row: dict[str, str]) -> list[str]:
 
     (a, a_half), (b, b_half) = mean_pm(row["A ± 95 % CI"]), mean_pm(row["B ± 95 % CI"])
     for column, (shown, tol), value in (
-        ("A", a, got["a"]), ("A's CI", a_half, got["a_half"]),
-        ("B", b, got["b"]), ("B's CI", b_half, got["b_half"]),
-    ):  # fmt: skip
+        ("A", a, got["a"]),
+        ("A's CI", a_half, got["a_half"]),
+        ("B", b, got["b"]),
+        ("B's CI", b_half, got["b_half"]),
+    ):
         if not math.isclose(shown, value, abs_tol=tol * 1.0001):
             out.append(f"{column}: the page says {shown:g}, the data give {value:.4g}")
     check("A − B", row["A − B"], got["diff"])
@@ -187,8 +194,9 @@ PAGES = [(ROOT / "docs" / "results.md", "## The answer"), (ROOT / "README.md", "
 def test_every_answer_cell_is_recomputed_from_the_committed_tables(page, heading):
     rows = answer_rows(page, heading)
     assert {plain(r["domain"]) for r in rows} == set(DOMAINS), "an answer row per domain"
-    problems = [f"{plain(r['domain'])}, {plain(r['comparison'])}: {m}" for r in rows
-                for m in mismatches(r)]  # fmt: skip
+    problems = [
+        f"{plain(r['domain'])}, {plain(r['comparison'])}: {m}" for r in rows for m in mismatches(r)
+    ]
     assert not problems, "\n".join(problems)
 
 

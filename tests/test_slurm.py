@@ -72,15 +72,22 @@ def install_slurm(budget_s: float = 180.0) -> float:
         return 0.0
     how = "apt-get install -y --no-install-recommends " + " ".join(PACKAGES)
     if os.geteuid() != 0 or shutil.which("apt-get") is None:
-        pytest.skip(f"SLURM is not installed ({', '.join(missing)} missing) and this is not root "
-                    f"with apt-get; to run this test: {how}")  # fmt: skip
+        pytest.skip(
+            f"SLURM is not installed ({', '.join(missing)} missing) and this is not root "
+            f"with apt-get; to run this test: {how}"
+        )
     start = time.monotonic()
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
 
     def apt(*args: str) -> subprocess.CompletedProcess:
         left = budget_s - (time.monotonic() - start)
-        return subprocess.run(["apt-get", *APT_LOCK, *args], capture_output=True, text=True,
-                              env=env, timeout=max(left, 1))  # fmt: skip
+        return subprocess.run(
+            ["apt-get", *APT_LOCK, *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=max(left, 1),
+        )
 
     # Packages must not start system services: policy-rc.d says no while we install.
     policy = Path("/usr/sbin/policy-rc.d")
@@ -100,14 +107,17 @@ def install_slurm(budget_s: float = 180.0) -> float:
         if made_policy:
             policy.unlink()
     if missing_tools():
-        pytest.skip(f"SLURM could not be installed ({', '.join(missing_tools())} missing); "
-                    f"`{how}` said: {said}")  # fmt: skip
+        pytest.skip(
+            f"SLURM could not be installed ({', '.join(missing_tools())} missing); "
+            f"`{how}` said: {said}"
+        )
     return time.monotonic() - start
 
 
 def slurm_local(action: str, env: dict[str, str]) -> subprocess.CompletedProcess:
-    return subprocess.run(["bash", str(SCRIPT), action], capture_output=True, text=True, env=env,
-                          timeout=120)  # fmt: skip
+    return subprocess.run(
+        ["bash", str(SCRIPT), action], capture_output=True, text=True, env=env, timeout=120
+    )
 
 
 def daemon_pids(state: Path) -> list[int]:
@@ -151,8 +161,9 @@ def sweep(cluster, tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("slurm_sweep")
     start = time.monotonic()
     command = [*homing_train(), *recipe_args()]
-    proc = subprocess.run(command, cwd=work, capture_output=True, text=True, env=cluster,
-                          timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        command, cwd=work, capture_output=True, text=True, env=cluster, timeout=300
+    )
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0, log[-4000:]
     assert "Submitit 'slurm' sweep output dir" in log
@@ -191,8 +202,13 @@ def test_slurm_ran_both_array_tasks_to_completion(sweep, cluster):
     # for up to 30 s
     deadline = time.monotonic() + 30
     while True:
-        proc = subprocess.run(["squeue", "-t", "all", "-h", "-o", "%i %T %N"],
-                              capture_output=True, text=True, env=cluster, timeout=30)  # fmt: skip
+        proc = subprocess.run(
+            ["squeue", "-t", "all", "-h", "-o", "%i %T %N"],
+            capture_output=True,
+            text=True,
+            env=cluster,
+            timeout=30,
+        )
         assert proc.returncode == 0, proc.stderr
         states = sorted(proc.stdout.split("\n")[:-1])
         if states == expected or time.monotonic() > deadline:

@@ -16,16 +16,39 @@ register_configs()
 
 # CartPole's episodes end at different steps: a run stops with another one mid-episode
 POLE = [
-    "env=cartpole", "runs=2", "episodes=6", "eval.episodes=0", "progress=false",
-    "checkpoint_every=0", "logger.plots=false", "vector=sync", "logger.sample_episodes=[3,4]",
+    "env=cartpole",
+    "runs=2",
+    "episodes=6",
+    "eval.episodes=0",
+    "progress=false",
+    "checkpoint_every=0",
+    "logger.plots=false",
+    "vector=sync",
+    "logger.sample_episodes=[3,4]",
     "logger.sample_runs=[0,1]",
-]  # fmt: skip
+]
 # the layout every checkpoint since format version 1 has: old files load, new ones stay readable
 LAYOUT = [
-    "format_version", "fingerprint", "config", "q", "loss", "policy_rng", "torch_rng",
-    "env_states", "features", "action", "explored", "completed", "diverged_at", "total_steps",
-    "wall_time", "samples", "rows", "accumulator", "episode_elapsed",
-]  # fmt: skip
+    "format_version",
+    "fingerprint",
+    "config",
+    "q",
+    "loss",
+    "policy_rng",
+    "torch_rng",
+    "env_states",
+    "features",
+    "action",
+    "explored",
+    "completed",
+    "diverged_at",
+    "total_steps",
+    "wall_time",
+    "samples",
+    "rows",
+    "accumulator",
+    "episode_elapsed",
+]
 CLOCKS = ("wall_time", "episode_elapsed")  # seconds: they differ between two saves
 
 
@@ -63,8 +86,18 @@ def test_the_checkpoint_keeps_its_layout(stopped):
     assert ckpt["format_version"] == 1
     assert isinstance(ckpt["completed"], list) and min(ckpt["completed"]) == 3
     assert isinstance(ckpt["features"], torch.Tensor) and ckpt["features"].shape[0] == 2
-    assert set(ckpt["accumulator"]) == {"ret", "steps", "dtheta", "explored", "reactive", "lam",
-                                        "oob", "pos2", "vec2", "start_time"}  # fmt: skip
+    assert set(ckpt["accumulator"]) == {
+        "ret",
+        "steps",
+        "dtheta",
+        "explored",
+        "reactive",
+        "lam",
+        "oob",
+        "pos2",
+        "vec2",
+        "start_time",
+    }
     assert len(ckpt["rows"]) == sum(ckpt["completed"])
     assert max(ckpt["accumulator"]["steps"]) > 0 and ckpt["samples"]  # a run mid-episode
 
@@ -76,8 +109,13 @@ def test_what_a_state_saves_it_loads_back_whole(stopped, tmp_path):
     envs = vector.make(cfg.env, cfg.runs, cfg.vector, **adapter_for(cfg.env).loop_keys())
     try:
         torch.manual_seed(123)  # another torch stream than the saved one: load must restore it
-        state = _start(cfg, Agent.build(cfg, envs, torch.device("cpu")), envs,
-                       Schedule.from_config(cfg), stopped)  # fmt: skip
+        state = _start(
+            cfg,
+            Agent.build(cfg, envs, torch.device("cpu")),
+            envs,
+            Schedule.from_config(cfg),
+            stopped,
+        )
         state.save(tmp_path / "again.pt")
     finally:
         envs.close()

@@ -83,8 +83,10 @@ def test_fit_trend_recovers_an_exponential_and_falls_back_on_flat_data():
     assert np.isnan(curve[::7]).all() and np.isfinite(np.delete(curve, np.s_[::7])).all()
 
 
-@pytest.mark.parametrize(("k", "n", "confidence"), [(7, 20, 0.95), (0, 10, 0.95), (10, 10, 0.95),
-                                                   (1, 100, 0.9), (28, 50, 0.99)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("k", "n", "confidence"),
+    [(7, 20, 0.95), (0, 10, 0.95), (10, 10, 0.95), (1, 100, 0.9), (28, 50, 0.99)],
+)
 def test_wilson_is_scipys_wilson_interval(k, n, confidence):
     ci = stats.wilson(k, n, confidence)
     ref = sps.binomtest(k, n).proportion_ci(confidence, method="wilson")

@@ -7,11 +7,19 @@ import csv
 from torch_homing.trainers.summary import print_summary, summary_lines
 
 EVALUATION = {
-    "train_start": {"episodes": 10, "success_rate": 0.9, "mean_steps": 251.0,
-                    "median_steps_success": 197.0},
-    "random_start": {"episodes": 10, "success_rate": 0.7, "mean_steps": 330.0,
-                     "median_steps_success": 240.5},
-}  # fmt: skip
+    "train_start": {
+        "episodes": 10,
+        "success_rate": 0.9,
+        "mean_steps": 251.0,
+        "median_steps_success": 197.0,
+    },
+    "random_start": {
+        "episodes": 10,
+        "success_rate": 0.7,
+        "mean_steps": 330.0,
+        "median_steps_success": 240.5,
+    },
+}
 
 
 def make_run(tmp_path, episodes=20):
@@ -47,11 +55,18 @@ def test_summary_names_the_shares_the_medians_and_the_paths(tmp_path):
 
 
 def test_summary_when_nothing_homed_and_for_a_stopped_run(tmp_path):
-    none_home = {"train_start": {"episodes": 4, "success_rate": 0.0, "mean_steps": 1000.0,
-                                 "median_steps_success": None}}  # fmt: skip
+    none_home = {
+        "train_start": {
+            "episodes": 4,
+            "success_rate": 0.0,
+            "mean_steps": 1000.0,
+            "median_steps_success": None,
+        }
+    }
     lines = summary_lines({"status": "finished", "evaluation": none_home}, tmp_path)
-    assert lines == ["Reached home in 0 % of 4 evaluation episodes from the training start "
-                     "(mean 1000 steps)."]  # fmt: skip
+    assert lines == [
+        "Reached home in 0 % of 4 evaluation episodes from the training start (mean 1000 steps)."
+    ]
     stopped = summary_lines({"status": "interrupted", "completed": [3, 4]}, tmp_path)
     assert stopped[0].startswith("Training interrupted after [3, 4] episodes per run")
     assert f"resume={tmp_path}" in stopped[0]
@@ -67,10 +82,16 @@ def test_print_summary_prints_and_keeps_the_lines(tmp_path, capsys):
 
 
 def test_the_summary_names_the_agent_that_eval_theta_best_evaluated(tmp_path):
-    ev = {"episodes": 10, "success_rate": 1.0, "mean_steps": 210.0, "median_steps_success": 205.0,
-          "run": 1}  # fmt: skip
-    line = summary_lines({"status": "finished", "completed": [150, 150],
-                          "evaluation": {"train_start": ev}}, tmp_path)[0]  # fmt: skip
+    ev = {
+        "episodes": 10,
+        "success_rate": 1.0,
+        "mean_steps": 210.0,
+        "median_steps_success": 205.0,
+        "run": 1,
+    }
+    line = summary_lines(
+        {"status": "finished", "completed": [150, 150], "evaluation": {"train_start": ev}}, tmp_path
+    )[0]
     assert line.startswith("Reached home in 100 % of 10 evaluation episodes from the training")
     assert "Evaluated: run 1 (of 2, as episodes.csv numbers them), the one that homed most" in line
     del ev["run"]

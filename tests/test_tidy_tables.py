@@ -46,8 +46,9 @@ def make_job(folder: Path) -> Path:
         "train_start,1,900,-1,0,0,0",
     ]
     (folder / "eval_episodes.csv").write_text("\n".join(evals) + "\n")
-    (folder / "results.json").write_text(json.dumps({"status": "finished", "commit": "abc",
-                                                      "diverged_at": [0, 3]}))  # fmt: skip
+    (folder / "results.json").write_text(
+        json.dumps({"status": "finished", "commit": "abc", "diverged_at": [0, 3]})
+    )
     return folder
 
 
@@ -73,8 +74,15 @@ def test_a_job_becomes_one_row_per_run_with_its_means_and_shares(tmp_path):
 def test_the_table_and_its_sidecar_name_command_commit_and_seeds(tmp_path):
     make_job(tmp_path / "sweep" / "sarsa_lambda_0.9_dutch")
     out = tmp_path / "t.csv"
-    tidy.main([str(tmp_path / "sweep"), "--out", str(out), "--command",
-               "homing-train -m final.best=/some/where/outputs/study/study_best.csv"])  # fmt: skip
+    tidy.main(
+        [
+            str(tmp_path / "sweep"),
+            "--out",
+            str(out),
+            "--command",
+            "homing-train -m final.best=/some/where/outputs/study/study_best.csv",
+        ]
+    )
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2 and rows[0]["steps"] == "200"
@@ -89,5 +97,9 @@ def test_bare_episode_tables_become_curves_in_blocks(tmp_path):
     (tmp_path / "bare" / "01_run.csv").write_text((tmp_path / "job" / "episodes.csv").read_text())
     rows = tidy.block_rows(tmp_path / "bare" / "01_run.csv", 2)
     assert [(r["run"], r["first_episode"], r["last_episode"]) for r in rows] == [
-        (0, 1, 2), (0, 3, 3), (1, 1, 2), (1, 3, 3)]  # fmt: skip
+        (0, 1, 2),
+        (0, 3, 3),
+        (1, 1, 2),
+        (1, 3, 3),
+    ]
     assert rows[0]["steps"] == pytest.approx(200)

@@ -66,8 +66,9 @@ def test_unknown_kind_and_missing_alpha_are_clear_errors():
     with pytest.raises(ValueError, match="trace='dutch' needs alpha > 0"):
         TDConjLoss(net, trace="dutch")
     with pytest.raises(ValueError, match="needs the step size alpha"):
-        trace_update(torch.zeros(1, 2), torch.ones(1, 2), torch.ones(1), torch.tensor([False]),
-                     "dutch")  # fmt: skip
+        trace_update(
+            torch.zeros(1, 2), torch.ones(1, 2), torch.ones(1), torch.tensor([False]), "dutch"
+        )
 
 
 # -- TDConjLoss: SGD at lr=α does the update ------------------------------------------------
@@ -81,12 +82,22 @@ def chain(runs, n, steps, seed=0, actions=3):
     out = []
     for t in range(steps):
         done = torch.tensor([t == steps // 2] + [False] * (runs - 1)).reshape(runs, 1)
-        out.append(TensorDict({
-            "features": feats[t], "action": acts[t],
-            "next": {"features": feats[t + 1], "action": acts[t + 1],
-                     "reward": torch.randn(runs, 1, generator=g, dtype=F64),
-                     "done": done, "terminated": done.clone()},
-        }, batch_size=[runs]))  # fmt: skip
+        out.append(
+            TensorDict(
+                {
+                    "features": feats[t],
+                    "action": acts[t],
+                    "next": {
+                        "features": feats[t + 1],
+                        "action": acts[t + 1],
+                        "reward": torch.randn(runs, 1, generator=g, dtype=F64),
+                        "done": done,
+                        "terminated": done.clone(),
+                    },
+                },
+                batch_size=[runs],
+            )
+        )
     return out
 
 
@@ -164,11 +175,18 @@ def run_loss(loss, opt, phis, rewards):
     T, thetas, lams = len(rewards), [], [0.0]
     for t in range(T):
         end = torch.tensor([[t == T - 1]])
-        td = TensorDict({
-            "features": phis[t][None],
-            "next": {"features": phis[t + 1][None], "reward": rewards[t].reshape(1, 1),
-                     "done": end, "terminated": end.clone()},
-        }, batch_size=[1])  # fmt: skip
+        td = TensorDict(
+            {
+                "features": phis[t][None],
+                "next": {
+                    "features": phis[t + 1][None],
+                    "reward": rewards[t].reshape(1, 1),
+                    "done": end,
+                    "terminated": end.clone(),
+                },
+            },
+            batch_size=[1],
+        )
         opt.zero_grad()
         out = loss(td)
         out["loss_td"].backward()
@@ -183,8 +201,9 @@ def test_true_online_td_equals_the_online_lambda_return(lam, gamma):
     phis, rewards = episode()
     alpha = 0.4  # large enough that ordinary TD(λ) is far from the forward view
     net = LinearQNetwork(4, 1, dtype=F64)
-    loss = TDConjLoss(net, form="fixed", lam=lam, gamma=gamma, trace="dutch", alpha=alpha,
-                      mode="prediction")  # fmt: skip
+    loss = TDConjLoss(
+        net, form="fixed", lam=lam, gamma=gamma, trace="dutch", alpha=alpha, mode="prediction"
+    )
     thetas, _ = run_loss(loss, torch.optim.SGD(net.parameters(), lr=alpha), phis, rewards)
     forward = online_lambda_return(phis, rewards, [lam] * 8, alpha, gamma)
     for t, theta in enumerate(thetas, start=1):

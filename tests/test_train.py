@@ -28,17 +28,30 @@ register_configs()
 # were written for: ε₀ = 0.5, the runs' mean θ), not the default's.
 TINY = [
     "tuning=paper",
-    "env.kwargs.camera_width=32", "env.kwargs.camera_height=24", "env.kwargs.max_episode_steps=40",
-    "runs=2", "episodes=3", "eval.episodes=4", "progress=false", "checkpoint_every=1",
+    "env.kwargs.camera_width=32",
+    "env.kwargs.camera_height=24",
+    "env.kwargs.max_episode_steps=40",
+    "runs=2",
+    "episodes=3",
+    "eval.episodes=4",
+    "progress=false",
+    "checkpoint_every=1",
     "alpha0=1e-3",
-]  # fmt: skip
+]
 
 
 # MountainCar in a few hundred steps: for the resume and exit-code tests
 MC = [
-    "env=mountaincar", "runs=2", "episodes=4", "eval.episodes=0", "progress=false",
-    "checkpoint_every=1", "logger.plots=false", "env.kwargs.max_episode_steps=30", "vector=sync",
-]  # fmt: skip
+    "env=mountaincar",
+    "runs=2",
+    "episodes=4",
+    "eval.episodes=0",
+    "progress=false",
+    "checkpoint_every=1",
+    "logger.plots=false",
+    "env.kwargs.max_episode_steps=30",
+    "vector=sync",
+]
 CLI = [sys.executable, "-m", "torch_homing.trainers.train"]
 
 
@@ -159,11 +172,20 @@ def test_trains_on_cuda(tmp_path):
 
 
 def test_sigterm_checkpoints_and_the_run_resumes(tmp_path):
-    args = [sys.executable, "-m", "torch_homing.trainers.train", *TINY, "episodes=500",
-            "checkpoint_every=0", "eval.episodes=0", f"hydra.run.dir={tmp_path}"]  # fmt: skip
+    args = [
+        sys.executable,
+        "-m",
+        "torch_homing.trainers.train",
+        *TINY,
+        "episodes=500",
+        "checkpoint_every=0",
+        "eval.episodes=0",
+        f"hydra.run.dir={tmp_path}",
+    ]
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
-                            text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True
+    )
     deadline = time.time() + 120
     while not (tmp_path / "episodes.csv").exists() or len(read_rows(tmp_path)) < 2:
         assert proc.poll() is None, proc.stdout.read()
@@ -178,9 +200,20 @@ def test_sigterm_checkpoints_and_the_run_resumes(tmp_path):
 
 
 def test_multirun_sweeps_algorithms_through_the_joblib_launcher(tmp_path):
-    args = [sys.executable, "-m", "torch_homing.trainers.train", "-m",
-            "algo=td_conj_hs,sarsa_lambda", "algo.lam=0.9", *TINY, "episodes=1", "eval.episodes=0",
-            "logger=csv", "logger.plots=false", f"hydra.sweep.dir={tmp_path}"]  # fmt: skip
+    args = [
+        sys.executable,
+        "-m",
+        "torch_homing.trainers.train",
+        "-m",
+        "algo=td_conj_hs,sarsa_lambda",
+        "algo.lam=0.9",
+        *TINY,
+        "episodes=1",
+        "eval.episodes=0",
+        "logger=csv",
+        "logger.plots=false",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Joblib" in proc.stdout + proc.stderr
@@ -201,8 +234,12 @@ def test_feature_centering_trains_evaluates_and_checkpoints_its_mean(tmp_path):
 
 @pytest.mark.parametrize("vector_mode", ["sync", "workers"])
 def test_kidnapped_evaluation_moves_the_robot_mid_episode(tmp_path, vector_mode):
-    results = train(config("eval.kidnap_step=5", "episodes=1", f"vector={vector_mode}",
-                           "eval.random_starts=false"), tmp_path)["evaluation"]  # fmt: skip
+    results = train(
+        config(
+            "eval.kidnap_step=5", "episodes=1", f"vector={vector_mode}", "eval.random_starts=false"
+        ),
+        tmp_path,
+    )["evaluation"]
     assert set(results) == {"train_start", "kidnapped"}
     with open(tmp_path / "eval_episodes.csv") as f:
         rows = list(csv.DictReader(f))
@@ -238,8 +275,14 @@ def test_resume_with_a_changed_gamma_fails_naming_each_change(tmp_path):
     assert "only checkpoint_every, stop_after_episodes, progress, logger" in message
     assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before
     # what does not change the numbers may change
-    again = config(*MC, "checkpoint_every=3", "progress=true", "vector=workers",
-                   "logger=csv", f"resume={tmp_path}")  # fmt: skip
+    again = config(
+        *MC,
+        "checkpoint_every=3",
+        "progress=true",
+        "vector=workers",
+        "logger=csv",
+        f"resume={tmp_path}",
+    )
     assert train(again, tmp_path)["status"] == "finished"
 
 
@@ -249,10 +292,20 @@ def test_a_checkpoint_from_before_the_whole_config_fingerprint_still_resumes(tmp
     train(config(*MC, "stop_after_episodes=2"), tmp_path)
     old = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     old.pop("format_version")
-    old["fingerprint"] = {"runs": 2, "episodes": 4, "seed": 0, "env": "MountainCar-v0",
-                          "n_features": old["fingerprint"]["n_features"], "n_actions": 3,
-                          "form": "hs", "lam": 0.0, "bounds": "clip", "dtype": "float32",
-                          "bias": False, "feature_centering": False}  # fmt: skip
+    old["fingerprint"] = {
+        "runs": 2,
+        "episodes": 4,
+        "seed": 0,
+        "env": "MountainCar-v0",
+        "n_features": old["fingerprint"]["n_features"],
+        "n_actions": 3,
+        "form": "hs",
+        "lam": 0.0,
+        "bounds": "clip",
+        "dtype": "float32",
+        "bias": False,
+        "feature_centering": False,
+    }
     del old["config"]["algo"]["update_rows"]  # a key added after that checkpoint was written
     save_checkpoint(tmp_path / "checkpoint.pt", old)
     with pytest.raises(CheckpointError, match=r"algo.update_rows: \(not in the checkpoint\)"):
@@ -271,24 +324,35 @@ def test_resume_from_the_command_line_continues_in_the_same_folder(tmp_path):
     run ends there as finished; a rejected resume exits 2, prints the saved overrides and
     writes nothing."""
     args = [*CLI, *MC, "logger.backend=tensorboard", "gamma=0.9"]
-    first = subprocess.run([*args, "stop_after_episodes=2"], capture_output=True, text=True,
-                           timeout=300, cwd=tmp_path)  # fmt: skip
+    first = subprocess.run(
+        [*args, "stop_after_episodes=2"], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
     assert first.returncode == ExitCode.INTERRUPTED == 3, first.stderr[-3000:]
     (run_dir,) = (tmp_path / "outputs").glob("*/*")
     assert json.loads((run_dir / "results.json").read_text())["status"] == "interrupted"
     record = _files(run_dir / ".hydra")
 
     before = _files(tmp_path)
-    rejected = subprocess.run([*CLI, *MC, "gamma=0.5", f"resume={run_dir}"], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=300)  # fmt: skip
+    rejected = subprocess.run(
+        [*CLI, *MC, "gamma=0.5", f"resume={run_dir}"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert rejected.returncode == ExitCode.BAD_INPUT == 2
     assert "gamma: 0.9 → 0.5" in rejected.stderr
     assert "it was started with the overrides: env=mountaincar" in rejected.stderr
     assert "gamma=0.9 stop_after_episodes=2" in rejected.stderr
     assert _files(tmp_path) == before  # no new folder, no .hydra overwrite, no log line
 
-    second = subprocess.run([*args, "checkpoint_every=2", f"resume={run_dir}"],
-                            capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    second = subprocess.run(
+        [*args, "checkpoint_every=2", f"resume={run_dir}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert second.returncode == ExitCode.FINISHED == 0, second.stderr[-3000:]
     assert list((tmp_path / "outputs").glob("*/*")) == [run_dir]
     assert json.loads((run_dir / "results.json").read_text())["status"] == "finished"
@@ -301,8 +365,13 @@ def test_resume_from_the_command_line_continues_in_the_same_folder(tmp_path):
 
 
 def test_a_resume_that_finds_nothing_exits_2_and_makes_no_folder(tmp_path):
-    proc = subprocess.run([*CLI, *MC, f"resume={tmp_path / 'nowhere'}"], capture_output=True,
-                          text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    proc = subprocess.run(
+        [*CLI, *MC, f"resume={tmp_path / 'nowhere'}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 2 and "no checkpoint at" in proc.stderr
     assert list(tmp_path.iterdir()) == []
 
@@ -312,8 +381,11 @@ def test_resume_auto_is_checked_before_hydra_writes(tmp_path):
 
     def hydra_config(*overrides):
         with initialize_config_module("torch_homing.conf", version_base="1.3"):
-            return compose("config", overrides=[*MC, *overrides, "resume=auto",
-                           f"hydra.run.dir={tmp_path}"], return_hydra_config=True)  # fmt: skip
+            return compose(
+                "config",
+                overrides=[*MC, *overrides, "resume=auto", f"hydra.run.dir={tmp_path}"],
+                return_hydra_config=True,
+            )
 
     check_before_run(hydra_config())  # no checkpoint yet: a fresh start
     train(config(*MC, "stop_after_episodes=1"), tmp_path)
@@ -328,8 +400,9 @@ def test_results_record_the_commit_of_the_code_that_ran():
 
     from torch_homing.trainers.launch import source_commit
 
-    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                          cwd=Path(__file__).parent).stdout.strip()  # fmt: skip
+    head = subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent
+    ).stdout.strip()
     commit = source_commit()
     assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", commit)
     assert commit.removesuffix("-dirty") == head

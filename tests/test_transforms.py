@@ -38,8 +38,12 @@ def test_tile_coding_asymmetric_offsets_in_two_dimensions():
     assert tc.offsets.tolist() == [[0, 0], [1, 3], [2, 2], [3, 1]]
     # a point just below (1, 1): q = floor(0.99·4) = 3 in quarter tiles in each dim
     idx = tc.active_tiles(torch.tensor([0.99, 0.99]))
-    coords = [((3 + 0) // 4, (3 + 0) // 4), ((3 + 1) // 4, (3 + 3) // 4),
-              ((3 + 2) // 4, (3 + 2) // 4), ((3 + 3) // 4, (3 + 1) // 4)]  # fmt: skip
+    coords = [
+        ((3 + 0) // 4, (3 + 0) // 4),
+        ((3 + 1) // 4, (3 + 3) // 4),
+        ((3 + 2) // 4, (3 + 2) // 4),
+        ((3 + 3) // 4, (3 + 1) // 4),
+    ]
     assert idx.tolist() == [t * 9 + 3 * i + j for t, (i, j) in enumerate(coords)]
 
 
@@ -78,12 +82,19 @@ def _dense_by_torch(tc: TileCoding, obs: torch.Tensor) -> torch.Tensor:
     return torch.zeros(*idx.shape[:-1], tc.n_features).scatter_(-1, idx, 1.0)
 
 
-@pytest.mark.parametrize(("low", "high", "n", "tiles"), [
-    ([-1.2, -0.07], [0.6, 0.07], 8, 8),  # MountainCar
-    ([-1.0] * 4 + [-4 * np.pi, -9 * np.pi], [1.0] * 4 + [4 * np.pi, 9 * np.pi], 16,
-     [2, 2, 2, 2, 3, 3]),  # Acrobot
-    ([0.0, -1.0, 2.0], [1.0, 2.0, 3.0], 4, [3, 1, 5]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("low", "high", "n", "tiles"),
+    [
+        ([-1.2, -0.07], [0.6, 0.07], 8, 8),  # MountainCar
+        (
+            [-1.0] * 4 + [-4 * np.pi, -9 * np.pi],
+            [1.0] * 4 + [4 * np.pi, 9 * np.pi],
+            16,
+            [2, 2, 2, 2, 3, 3],
+        ),  # Acrobot
+        ([0.0, -1.0, 2.0], [1.0, 2.0, 3.0], 4, [3, 1, 5]),
+    ],
+)
 def test_tile_coding_numpy_path_is_the_torch_path_bit_for_bit(low, high, n, tiles):
     """Batches of runs (and leading dims), values beyond the bounds and exactly on tile edges."""
     tc = TileCoding(low, high, n_tilings=n, tiles=tiles)
@@ -92,9 +103,13 @@ def test_tile_coding_numpy_path_is_the_torch_path_bit_for_bit(low, high, n, tile
     spread = torch.rand(4096, len(low), generator=gen) * 1.4 - 0.2
     per_dim = torch.tensor(tiles if isinstance(tiles, list) else [tiles] * len(low))
     edges = torch.randint(0, 2 * n * int(per_dim.max()), (1024, len(low)), generator=gen)
-    for obs in (lo + (hi - lo) * spread, (lo + (hi - lo) * edges / (per_dim * n)).float(),
-                (lo + (hi - lo) * spread).double(), (lo + (hi - lo) * spread).reshape(64, 64, -1),
-                lo + (hi - lo) * spread[0]):  # fmt: skip
+    for obs in (
+        lo + (hi - lo) * spread,
+        (lo + (hi - lo) * edges / (per_dim * n)).float(),
+        (lo + (hi - lo) * spread).double(),
+        (lo + (hi - lo) * spread).reshape(64, 64, -1),
+        lo + (hi - lo) * spread[0],
+    ):
         assert torch.equal(tc.active_tiles(obs), tc._active_torch(obs))
         assert torch.equal(tc.features(obs), _dense_by_torch(tc, obs))
     with pytest.raises(ValueError, match="non-finite observation"):

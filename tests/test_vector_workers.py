@@ -22,9 +22,19 @@ from torch_homing.trainers.workers import WorkerVectorEnv
 register_configs()
 
 SMALL = ["env.kwargs.camera_width=32", "env.kwargs.camera_height=24"]
-TINY = ["tuning=paper", *SMALL, "env.kwargs.max_episode_steps=40", "runs=3", "episodes=3",
-        "eval.episodes=0", "progress=false", "checkpoint_every=0", "alpha0=1e-3",
-        "logger.plots=false", "logger.backend=none"]  # fmt: skip
+TINY = [
+    "tuning=paper",
+    *SMALL,
+    "env.kwargs.max_episode_steps=40",
+    "runs=3",
+    "episodes=3",
+    "eval.episodes=0",
+    "progress=false",
+    "checkpoint_every=0",
+    "alpha0=1e-3",
+    "logger.plots=false",
+    "logger.backend=none",
+]
 
 
 def config(*overrides):
@@ -160,8 +170,9 @@ def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch, two_co
         monkeypatch.setattr(WorkerVectorEnv, method, counted)
     answer = workers._LocalSlice.answer
     local_steps = []
-    monkeypatch.setattr(workers._LocalSlice, "answer",
-                        lambda self, r: local_steps.append(1) or answer(self, r))  # fmt: skip
+    monkeypatch.setattr(
+        workers._LocalSlice, "answer", lambda self, r: local_steps.append(1) or answer(self, r)
+    )
     outs, sent_ahead = {}, {}
     for name, overrides in {
         "sync": ["vector=sync"],
@@ -173,8 +184,12 @@ def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch, two_co
         train(config(*overrides), tmp_path / name)
         sent_ahead[name] = calls["step_async"] - calls["step"] - before
         outs[name] = torch.load(tmp_path / name / "checkpoint.pt", weights_only=True)
-    assert sent_ahead == {"sync": 0, "workers": 0, "pipelined": sent_ahead["pipelined"],
-                          "local": sent_ahead["pipelined"]}  # fmt: skip
+    assert sent_ahead == {
+        "sync": 0,
+        "workers": 0,
+        "pipelined": sent_ahead["pipelined"],
+        "local": sent_ahead["pipelined"],
+    }
     assert sent_ahead["pipelined"] > 50  # most steps: a' went out before the update
     assert len(local_steps) > 50  # "local" stepped its first env in this process
     ref = outs["sync"]

@@ -133,8 +133,9 @@ class SarsaActor(TensorDictModuleBase):
         if batch.ndim < 1:
             raise ValueError("pair() needs a collector batch with a time dimension [..., T]")
         if ("collector", "mask") in batch.keys(True):
-            raise ValueError("pair() needs contiguous frames: build the collector with "
-                             "split_trajs=False")  # fmt: skip
+            raise ValueError(
+                "pair() needs contiguous frames: build the collector with split_trajs=False"
+            )
         shape = batch.shape
         flat = batch.reshape(-1, shape[-1])  # [envs, T]
         envs, steps = flat.shape

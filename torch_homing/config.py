@@ -246,8 +246,15 @@ class TrainConfig:
 
 #: env arguments that are sizes (pixels, bins, views, physics steps): whole numbers ≥ 1, checked
 #: here since a 0 fails only deep in the renderer (with a misleading EGL message)
-ENV_SIZES = ("camera_width", "camera_height", "render_width", "render_height", "bin_size",
-             "n_views", "frame_skip")  # fmt: skip
+ENV_SIZES = (
+    "camera_width",
+    "camera_height",
+    "render_width",
+    "render_height",
+    "bin_size",
+    "n_views",
+    "frame_skip",
+)
 
 
 def _env_size_problems(cfg: Any) -> list[str]:
@@ -256,8 +263,9 @@ def _env_size_problems(cfg: Any) -> list[str]:
         given = OmegaConf.select(cfg, f"env.{group}") if isinstance(cfg, DictConfig) else None
         for name in ENV_SIZES:
             value = (given or {}).get(name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
-                                      or value < 1):  # fmt: skip
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int) or value < 1
+            ):
                 problems.append(f"env.{group}.{name}={value!r}: must be a whole number >= 1")
     return problems
 

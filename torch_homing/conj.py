@@ -707,8 +707,9 @@ def linear_conj_step_(
     return step
 
 
-def _track_row_l1_(row_l1: Tensor, gl: Tensor, first: Tensor, action: Tensor, before: Tensor,
-                   after: Tensor) -> None:  # fmt: skip
+def _track_row_l1_(
+    row_l1: Tensor, gl: Tensor, first: Tensor, action: Tensor, before: Tensor, after: Tensor
+) -> None:
     """‖e(a)‖₁ ``[runs, A]`` after a step: every row scaled by |γλ_t| (0 where an episode
     starts), then row a_t's change at its k entries, ``before`` (decayed) → ``after``, summed
     in ``row_l1``'s dtype (float64 keeps a float32 trace's norm from drifting over a long

@@ -345,8 +345,10 @@ class TDConjLoss(LossModule):
             if bool(((rows == 0) | (rows == 1)).all() and (ones == 1).all()):
                 return rows.to(torch.uint8).argmax(-1)
             if bool(((rows == 0) | (rows == 1)).all()):  # TorchRL's one-hot QValueActor marks
-                got = (f"got rows with {ones.max().item()} ones: every tied maximum is marked "
-                       "(a zero θ ties them all)")  # fmt: skip
+                got = (
+                    f"got rows with {ones.max().item()} ones: every tied maximum is marked "
+                    "(a zero θ ties them all)"
+                )
         raise ValueError(
             f"{key!r} must hold one action index per run, shape [{runs}], or one one-hot row per "
             f"run, shape [{runs}, {actions}]; {got}. With TorchRL's GymEnv, "
@@ -384,8 +386,9 @@ class TDConjLoss(LossModule):
         else:
             action, next_action = self._action(td, k.action), self._action(td, ("next", k.action))
         weight = td.get(k.step_weight, None)
-        return _Transition(features, action, reward, next_features, next_action, done,
-                           terminated, weight)  # fmt: skip
+        return _Transition(
+            features, action, reward, next_features, next_action, done, terminated, weight
+        )
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         """One TD(λ_t) step of every run, for an optimizer to apply: the traces move, θ does not.
@@ -432,8 +435,9 @@ class TDConjLoss(LossModule):
                     self._dutch_pending = (net.theta.detach().clone(), step.update.clone())
             loss_td = -(step.update * net.theta).sum()
         else:
-            step, loss_td = self._autograd_step(features, action, next_action, reward, terminated,
-                                             done, next_features, weight)  # fmt: skip
+            step, loss_td = self._autograd_step(
+                features, action, next_action, reward, terminated, done, next_features, weight
+            )
         return TensorDict({"loss_td": loss_td, **_logged(step)}, batch_size=[])
 
     @torch.no_grad()
@@ -663,9 +667,16 @@ class TDConjLoss(LossModule):
         first = ~self.has_prev
         alpha = self._step_size(weight)
         step = conj_trace_step(
-            self.spec, delta, grad, self.delta_prev, self.grad_prev, self.trace, first,
-            self.trace_kind, alpha,
-        )  # fmt: skip
+            self.spec,
+            delta,
+            grad,
+            self.delta_prev,
+            self.grad_prev,
+            self.trace,
+            first,
+            self.trace_kind,
+            alpha,
+        )
         q_old = torch.where(first, q, self.q_old)
         c_e, c_g = step_coefficients(self.trace_kind, delta, q, q_old)
         direction = c_e.unsqueeze(-1) * step.trace + c_g.unsqueeze(-1) * grad
@@ -767,8 +778,12 @@ class TDConjLoss(LossModule):
         shape = (trace.shape[0], self.value_network.theta.shape[-1]) if rows_only else trace.shape
         key = "_row_work" if rows_only else "_work"
         work = self.__dict__.get(key)
-        if work is None or work.shape != shape or work.dtype != trace.dtype \
-                or work.device != trace.device:  # fmt: skip
+        if (
+            work is None
+            or work.shape != shape
+            or work.dtype != trace.dtype
+            or work.device != trace.device
+        ):
             work = self.__dict__[key] = trace.new_empty(shape)
         return work
 
@@ -808,8 +823,10 @@ def _load_flat_gradient_state(
     def rows(flat: Tensor) -> Tensor:
         if not net.has_bias:
             return flat.view(runs, actions, m)
-        return torch.cat([flat[:, : actions * n].view(runs, actions, n),
-                          flat[:, actions * n :].unsqueeze(-1)], -1)  # fmt: skip
+        return torch.cat(
+            [flat[:, : actions * n].view(runs, actions, n), flat[:, actions * n :].unsqueeze(-1)],
+            -1,
+        )
 
     grad_rows = rows(grad)
     state_dict[prefix + "a_prev"] = grad_rows.abs().sum(-1).argmax(-1)

@@ -77,8 +77,13 @@ class GibbsEpsilonGreedy(nn.Module):
     ) -> tuple[Tensor, Tensor]:
         """ε/A and ε/A + (1 − ε), ``[runs, 1]``: kept while ``epsilon`` is the very same,
         unmodified tensor (the trainer changes ε only between episodes)."""
-        key = (epsilon, getattr(epsilon, "_version", None), action_value.shape,
-               action_value.dtype, action_value.device)  # fmt: skip
+        key = (
+            epsilon,
+            getattr(epsilon, "_version", None),
+            action_value.shape,
+            action_value.dtype,
+            action_value.device,
+        )
         cached = self._levels_key
         if cached is None or cached[0] is not epsilon or cached[1:] != key[1:]:
             n_actions = action_value.shape[-1]

@@ -112,9 +112,12 @@ class FeatureTransform(Transform):
         batch = observation_spec.shape
         lead = source.shape[len(batch) : len(source.shape) - self._event_dims]
         observation_spec[out_key] = Bounded(
-            low=0.0, high=1.0, shape=(*batch, *lead, self.n_features), dtype=self.out_dtype,
+            low=0.0,
+            high=1.0,
+            shape=(*batch, *lead, self.n_features),
+            dtype=self.out_dtype,
             device=source.device,
-        )  # fmt: skip
+        )
         return observation_spec
 
 
@@ -209,10 +212,12 @@ class TileCoding(BoxFeatureTransform):
         table = (q + np.asarray(offsets).T[:, None, :]) // n * np.asarray(strides).reshape(-1, 1, 1)
         table[0] += np.arange(n) * per_tiling
         self._np = {
-            "low": self.low.numpy(), "scale": self.scale.numpy(),
+            "low": self.low.numpy(),
+            "scale": self.scale.numpy(),
             "max_q": self.max_q.numpy().astype(np.float64),
-            "table": table.reshape(dims * q_max, n), "rows": np.arange(dims) * q_max,
-        }  # fmt: skip
+            "table": table.reshape(dims * q_max, n),
+            "rows": np.arange(dims) * q_max,
+        }
 
     def _active_numpy(self, obs: Tensor) -> np.ndarray:
         """:meth:`active_tiles` of a CPU tensor, in numpy: the same float64 operations, so the
@@ -309,8 +314,12 @@ class GaussianRBF(BoxFeatureTransform):
             sigma = 1.0 / (max(counts) - 1) if max(counts) > 1 else 1.0
         if not sigma > 0:
             raise ValueError(f"sigma must be > 0, got {sigma}")
-        axes = [torch.linspace(0, 1, c, dtype=torch.float64) if c > 1 else
-                torch.full((1,), 0.5, dtype=torch.float64) for c in counts]  # fmt: skip
+        axes = [
+            torch.linspace(0, 1, c, dtype=torch.float64)
+            if c > 1
+            else torch.full((1,), 0.5, dtype=torch.float64)
+            for c in counts
+        ]
         grid = torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, self.dims)
         self.centers_per_dim, self.sigma = counts, float(sigma)
         self.n_features = grid.shape[0]
@@ -366,8 +375,13 @@ class HistogramRBFTransform(FeatureTransform):
         if isinstance(stored_views, HistogramRBF):
             self.rbf = stored_views
         else:
-            self.rbf = HistogramRBF(stored_views, bin_size=bin_size, nrb_reduce=nrb_reduce,
-                                    freeze_after=freeze_after, out_dtype=dtype)  # fmt: skip
+            self.rbf = HistogramRBF(
+                stored_views,
+                bin_size=bin_size,
+                nrb_reduce=nrb_reduce,
+                freeze_after=freeze_after,
+                out_dtype=dtype,
+            )
         self.out_dtype = self.rbf.out_dtype
         self.n_features = self.rbf.n_features
         self._stepped = False  # a reset closes episodes only once steps were seen

@@ -241,15 +241,19 @@ class HomingEvalMeasures:
         self.moved |= kidnapped(info, done)
 
     def row(self, i: int, steps: float) -> dict[str, Any]:
-        return {"positional_rms": float(np.sqrt(self.pos2[i] / steps)),
-                "kidnapped": int(self.moved[i])}  # fmt: skip
+        return {
+            "positional_rms": float(np.sqrt(self.pos2[i] / steps)),
+            "kidnapped": int(self.moved[i]),
+        }
 
     def clear(self, done: np.ndarray) -> None:
         self.pos2[done], self.moved[done] = 0, False
 
     def summary(self, rows: list[dict[str, Any]]) -> dict[str, float]:
-        return {"positional_rms": float(np.mean([r["positional_rms"] for r in rows])),
-                "kidnapped_share": float(np.mean([r["kidnapped"] for r in rows]))}  # fmt: skip
+        return {
+            "positional_rms": float(np.mean([r["positional_rms"] for r in rows])),
+            "kidnapped_share": float(np.mean([r["kidnapped"] for r in rows])),
+        }
 
 
 class HomingAdapter:

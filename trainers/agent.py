@@ -49,14 +49,31 @@ class Agent:
             else int(np.prod(observation(space, cfg.env.features_key).shape))
         )
         sparse = bool(cfg.env.features.get("sparse", False))  # checked by config.validate
-        q = LinearQNetwork(n_features, n_actions, cfg.runs, bias=cfg.bias, dtype=dtype,
-                           device=device, center=cfg.feature_centering,
-                           center_bias=cfg.centering_bias)  # fmt: skip
+        q = LinearQNetwork(
+            n_features,
+            n_actions,
+            cfg.runs,
+            bias=cfg.bias,
+            dtype=dtype,
+            device=device,
+            center=cfg.feature_centering,
+            center_bias=cfg.centering_bias,
+        )
         # θ moves by step_weight × the step: each run's α_ep is its step_weight (alpha=1.0)
-        loss = TDConjLoss(q, form=cfg.algo.form, lam=cfg.algo.lam, gamma=cfg.gamma,
-                          bounds=cfg.algo.bounds, xi=cfg.algo.xi, trace=cfg.algo.trace,
-                          alpha=1.0, reading=reading, lambda_from=parts[0],
-                          update_rows=parts[1], binary_inputs=sparse)  # fmt: skip
+        loss = TDConjLoss(
+            q,
+            form=cfg.algo.form,
+            lam=cfg.algo.lam,
+            gamma=cfg.gamma,
+            bounds=cfg.algo.bounds,
+            xi=cfg.algo.xi,
+            trace=cfg.algo.trace,
+            alpha=1.0,
+            reading=reading,
+            lambda_from=parts[0],
+            update_rows=parts[1],
+            binary_inputs=sparse,
+        )
         policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
         return cls(q, loss, policy, phi, n_features, n_actions, device, dtype)
 
@@ -100,15 +117,21 @@ class Agent:
             next_action, next_explored = self.policy(next_values, eps)
         return u_next, next_values, next_action, next_explored
 
-    def learn(self, u, action, reward, terminated, done, next_values, next_action,
-              weight) -> ConjStep:  # fmt: skip
+    def learn(
+        self, u, action, reward, terminated, done, next_values, next_action, weight
+    ) -> ConjStep:
         """One TD-conj step per run, θ in place by ``weight`` × the step (0: a frozen run)."""
         device, dtype = self.device, self.dtype
         return self.loss.step_(
-            u, action, torch.as_tensor(reward, device=device, dtype=dtype),
-            torch.as_tensor(terminated, device=device), torch.as_tensor(done, device=device),
-            next_values, next_action, weight,
-        )  # fmt: skip
+            u,
+            action,
+            torch.as_tensor(reward, device=device, dtype=dtype),
+            torch.as_tensor(terminated, device=device),
+            torch.as_tensor(done, device=device),
+            next_values,
+            next_action,
+            weight,
+        )
 
 
 @dataclass
@@ -155,7 +178,10 @@ class Schedule:
         active = completed < self.episodes
         alpha, eps = self.alpha(completed + 1), self.epsilon(completed + 1)
         return EpisodeValues(
-            active, alpha, eps, torch.as_tensor(alpha * active, device=device, dtype=dtype),
+            active,
+            alpha,
+            eps,
+            torch.as_tensor(alpha * active, device=device, dtype=dtype),
             torch.as_tensor(eps, device=device, dtype=dtype),
             torch.as_tensor(active, device=device, dtype=torch.float64),
-        )  # fmt: skip
+        )

@@ -88,8 +88,10 @@ class CatchmentSettings:
         if self.region is not None:
             x0, x1, y0, y1 = self.region
             if not (x0 < x1 and y0 < y1):
-                raise ValueError(f"catchment region must be (x0, x1, y0, y1) with x0 < x1 and "
-                                 f"y0 < y1, got {self.region}")  # fmt: skip
+                raise ValueError(
+                    f"catchment region must be (x0, x1, y0, y1) with x0 < x1 and "
+                    f"y0 < y1, got {self.region}"
+                )
 
     @property
     def bounds(self) -> np.ndarray:
@@ -166,16 +168,21 @@ def run_catchment(
         best = table.route(start, k)
         mine = xy[min(k, steps)] - xy[0]
         theirs = best[-1, :2] - best[0, :2]
-        rows.append({
-            "x": start[0], "y": start[1], "yaw_deg": math.degrees(start[2]),
-            "home": int(home), "steps": steps,
-            "path_m": float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum()),
-            "shortest": shortest,
-            "efficiency": min(1.0, shortest / steps) if home else 0.0,
-            "within_125": int(home and steps <= 1.25 * shortest),
-            "angle_error_deg": _angle(mine, theirs),
-            "reactive_share": reactive / max(steps, 1),
-        })  # fmt: skip
+        rows.append(
+            {
+                "x": start[0],
+                "y": start[1],
+                "yaw_deg": math.degrees(start[2]),
+                "home": int(home),
+                "steps": steps,
+                "path_m": float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum()),
+                "shortest": shortest,
+                "efficiency": min(1.0, shortest / steps) if home else 0.0,
+                "within_125": int(home and steps <= 1.25 * shortest),
+                "angle_error_deg": _angle(mine, theirs),
+                "reactive_share": reactive / max(steps, 1),
+            }
+        )
         if progress is not None:
             progress(n + 1, len(starts))
     return rows
@@ -212,15 +219,19 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     homed = [r["steps"] for r in rows if r["home"]]
     return {
         "starts": n,
-        "return_ratio": rr.mean, "return_ratio_ci": [rr.low, rr.high],
-        "within_125": w.mean, "within_125_ci": [w.low, w.high],
-        "median_efficiency": med, "median_efficiency_ci": [lo, hi],
-        "angular_error_deg": ang.mean, "angular_error_deg_ci": [ang.low, ang.high],
+        "return_ratio": rr.mean,
+        "return_ratio_ci": [rr.low, rr.high],
+        "within_125": w.mean,
+        "within_125_ci": [w.low, w.high],
+        "median_efficiency": med,
+        "median_efficiency_ci": [lo, hi],
+        "angular_error_deg": ang.mean,
+        "angular_error_deg_ci": [ang.low, ang.high],
         "median_steps_home": float(np.median(homed)) if homed else None,
         "median_shortest": float(np.median([r["shortest"] for r in rows])),
         "reactive_share": float(np.mean([r["reactive_share"] for r in rows])),
         "intervals": "95 %: Wilson (shares), order statistics (median), Student t (mean)",
-    }  # fmt: skip
+    }
 
 
 def summary_line(summary: dict[str, Any], name: str = "") -> str:
@@ -260,14 +271,33 @@ def draw_map(rows, env, path: Path, title: str) -> Path:
         yaw = math.radians(r["yaw_deg"])
         dx, dy = 0.03 * math.cos(yaw), 0.03 * math.sin(yaw)
         if r["home"]:
-            ax.arrow(r["x"], r["y"], dx, dy, width=0.004, head_width=0.012, lw=0,
-                     color=cmap(r["efficiency"]), zorder=3, length_includes_head=True)  # fmt: skip
+            ax.arrow(
+                r["x"],
+                r["y"],
+                dx,
+                dy,
+                width=0.004,
+                head_width=0.012,
+                lw=0,
+                color=cmap(r["efficiency"]),
+                zorder=3,
+                length_includes_head=True,
+            )
         else:
-            ax.plot(r["x"] + dx * 0.7, r["y"] + dy * 0.7, "x", color="tab:red", ms=4, mew=1.2,
-                    zorder=3)  # fmt: skip
+            ax.plot(
+                r["x"] + dx * 0.7, r["y"] + dy * 0.7, "x", color="tab:red", ms=4, mew=1.2, zorder=3
+            )
     for i, (px, py, pyaw) in enumerate(env.stored_view_poses()):
-        ax.plot(px, py, marker=(3, 0, math.degrees(pyaw) - 90), color="k", ms=9, ls="",
-                label="stored views" if i == 0 else None, zorder=4)  # fmt: skip
+        ax.plot(
+            px,
+            py,
+            marker=(3, 0, math.degrees(pyaw) - 90),
+            color="k",
+            ms=9,
+            ls="",
+            label="stored views" if i == 0 else None,
+            zorder=4,
+        )
     hx, hy, _ = geo.HOME_POSE
     ax.plot(hx, hy, "*", color="gold", mec="k", ms=14, label="home", zorder=5)
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
@@ -293,16 +323,21 @@ def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | N
     ``catchment.png`` in ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / FILES[0]).write_text(json.dumps({"policy": name, **summary, **(extra or {})},
-                                              indent=2))  # fmt: skip
+    (folder / FILES[0]).write_text(
+        json.dumps({"policy": name, **summary, **(extra or {})}, indent=2)
+    )
     with open(folder / FILES[1], "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     rr, eff = summary["return_ratio"], summary["median_efficiency"]
-    draw_map(rows, env, folder / FILES[2],
-             f"{name}\nreturn ratio {rr:.2f}, median route efficiency {eff:.2f}, "
-             f"angular error {summary['angular_error_deg']:.0f}°")  # fmt: skip
+    draw_map(
+        rows,
+        env,
+        folder / FILES[2],
+        f"{name}\nreturn ratio {rr:.2f}, median route efficiency {eff:.2f}, "
+        f"angular error {summary['angular_error_deg']:.0f}°",
+    )
 
 
 # ------------------------------------------------------------------------------- agents
@@ -362,9 +397,12 @@ def _evaluate(env, policy: Policy, settings: CatchmentSettings, log=print):
     starts = grid_starts(env, table, settings)
     rows = run_catchment(env, policy, starts, table, settings)
     summary = summarise(rows)
-    summary.update(settings=vars(settings), seconds=round(time.perf_counter() - started, 1),
-                   steps_total=int(sum(r["steps"] for r in rows)),
-                   training_start_shortest=float(table.steps_home(geo.START_POSE)))  # fmt: skip
+    summary.update(
+        settings=vars(settings),
+        seconds=round(time.perf_counter() - started, 1),
+        steps_total=int(sum(r["steps"] for r in rows)),
+        training_start_shortest=float(table.steps_home(geo.START_POSE)),
+    )
     log(summary_line(summary, policy.name))
     return rows, summary
 
@@ -381,13 +419,20 @@ def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> dict[s
 
     c = cfg.eval.catchment
     region = None if c.region is None else tuple(c.region)
-    settings = CatchmentSettings(c.spacing, c.headings, c.max_steps, c.first_move_steps,
-                                 cfg.seed + 77_777, region)  # fmt: skip
+    settings = CatchmentSettings(
+        c.spacing, c.headings, c.max_steps, c.first_move_steps, cfg.seed + 77_777, region
+    )
     env = make_env(cfg, adapter.eval_feature_state(train_envs, "mean"))
     try:
         transform = transforms.from_config(cfg.env, train_envs.single_observation_space)
-        policy = AgentPolicy(mean_network(q, 1), transform, cfg.env.features_key, epsilon_for(cfg),
-                             settings.seed, f"{cfg.algo.name} (mean θ)")  # fmt: skip
+        policy = AgentPolicy(
+            mean_network(q, 1),
+            transform,
+            cfg.env.features_key,
+            epsilon_for(cfg),
+            settings.seed,
+            f"{cfg.algo.name} (mean θ)",
+        )
         rows, summary = _evaluate(env, policy, settings)
         write(Path(run_dir) / "catchment", policy.name, rows, summary, env)
     finally:
@@ -424,9 +469,15 @@ def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
     payload = load_checkpoint(run_dir)
     cfg = OmegaConf.create(payload["config"])
     n_features = payload["fingerprint"]["n_features"]
-    q = LinearQNetwork(n_features, int(payload["fingerprint"]["n_actions"]), cfg.runs,
-                       bias=cfg.bias, dtype=getattr(torch, cfg.dtype),
-                       center=cfg.feature_centering, center_bias=cfg.centering_bias)  # fmt: skip
+    q = LinearQNetwork(
+        n_features,
+        int(payload["fingerprint"]["n_actions"]),
+        cfg.runs,
+        bias=cfg.bias,
+        dtype=getattr(torch, cfg.dtype),
+        center=cfg.feature_centering,
+        center_bias=cfg.centering_bias,
+    )
     q.load_state_dict(payload["q"])
     # each run's env state (under "env" where a wrapper such as the time limit added its own)
     states = [dict(s.get("env", s)["features"]) for s in payload["env_states"]]
@@ -453,9 +504,14 @@ def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
 POLICIES = ("agent", "shortest", "snapshot")
 
 
-def evaluate_run_folder(run_dir: Path, settings: CatchmentSettings, theta: str = "mean",
-                        run: int = 0, out: Path | None = None, policy: str = "agent"
-                        ) -> dict[str, Any]:  # fmt: skip
+def evaluate_run_folder(
+    run_dir: Path,
+    settings: CatchmentSettings,
+    theta: str = "mean",
+    run: int = 0,
+    out: Path | None = None,
+    policy: str = "agent",
+) -> dict[str, Any]:
     """Evaluate a finished run folder's agent (or, ``policy``, the shortest-route oracle or
     classical snapshot homing in the same world: its env settings, σ̂² and snapshots); files in
     ``out`` (default ``run_dir/catchment``, ``catchment-<what>`` otherwise), numbers in
@@ -500,18 +556,32 @@ def main(argv: list[str] | None = None) -> int:
     """``homing-catchment RUN_FOLDER``: the catchment evaluation of a trained run folder."""
     p = argparse.ArgumentParser(prog="homing-catchment", description=__doc__.split("\n")[0])
     p.add_argument("run_folder", type=Path, help="a finished homing-train run folder")
-    p.add_argument("--theta", choices=("mean", "run", "best"), default="mean",
-                   help="the runs' mean θ (SPEC §3), one run's own θ (--run), or the run "
-                   "eval.theta=best picks")  # fmt: skip
+    p.add_argument(
+        "--theta",
+        choices=("mean", "run", "best"),
+        default="mean",
+        help="the runs' mean θ (SPEC §3), one run's own θ (--run), or the run "
+        "eval.theta=best picks",
+    )
     p.add_argument("--run", type=int, default=0, help="which run, with --theta run")
     p.add_argument("--spacing", type=float, default=0.10, help="grid spacing (m)")
     p.add_argument("--headings", type=int, default=8, help="headings per grid point")
     p.add_argument("--max-steps", type=int, default=500, help="steps before a start fails")
-    p.add_argument("--region", type=float, nargs=4, default=None, metavar=("X0", "X1", "Y0", "Y1"),
-                   help="grid and planner in this part of the room only (m)")  # fmt: skip
-    p.add_argument("--policy", choices=POLICIES, default="agent",
-                   help="the run's agent, or in its world the shortest-route oracle or "
-                   "classical snapshot homing (image-difference run-and-tumble)")  # fmt: skip
+    p.add_argument(
+        "--region",
+        type=float,
+        nargs=4,
+        default=None,
+        metavar=("X0", "X1", "Y0", "Y1"),
+        help="grid and planner in this part of the room only (m)",
+    )
+    p.add_argument(
+        "--policy",
+        choices=POLICIES,
+        default="agent",
+        help="the run's agent, or in its world the shortest-route oracle or "
+        "classical snapshot homing (image-difference run-and-tumble)",
+    )
     p.add_argument(
         "--route-sigma2",
         type=float,
@@ -522,10 +592,14 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         region = None if args.region is None else tuple(args.region)
-        settings = CatchmentSettings(args.spacing, args.headings, args.max_steps, region=region,
-                                     route_sigma2=args.route_sigma2)  # fmt: skip
-        evaluate_run_folder(args.run_folder, settings, args.theta, args.run, args.out,
-                            args.policy)  # fmt: skip
+        settings = CatchmentSettings(
+            args.spacing,
+            args.headings,
+            args.max_steps,
+            region=region,
+            route_sigma2=args.route_sigma2,
+        )
+        evaluate_run_folder(args.run_folder, settings, args.theta, args.run, args.out, args.policy)
     except (ValueError, FileNotFoundError) as err:
         print(f"homing-catchment: {err}")
         return 2

@@ -37,9 +37,17 @@ DIGEST_RECORD = ".data/torch_homing_sha256"  # inside torch's archive folder of 
 # May differ on resume (a key here covers its sub-keys). device is here because resuming a GPU
 # run on a CPU node (or back) is a real need; the numbers then differ by rounding only.
 RESUMABLE = (
-    "resume", "checkpoint_every", "stop_after_episodes", "progress", "logger", "vector",
-    "vector_workers", "pipeline", "torch_threads", "device",
-)  # fmt: skip
+    "resume",
+    "checkpoint_every",
+    "stop_after_episodes",
+    "progress",
+    "logger",
+    "vector",
+    "vector_workers",
+    "pipeline",
+    "torch_threads",
+    "device",
+)
 _ABSENT = "<absent>"
 
 
@@ -149,8 +157,11 @@ def fingerprint_diffs(
         old = saved.get(key, _ABSENT)
         if old == value or (old is _ABSENT and defaults.get(key, _ABSENT) == value):
             continue
-        diffs.append(f"{key}: {old!r} → {value!r}" if old is not _ABSENT
-                     else f"{key}: (not in the checkpoint) → {value!r}")  # fmt: skip
+        diffs.append(
+            f"{key}: {old!r} → {value!r}"
+            if old is not _ABSENT
+            else f"{key}: (not in the checkpoint) → {value!r}"
+        )
     return diffs
 
 
@@ -218,8 +229,10 @@ def verify(path: str | Path) -> None:
         if saved is None or saved == digest:
             return
         why = f"its SHA-256 is {digest[:16]}…, not the {saved[:16]}… it was saved with"
-    raise CheckpointError(f"checkpoint {path} is damaged: {why}; a byte changed after it was "
-                          f"written. {_last_good(path)}")  # fmt: skip
+    raise CheckpointError(
+        f"checkpoint {path} is damaged: {why}; a byte changed after it was "
+        f"written. {_last_good(path)}"
+    )
 
 
 def _verifies(path: Path) -> bool:
@@ -234,8 +247,10 @@ def _last_good(path: Path) -> str:
     """Which copy to resume from instead of a damaged ``path``."""
     previous = path.with_name(PREVIOUS_NAME)
     if previous != path and _verifies(previous):
-        return (f"The previous checkpoint, {previous}, verifies: resume={previous} goes on "
-                    "from there (the episodes after it are played again)")  # fmt: skip
+        return (
+            f"The previous checkpoint, {previous}, verifies: resume={previous} goes on "
+            "from there (the episodes after it are played again)"
+        )
     return "No good copy is kept: start afresh without resume= (or restore the file)"
 
 

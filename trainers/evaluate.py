@@ -43,13 +43,21 @@ def check_kidnap_step(step: int | None) -> None:
         )
 
 
-def _replicated(q: LinearQNetwork, copies: int, pick: Callable[[torch.Tensor], torch.Tensor]
-                ) -> LinearQNetwork:  # fmt: skip
+def _replicated(
+    q: LinearQNetwork, copies: int, pick: Callable[[torch.Tensor], torch.Tensor]
+) -> LinearQNetwork:
     """A network of ``copies`` identical parameter sets, each ``pick`` of q's per-run tensors
     (θ, and with centring the feature mean μ and the bias input that go with it)."""
-    out = LinearQNetwork(q.in_features, q.num_actions, copies, bias=q.bias is not None,
-                         dtype=q.weight.dtype, device=q.weight.device,
-                         center=q.center, center_bias=q.center_bias)  # fmt: skip
+    out = LinearQNetwork(
+        q.in_features,
+        q.num_actions,
+        copies,
+        bias=q.bias is not None,
+        dtype=q.weight.dtype,
+        device=q.weight.device,
+        center=q.center,
+        center_bias=q.center_bias,
+    )
     with torch.no_grad():
         for target, source in zip(out.parameters(), q.parameters(), strict=True):
             target.copy_(pick(source).expand_as(target))
@@ -75,8 +83,10 @@ def best_run(rows: list[dict[str, Any]], runs: int, window: int) -> int:
         1
     """
     if not rows:
-        raise ValueError("eval.theta=best picks a run from its training episodes, but none were "
-                         "recorded: train first, or use eval.theta=per_run")  # fmt: skip
+        raise ValueError(
+            "eval.theta=best picks a run from its training episodes, but none were "
+            "recorded: train first, or use eval.theta=per_run"
+        )
     scores = []
     for r in range(runs):
         mine = sorted((int(row["episode"]), row) for row in rows if int(row["run"]) == r)
@@ -95,9 +105,16 @@ def run_network(q: LinearQNetwork, run: int, copies: int) -> LinearQNetwork:
 
 
 def run_episodes(
-    envs, q: LinearQNetwork, epsilon: float, episodes: int, features_key: str, seed: int,
-    success_steps: list[int], measures: EvalMeasures, transform=None,
-) -> tuple[dict[str, float], list[dict[str, Any]]]:  # fmt: skip
+    envs,
+    q: LinearQNetwork,
+    epsilon: float,
+    episodes: int,
+    features_key: str,
+    seed: int,
+    success_steps: list[int],
+    measures: EvalMeasures,
+    transform=None,
+) -> tuple[dict[str, float], list[dict[str, Any]]]:
     """Play ``episodes`` episodes split evenly over the envs (no bias towards short episodes).
 
     ``measures`` sums the env's own columns (the env adapter's ``eval_measures``);
@@ -123,8 +140,15 @@ def run_episodes(
         ret += reward * counting
         measures.add(info, done, counting)
         for i in np.flatnonzero(done & counting):
-            rows.append({"env": int(i), "steps": int(steps[i]), "return": float(ret[i]),
-                         "success": int(terminated[i]), **measures.row(i, steps[i])})  # fmt: skip
+            rows.append(
+                {
+                    "env": int(i),
+                    "steps": int(steps[i]),
+                    "return": float(ret[i]),
+                    "success": int(terminated[i]),
+                    **measures.row(i, steps[i]),
+                }
+            )
             finished[i] += 1
         if (done & counting & (finished >= quota)).any():  # an env has just played its quota:
             vector.pause(envs, finished >= quota)  # it stops
@@ -133,17 +157,21 @@ def run_episodes(
     return {**_summary(rows, epsilon, success_steps), **measures.summary(rows)}, rows
 
 
-def _summary(rows: list[dict[str, Any]], epsilon: float, success_steps: list[int]
-             ) -> dict[str, float]:  # fmt: skip
+def _summary(
+    rows: list[dict[str, Any]], epsilon: float, success_steps: list[int]
+) -> dict[str, float]:
     """Mean steps and return, the success rate, and the share home within each step count."""
     success = np.array([r["success"] for r in rows])
     n_steps = np.array([r["steps"] for r in rows])
-    summary = {"episodes": len(rows), "epsilon": epsilon, "mean_steps": float(n_steps.mean()),
-               "mean_return": float(np.mean([r["return"] for r in rows])),
-               "success_rate": float(success.mean()),
-               # how long a homing episode takes (None if none homed): the summary's number
-               "median_steps_success": float(np.median(n_steps[success == 1])) if success.any()
-               else None}  # fmt: skip
+    summary = {
+        "episodes": len(rows),
+        "epsilon": epsilon,
+        "mean_steps": float(n_steps.mean()),
+        "mean_return": float(np.mean([r["return"] for r in rows])),
+        "success_rate": float(success.mean()),
+        # how long a homing episode takes (None if none homed): the summary's number
+        "median_steps_success": float(np.median(n_steps[success == 1])) if success.any() else None,
+    }
     for k in success_steps:
         summary[f"success_within_{k}"] = float((success & (n_steps <= k)).mean())
     return summary
@@ -185,15 +213,23 @@ def evaluate(
     results: dict[str, Any] = {}
     all_rows = []
     for name, overrides in adapter.eval_starts(ev).items():
-        envs = vector.make(cfg.env, copies, cfg.vector, cfg.vector_workers, **adapter.eval_keys(),
-                           **overrides)  # fmt: skip
+        envs = vector.make(
+            cfg.env, copies, cfg.vector, cfg.vector_workers, **adapter.eval_keys(), **overrides
+        )
         try:
             if feature_state is not None:
                 adapter.load_eval_state(envs, feature_state)
-            summary, rows = run_episodes(envs, q_eval, epsilon, ev.episodes,
-                                         cfg.env.features_key, cfg.seed + 99_991,
-                                         list(ev.success_steps), adapter.eval_measures(copies),
-                                         transform)  # fmt: skip
+            summary, rows = run_episodes(
+                envs,
+                q_eval,
+                epsilon,
+                ev.episodes,
+                cfg.env.features_key,
+                cfg.seed + 99_991,
+                list(ev.success_steps),
+                adapter.eval_measures(copies),
+                transform,
+            )
         finally:
             envs.close()
         if ev.theta == "best":

@@ -121,8 +121,12 @@ def check_final(cfg: DictConfig) -> dict[str, Any] | None:
         log.warning(
             "%s (%s): its best α₀ %g is the %s in %s: the study did not bracket its optimum, "
             "so this final runs it at a step size that may not be its best (extend its grid)",
-            row["label"], row["trace"], row["best_alpha0"], row["edge"], row["study_best"],
-        )  # fmt: skip
+            row["label"],
+            row["trace"],
+            row["best_alpha0"],
+            row["edge"],
+            row["study_best"],
+        )
     return row
 
 
@@ -132,5 +136,12 @@ def record(run_dir: Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-__all__ = ["RECORD_NAME", "best_row", "check_final", "final_alpha0", "is_final", "read_best",
-           "record"]  # fmt: skip
+__all__ = [
+    "RECORD_NAME",
+    "best_row",
+    "check_final",
+    "final_alpha0",
+    "is_final",
+    "read_best",
+    "record",
+]

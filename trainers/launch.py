@@ -80,8 +80,7 @@ class StopSignals:
     def _handle(self, signum: int, _frame) -> None:
         name = signal.Signals(signum).name
         if self.received is not None:
-            print(f"{name}: already stopping after {self.received}; please wait",
-                  file=sys.stderr)  # fmt: skip
+            print(f"{name}: already stopping after {self.received}; please wait", file=sys.stderr)
             return
         self.received = name
         if not self.deferred:
@@ -114,8 +113,9 @@ def source_commit() -> str:
 
     source = Path(__file__).resolve().parent
     try:
-        run = functools.partial(subprocess.run, cwd=source, capture_output=True, text=True,
-                                timeout=10, check=True)  # fmt: skip
+        run = functools.partial(
+            subprocess.run, cwd=source, capture_output=True, text=True, timeout=10, check=True
+        )
         commit = run(["git", "rev-parse", "HEAD"]).stdout.strip()
         dirty = run(["git", "status", "--porcelain", "--untracked-files=no"]).stdout.strip()
     except (OSError, subprocess.SubprocessError):
@@ -176,8 +176,10 @@ def resume_hydra_subdir(resume: str | None, output_dir: str | None) -> str | Non
 def register_resolvers() -> None:
     """The resolvers conf/config.yaml's ``hydra:`` section uses (importing :mod:`.final`
     registers the final comparison's)."""
-    for name, fn in (("resume_run_dir", resume_run_dir),
-                     ("resume_hydra_subdir", resume_hydra_subdir)):  # fmt: skip
+    for name, fn in (
+        ("resume_run_dir", resume_run_dir),
+        ("resume_hydra_subdir", resume_hydra_subdir),
+    ):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
 
@@ -198,8 +200,10 @@ def check_machine(config: DictConfig) -> None:
             problems.append(f"device={device}: no CUDA GPU is visible: use device=cpu")
     backend = str(config.logger.backend)
     if backend in ("wandb", "mlflow") and importlib.util.find_spec(backend) is None:
-        problems.append(f"logger={backend} needs the {backend} package: pip install "
-                        f"'torch-homing[{backend}]', or choose logger=tensorboard")  # fmt: skip
+        problems.append(
+            f"logger={backend} needs the {backend} package: pip install "
+            f"'torch-homing[{backend}]', or choose logger=tensorboard"
+        )
     try:
         vector.check_env(config.env, str(config.vector))
     except ValueError as err:

@@ -41,9 +41,21 @@ EPISODE_COLUMNS = [
     "total_steps",
 ]
 SAMPLE_COLUMNS = [
-    "t", "alpha", "epsilon", "td_error", "lambda", "lambda_raw", "action", "explored",
-    "reactive", "reward", "nrb", "x", "y", "yaw",
-]  # fmt: skip
+    "t",
+    "alpha",
+    "epsilon",
+    "td_error",
+    "lambda",
+    "lambda_raw",
+    "action",
+    "explored",
+    "reactive",
+    "reward",
+    "nrb",
+    "x",
+    "y",
+    "yaw",
+]
 
 
 class EpisodeAccumulator:
@@ -71,18 +83,32 @@ class EpisodeAccumulator:
         self.learner.addcmul_(measures, active)
 
     def add_step(
-        self, step: ConjStep, weight: torch.Tensor, trace_l1: torch.Tensor,
-        explored: torch.Tensor, reward: np.ndarray, info: dict[str, np.ndarray],
-        active: np.ndarray, active_t: torch.Tensor,
-    ) -> None:  # fmt: skip
+        self,
+        step: ConjStep,
+        weight: torch.Tensor,
+        trace_l1: torch.Tensor,
+        explored: torch.Tensor,
+        reward: np.ndarray,
+        info: dict[str, np.ndarray],
+        active: np.ndarray,
+        active_t: torch.Tensor,
+    ) -> None:
         """One step's outputs, summed where a run is active: the learner's (its
         :class:`~torch_homing.conj.ConjStep`, the weight and the trace's L1 norm θ moved by,
         whether the action explored) and the env's (reward, the env adapter's step measures).
         ``active_t`` is ``active`` as the learner's float64 tensor."""
         self.add_env(reward, active, info)
-        self.add_learner(torch.stack([
-            weight * step.td_error.abs() * trace_l1, explored,
-            step.lam, step.out_of_bounds | step.degenerate]), active_t)  # fmt: skip
+        self.add_learner(
+            torch.stack(
+                [
+                    weight * step.td_error.abs() * trace_l1,
+                    explored,
+                    step.lam,
+                    step.out_of_bounds | step.degenerate,
+                ]
+            ),
+            active_t,
+        )
 
     def add_env(self, reward: np.ndarray, active: np.ndarray, info: dict[str, np.ndarray]) -> None:
         """One step's env measures (``info``: the env adapter's step_info, maybe empty)."""
@@ -139,25 +165,42 @@ class EpisodeAccumulator:
 
 
 def append_samples(
-    samples: dict[str, list[dict[str, float]]], runs: list[int], episode: np.ndarray,
-    steps: np.ndarray, alpha: np.ndarray, eps: np.ndarray, step: ConjStep,
-    action: torch.Tensor, explored: torch.Tensor, reward: np.ndarray, info: dict,
-) -> None:  # fmt: skip
+    samples: dict[str, list[dict[str, float]]],
+    runs: list[int],
+    episode: np.ndarray,
+    steps: np.ndarray,
+    alpha: np.ndarray,
+    eps: np.ndarray,
+    step: ConjStep,
+    action: torch.Tensor,
+    explored: torch.Tensor,
+    reward: np.ndarray,
+    info: dict,
+) -> None:
     """Append this step of each sampled run to its sample episode (:data:`SAMPLE_COLUMNS`);
     ``episode`` is each run's episode being played, ``info`` the env adapter's sample_info."""
     values = {k: getattr(step, k).tolist() for k in ("td_error", "lam", "lam_raw")}
     action, explored = action.tolist(), explored.tolist()
     for r in runs:
         pose = info["pose"][r] if "pose" in info else (math.nan,) * 3
-        samples.setdefault(f"{r}:{episode[r]}", []).append({
-            "t": int(steps[r]), "alpha": float(alpha[r]), "epsilon": float(eps[r]),
-            "td_error": values["td_error"][r], "lambda": values["lam"][r],
-            "lambda_raw": values["lam_raw"][r], "action": action[r],
-            "explored": int(explored[r]), "reward": float(reward[r]),
-            "reactive": int(info["reactive"][r]) if "reactive" in info else 0,
-            "nrb": float(info["nrb"][r]) if "nrb" in info else math.nan,
-            "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]),
-        })  # fmt: skip
+        samples.setdefault(f"{r}:{episode[r]}", []).append(
+            {
+                "t": int(steps[r]),
+                "alpha": float(alpha[r]),
+                "epsilon": float(eps[r]),
+                "td_error": values["td_error"][r],
+                "lambda": values["lam"][r],
+                "lambda_raw": values["lam_raw"][r],
+                "action": action[r],
+                "explored": int(explored[r]),
+                "reward": float(reward[r]),
+                "reactive": int(info["reactive"][r]) if "reactive" in info else 0,
+                "nrb": float(info["nrb"][r]) if "nrb" in info else math.nan,
+                "x": float(pose[0]),
+                "y": float(pose[1]),
+                "yaw": float(pose[2]),
+            }
+        )
 
 
 SAMPLE_TAGS = ("alpha", "epsilon", "td_error", "lambda")  # per-step scalars of sample episodes
@@ -189,8 +232,9 @@ def make_backend(
         if backend == "csv":
             return loggers.CSVLogger(exp_name="csv_logs", log_dir=str(run_dir))
         if backend == "wandb":
-            return loggers.WandbLogger(exp_name=run_dir.name, offline=offline,
-                                       save_dir=str(run_dir), project=project)  # fmt: skip
+            return loggers.WandbLogger(
+                exp_name=run_dir.name, offline=offline, save_dir=str(run_dir), project=project
+            )
         uri = tracking_uri
         if uri is None:  # a file store in the run folder (mlflow >= 3 wants this opt-in for it)
             uri = (run_dir / "mlruns").resolve().as_uri()

@@ -31,9 +31,13 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
 
 
 def learning_curves(
-    rows: list[dict], runs: int, keys=("return", "steps", "sum_abs_dtheta"), trend=None,
-    first: int = 1, titles: dict[str, str] | None = None,
-):  # fmt: skip
+    rows: list[dict],
+    runs: int,
+    keys=("return", "steps", "sum_abs_dtheta"),
+    trend=None,
+    first: int = 1,
+    titles: dict[str, str] | None = None,
+):
     """Mean over runs with a band of ± one standard deviation, and a trend line.
 
     ``trend(x, mean) -> (curve, label)`` draws a fitted trend instead of the running mean
@@ -72,8 +76,10 @@ def read_sample(path: Path) -> dict[str, np.ndarray]:
 
 def trajectories(run_dir: Path, route: np.ndarray | None, bounds) -> plt.Figure | None:
     """GPS paths of the sample episodes (early, middle, late), over the optimal route."""
-    files = sorted((run_dir / "samples").glob("run*_episode*.csv"),
-                   key=lambda p: int(p.stem.split("episode")[1]))  # fmt: skip
+    files = sorted(
+        (run_dir / "samples").glob("run*_episode*.csv"),
+        key=lambda p: int(p.stem.split("episode")[1]),
+    )
     if not files:
         return None
     fig, axes = plt.subplots(1, len(files), figsize=(3.6 * len(files), 3.4), squeeze=False)
@@ -100,8 +106,9 @@ def trajectories(run_dir: Path, route: np.ndarray | None, bounds) -> plt.Figure 
     return fig
 
 
-def write_training_plots(run_dir: Path, logger, arena: tuple[np.ndarray, Any] | None = None
-                         ) -> list[Path]:  # fmt: skip
+def write_training_plots(
+    run_dir: Path, logger, arena: tuple[np.ndarray, Any] | None = None
+) -> list[Path]:
     """Write ``plots/learning_curves.png``, and ``plots/trajectories.png`` where the env has an
     ``arena`` (its optimal route and walls: the env adapter's ``arena``)."""
     run_dir = Path(run_dir)

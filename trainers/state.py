@@ -32,10 +32,25 @@ from torch_homing.trainers.study import theta_extent
 
 # the checkpoint's entries, in the order written (plus checkpoint.py's format_version)
 KEYS = (
-    "fingerprint", "config", "q", "loss", "policy_rng", "torch_rng", "env_states", "features",
-    "action", "explored", "completed", "diverged_at", "total_steps", "wall_time", "samples",
-    "rows", "accumulator", "episode_elapsed",
-)  # fmt: skip
+    "fingerprint",
+    "config",
+    "q",
+    "loss",
+    "policy_rng",
+    "torch_rng",
+    "env_states",
+    "features",
+    "action",
+    "explored",
+    "completed",
+    "diverged_at",
+    "total_steps",
+    "wall_time",
+    "samples",
+    "rows",
+    "accumulator",
+    "episode_elapsed",
+)
 
 
 @dataclass
@@ -101,17 +116,29 @@ class TrainState:
         :meth:`check_bounded` found θ bounded."""
         self.check_bounded()
         now = time.perf_counter()
-        return save_checkpoint(path, {
-            "fingerprint": self.fingerprint, "config": self.config,
-            "q": self.q.state_dict(), "loss": self.loss.state_dict(),
-            "policy_rng": self.policy.get_rng_state(), "torch_rng": torch.get_rng_state(),
-            "env_states": get_states(self.envs), "features": self.features.cpu(),
-            "action": self.action.cpu(), "explored": self.explored.cpu(),
-            "completed": self.completed.tolist(), "diverged_at": self.diverged_at.tolist(),
-            "total_steps": self.total_steps, "wall_time": self.wall_time(now),
-            "samples": self.samples, "rows": self.rows, "accumulator": self.acc.state(),
-            "episode_elapsed": (now - self.acc.start_time).tolist(),
-        })  # fmt: skip
+        return save_checkpoint(
+            path,
+            {
+                "fingerprint": self.fingerprint,
+                "config": self.config,
+                "q": self.q.state_dict(),
+                "loss": self.loss.state_dict(),
+                "policy_rng": self.policy.get_rng_state(),
+                "torch_rng": torch.get_rng_state(),
+                "env_states": get_states(self.envs),
+                "features": self.features.cpu(),
+                "action": self.action.cpu(),
+                "explored": self.explored.cpu(),
+                "completed": self.completed.tolist(),
+                "diverged_at": self.diverged_at.tolist(),
+                "total_steps": self.total_steps,
+                "wall_time": self.wall_time(now),
+                "samples": self.samples,
+                "rows": self.rows,
+                "accumulator": self.acc.state(),
+                "episode_elapsed": (now - self.acc.start_time).tolist(),
+            },
+        )
 
     def load(self, path: str | Path, defaults: dict[str, Any] | None = None) -> None:
         """Put back the state saved at ``path`` (a file or its run folder), after checking its

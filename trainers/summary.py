@@ -25,8 +25,11 @@ def _evaluation_line(evaluation: dict[str, Any], goal: str) -> str:
     for i, (name, ev) in enumerate(evaluation.items()):
         where = START_NAMES.get(name, f"from {name.replace('_', ' ')}")
         median = ev.get("median_steps_success")
-        steps = (f"median {median:.0f} steps" if median is not None and not math.isnan(median)
-                 else f"mean {ev['mean_steps']:.0f} steps")  # fmt: skip
+        steps = (
+            f"median {median:.0f} steps"
+            if median is not None and not math.isnan(median)
+            else f"mean {ev['mean_steps']:.0f} steps"
+        )
         share = _share(ev["success_rate"])
         of = f" of {ev['episodes']} evaluation episodes" if i == 0 else ""
         parts.append(f"{share}{of} {where} ({steps})")
@@ -46,8 +49,10 @@ def _curve(run_dir: Path, block: int = 10) -> str | None:
     block = max(1, min(block, last // 2 or 1))
     first = [s for e, s in rows if e <= block]
     final = [s for e, s in rows if e > last - block]
-    return (f"steps per episode {sum(first) / len(first):.0f} in episodes 1-{block}, "
-            f"{sum(final) / len(final):.0f} in {last - block + 1}-{last}")  # fmt: skip
+    return (
+        f"steps per episode {sum(first) / len(first):.0f} in episodes 1-{block}, "
+        f"{sum(final) / len(final):.0f} in {last - block + 1}-{last}"
+    )
 
 
 def _shown(path: Path) -> str:
@@ -84,16 +89,20 @@ def summary_lines(results: dict[str, Any], run_dir: Path, goal: str = "home") ->
     lines = []
     if status != "finished":
         done = results.get("completed")
-        lines.append(f"Training {status} after {done} episodes per run; continue with "
-                     f"resume={_shown(run_dir)}.")  # fmt: skip
+        lines.append(
+            f"Training {status} after {done} episodes per run; continue with "
+            f"resume={_shown(run_dir)}."
+        )
     evaluation = results.get("evaluation") or {}
     if evaluation:
         line = _evaluation_line(evaluation, goal)
         chosen = next(iter(evaluation.values())).get("run")
         if chosen is not None:  # eval.theta=best
             runs = len(results.get("completed") or []) or "the"
-            line += (f" Evaluated: run {chosen} (of {runs}, as episodes.csv numbers them), the "
-                     "one that homed most in its last training episodes.")  # fmt: skip
+            line += (
+                f" Evaluated: run {chosen} (of {runs}, as episodes.csv numbers them), the "
+                "one that homed most in its last training episodes."
+            )
         lines.append(line)
     elif status == "finished":
         lines.append("No after-learning evaluation (eval.episodes=0).")
@@ -104,8 +113,10 @@ def summary_lines(results: dict[str, Any], run_dir: Path, goal: str = "home") ->
     curve = _curve(run_dir)
     plots = run_dir / "plots"
     if (plots / "learning_curves.png").is_file():
-        lines.append(f"Learning curve: {_shown(plots / 'learning_curves.png')}"
-                     + (f" ({curve})" if curve else ""))  # fmt: skip
+        lines.append(
+            f"Learning curve: {_shown(plots / 'learning_curves.png')}"
+            + (f" ({curve})" if curve else "")
+        )
     elif curve:
         lines.append(f"Learning curve: {curve} ({_shown(run_dir / 'episodes.csv')})")
     if (plots / "trajectories.png").is_file():

@@ -139,9 +139,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     schedule = Schedule.from_config(cfg)
     state = _start(cfg, agent, envs, schedule, resume)
     lc = cfg.logger
-    logger = RunLogger(run_dir, cfg.runs, lc.backend, lc.csv, state.rows, adapter.episode_columns,
-                       project=lc.project, offline=lc.offline,
-                       tracking_uri=lc.tracking_uri)  # fmt: skip
+    logger = RunLogger(
+        run_dir,
+        cfg.runs,
+        lc.backend,
+        lc.csv,
+        state.rows,
+        adapter.episode_columns,
+        project=lc.project,
+        offline=lc.offline,
+        tracking_uri=lc.tracking_uri,
+    )
     state.rows = logger.rows  # the logger appends each finished episode's row
     state.started = time.perf_counter()
 
@@ -166,8 +174,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
             from torch_homing.trainers.plots import write_training_plots
 
             write_training_plots(run_dir, logger, adapter.arena(envs))
-        logger.log_scalars("train", {"wall_time": results["wall_time"],
-                                     "total_steps": state.total_steps})  # fmt: skip
+        logger.log_scalars(
+            "train", {"wall_time": results["wall_time"], "total_steps": state.total_steps}
+        )
         logger.log_hparams(cfg, results)
     logger.close()
     envs.close()
@@ -180,14 +189,18 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
     runs = cfg.runs
     obs, _ = envs.reset(seed=study.run_seeds(cfg))
     state = TrainState(
-        agent.q, agent.loss, agent.policy, envs, EpisodeAccumulator(runs, agent.device),
+        agent.q,
+        agent.loss,
+        agent.policy,
+        envs,
+        EpisodeAccumulator(runs, agent.device),
         fingerprint(cfg, agent.n_features, agent.n_actions),
         OmegaConf.to_container(cfg, resolve=True),
         features=agent.features(observation(obs, cfg.env.features_key)),
         completed=np.zeros(runs, dtype=np.int64),  # episodes finished, per run
         diverged_at=np.zeros(runs, dtype=np.int64),  # a study's run stopped in this episode
         divergence_bound=cfg.study.divergence_bound,  # no checkpoint holds a θ past it
-    )  # fmt: skip
+    )
     if resume:
         state.load(resume, schema_defaults())
         log.info("resumed from %s at %s episodes per run", resume, state.completed.tolist())
@@ -209,9 +222,17 @@ class Loop:
     results are the same as one after the other).
     """
 
-    def __init__(self, cfg: DictConfig, agent: Agent, envs, state: TrainState,
-                 schedule: Schedule, logger: RunLogger, adapter: EnvAdapter,
-                 run_dir: Path) -> None:  # fmt: skip
+    def __init__(
+        self,
+        cfg: DictConfig,
+        agent: Agent,
+        envs,
+        state: TrainState,
+        schedule: Schedule,
+        logger: RunLogger,
+        adapter: EnvAdapter,
+        run_dir: Path,
+    ) -> None:
         self.cfg, self.agent, self.envs, self.state = cfg, agent, envs, state
         self.schedule, self.logger, self.adapter, self.run_dir = schedule, logger, adapter, run_dir
         self.episodes, self.fkey = cfg.episodes, cfg.env.features_key
@@ -220,8 +241,10 @@ class Loop:
         self.divergence_bound = cfg.study.divergence_bound
         self.pipelined = cfg.pipeline and vector.can_step_async(envs)
         self.in_study = study.is_study(cfg)
-        self.sample_eps = {e if e > 0 else (cfg.episodes if e == -1 else max(1, cfg.episodes // 2))
-                           for e in cfg.logger.sample_episodes}  # fmt: skip
+        self.sample_eps = {
+            e if e > 0 else (cfg.episodes if e == -1 else max(1, cfg.episodes // 2))
+            for e in cfg.logger.sample_episodes
+        }
         self.sample_runs = {r for r in cfg.logger.sample_runs if r < cfg.runs}
         self.progress = _progress(cfg, cfg.runs * cfg.episodes, int(state.completed.sum()))
         self.next_checkpoint = _next_multiple(state.completed.min(), cfg.checkpoint_every)
@@ -249,8 +272,9 @@ class Loop:
                     self.checkpoint_or_stop()
             except TrainingStopped as why:
                 path = self.state.save(self.run_dir / CHECKPOINT_NAME)
-                log.warning("stopped by %s: checkpoint %s; continue with resume=%s", why, path,
-                            self.run_dir)  # fmt: skip
+                log.warning(
+                    "stopped by %s: checkpoint %s; continue with resume=%s", why, path, self.run_dir
+                )
                 return "interrupted"
             self.state.save(self.run_dir / CHECKPOINT_NAME)
         except DivergenceError as err:
@@ -283,8 +307,9 @@ class Loop:
             self.envs.step_async(next_action.cpu().numpy())
 
         # -- learn: one TD-conj step per run, θ in place (a frozen run has weight 0) ----------
-        step = agent.learn(self.u, s.action, reward, terminated, done, next_values, next_action,
-                           ep.weight)  # fmt: skip
+        step = agent.learn(
+            self.u, s.action, reward, terminated, done, next_values, next_action, ep.weight
+        )
         trace_l1 = agent.loss.applied_trace_l1()  # ‖e‖₁ θ moved along: Σ|Δθ| and the bound
         active = ep.active
         if self.in_study and (still := self._stop_diverged(ep.active, trace_l1)) is not None:
@@ -294,13 +319,22 @@ class Loop:
 
         # -- measure: sums per run, read where an episode ends --------------------------------
         measures = self.adapter.step_info(info, done)
-        s.acc.add_step(step, ep.weight, trace_l1, s.explored, reward, measures, active,
-                       ep.active_t)  # fmt: skip
+        s.acc.add_step(step, ep.weight, trace_l1, s.explored, reward, measures, active, ep.active_t)
         episode = s.completed + 1
         if sampling := [r for r in self.sample_runs if active[r] and episode[r] in self.sample_eps]:
-            append_samples(s.samples, sampling, episode, s.acc.steps, ep.alpha, ep.eps, step,
-                           s.action, s.explored, reward,
-                           self.adapter.sample_info(obs, info, done, measures))  # fmt: skip
+            append_samples(
+                s.samples,
+                sampling,
+                episode,
+                s.acc.steps,
+                ep.alpha,
+                ep.eps,
+                step,
+                s.action,
+                s.explored,
+                reward,
+                self.adapter.sample_info(obs, info, done, measures),
+            )
 
         # -- episode ends: log the rows; s ← s', a ← a' (a fresh a where an episode ended) ----
         ended = done & active
@@ -331,8 +365,11 @@ class Loop:
         self.values = None  # the stopped runs' weight is 0 from the next step on
         if not self.in_flight:  # (else its env is paused when the next run finishes)
             vector.pause(self.envs, ~active)
-        log.warning("runs %s diverged (alpha0 %s): stopped", np.flatnonzero(gone).tolist(),
-                    self.schedule.alpha0[gone].tolist())  # fmt: skip
+        log.warning(
+            "runs %s diverged (alpha0 %s): stopped",
+            np.flatnonzero(gone).tolist(),
+            self.schedule.alpha0[gone].tolist(),
+        )
         return active
 
     def _end_episodes(self, ended: np.ndarray, terminated: np.ndarray, ep: EpisodeValues) -> None:
@@ -342,10 +379,17 @@ class Loop:
         extra = self.adapter.episode_info(self.envs)  # the homing env: each run's σ̂²
         for r, measures in s.acc.rows(np.flatnonzero(ended), now).items():
             episode = int(s.completed[r]) + 1
-            row = {"run": r, "episode": episode, "success": int(terminated[r]),
-                   "alpha": float(ep.alpha[r]), "alpha0": float(self.schedule.alpha0[r]),
-                   "epsilon": float(ep.eps[r]), **{k: float(v[r]) for k, v in extra.items()},
-                   "total_steps": s.total_steps, **measures}  # fmt: skip
+            row = {
+                "run": r,
+                "episode": episode,
+                "success": int(terminated[r]),
+                "alpha": float(ep.alpha[r]),
+                "alpha0": float(self.schedule.alpha0[r]),
+                "epsilon": float(ep.eps[r]),
+                **{k: float(v[r]) for k, v in extra.items()},
+                "total_steps": s.total_steps,
+                **measures,
+            }
             self.logger.log_episode(row)
             if f"{r}:{episode}" in s.samples:
                 self.logger.log_sample_episode(r, episode, s.samples.pop(f"{r}:{episode}"))
@@ -397,24 +441,34 @@ def _resume_source(resume: str | None, run_dir: Path) -> str | Path | None:
     if resume == "auto":  # a sweep restarted in its own folder: each job goes on where it was
         return run_dir if (run_dir / CHECKPOINT_NAME).is_file() else None
     if resume is not None and _other_folder(resume, run_dir):
-        log.warning("resume=%s continues in another folder, %s: the history logged before the "
-                    "checkpoint (TensorBoard events, samples) stays in %s", resume, run_dir,
-                    resume_folder(resume))  # fmt: skip
+        log.warning(
+            "resume=%s continues in another folder, %s: the history logged before the "
+            "checkpoint (TensorBoard events, samples) stays in %s",
+            resume,
+            run_dir,
+            resume_folder(resume),
+        )
     return resume
 
 
-def _results(cfg: DictConfig, state: TrainState, status: str, path: Path,
-             theta: torch.Tensor) -> dict[str, Any]:  # fmt: skip
+def _results(
+    cfg: DictConfig, state: TrainState, status: str, path: Path, theta: torch.Tensor
+) -> dict[str, Any]:
     """The job's record. ``theta_extent`` (each run's max|θ| at the end; 0 for a study's
     diverged runs, whose θ is zeroed) lets a report hold any job to the study's divergence
     bound, which only a study enforces while it runs."""
     wall = state.wall_time(time.perf_counter())
-    return {"status": status, "total_steps": state.total_steps, "wall_time": wall,
-            "steps_per_second": state.total_steps / max(wall, 1e-9),  # over every session
-            "checkpoint": str(path), "completed": state.completed.tolist(),
-            "theta_extent": study.theta_extent(theta).tolist(),
-            "commit": source_commit(), **({"diverged_at": state.diverged_at.tolist()}
-                                          if study.is_study(cfg) else {})}  # fmt: skip
+    return {
+        "status": status,
+        "total_steps": state.total_steps,
+        "wall_time": wall,
+        "steps_per_second": state.total_steps / max(wall, 1e-9),  # over every session
+        "checkpoint": str(path),
+        "completed": state.completed.tolist(),
+        "theta_extent": study.theta_extent(theta).tolist(),
+        "commit": source_commit(),
+        **({"diverged_at": state.diverged_at.tolist()} if study.is_study(cfg) else {}),
+    }
 
 
 def _other_folder(resume: str, run_dir: Path) -> bool:
@@ -432,8 +486,9 @@ def suggested_alpha0(alpha0: float, u: torch.Tensor | None) -> float:
     return float(f"{alpha:.2g}")
 
 
-def _divergence_advice(cfg: DictConfig, run_dir: Path, completed: np.ndarray,
-                       u: torch.Tensor | None = None) -> str:  # fmt: skip
+def _divergence_advice(
+    cfg: DictConfig, run_dir: Path, completed: np.ndarray, u: torch.Tensor | None = None
+) -> str:
     """What a diverged run left behind, and what to do next."""
     path = run_dir / CHECKPOINT_NAME
     kept = (
@@ -457,8 +512,14 @@ def _next_multiple(value: int, every: int) -> int:
 def _progress(cfg: DictConfig, total: int, initial: int):
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, unit="ep", disable=not cfg.progress, leave=False,
-                desc=f"{cfg.algo.name} x{cfg.runs}")  # fmt: skip
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="ep",
+        disable=not cfg.progress,
+        leave=False,
+        desc=f"{cfg.algo.name} x{cfg.runs}",
+    )
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
@@ -490,9 +551,13 @@ def main(cfg: DictConfig) -> float | None:
             results = _train_and_record(cfg, run_dir)
             return _finish(cfg, run_dir, results, sweep)
     except Interrupted as why:
-        log.warning("stopped by %s after the training loop (evaluation or writing): the "
-                    "checkpoint %s holds the training; resume=%s evaluates again", why,
-                    run_dir / CHECKPOINT_NAME, run_dir)  # fmt: skip
+        log.warning(
+            "stopped by %s after the training loop (evaluation or writing): the "
+            "checkpoint %s holds the training; resume=%s evaluates again",
+            why,
+            run_dir / CHECKPOINT_NAME,
+            run_dir,
+        )
         raise SystemExit(ExitCode.INTERRUPTED) from None
     except OSError as err:
         if not is_io_error(err):

@@ -216,9 +216,13 @@ def _preload(spec: gym.envs.registration.EnvSpec) -> tuple[str, ...]:
 def _make_native(env_id: str, runs: int, kwargs: dict[str, Any]) -> VectorEnv:
     """``gym.make_vec(env_id, runs, vectorization_mode="vector_entry_point", **kwargs)``: a
     batched env with same-step autoreset, ``sim_state`` and ``paused`` (``torch_homing.envs``)."""
-    natives = ", ".join(sorted(
-        k for k, s in gym.registry.items() if str(s.vector_entry_point).startswith("torch_homing.")
-    ))  # fmt: skip
+    natives = ", ".join(
+        sorted(
+            k
+            for k, s in gym.registry.items()
+            if str(s.vector_entry_point).startswith("torch_homing.")
+        )
+    )
     if gym.spec(env_id).vector_entry_point is None:
         raise ValueError(
             f"vector=native needs an env with a batched twin, and {env_id} has none: use one "

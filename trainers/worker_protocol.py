@@ -54,9 +54,13 @@ def _flatten(value: Any, path: tuple, arrays: list, rest: dict) -> None:
             _flatten(item, (*path, key), arrays, rest)
     elif isinstance(value, np.ndarray) and value.dtype != object:
         arrays.append((path, "a", np.ascontiguousarray(value)))
-    elif (isinstance(value, np.ndarray) and value.ndim == 1 and value.size
-          and isinstance(value[0], np.generic)
-          and all(type(v) is type(value[0]) for v in value)):  # fmt: skip
+    elif (
+        isinstance(value, np.ndarray)
+        and value.ndim == 1
+        and value.size
+        and isinstance(value[0], np.generic)
+        and all(type(v) is type(value[0]) for v in value)
+    ):
         arrays.append((path, "o", value.astype(type(value[0]))))
     else:
         rest[path] = value

@@ -163,8 +163,12 @@ def _worker(
     try:
         # no copies: each result is sent before the next step overwrites its buffers
         envs = SyncVectorEnv(env_fns.fn, autoreset_mode=AutoresetMode.SAME_STEP, copy=False)
-        pipe.send(("ok", (envs.single_observation_space, envs.single_action_space,
-                          envs.metadata, envs.spec)))  # fmt: skip
+        pipe.send(
+            (
+                "ok",
+                (envs.single_observation_space, envs.single_action_space, envs.metadata, envs.spec),
+            )
+        )
         while True:
             message = pipe.recv_bytes()
             if message[:1] == b"S":  # a step's actions, raw: b"S", dtype (3 bytes), values
@@ -236,8 +240,10 @@ class WorkerVectorEnv(VectorEnv):
     ) -> None:
         self.num_envs = len(env_fns)
         if not 0 <= local < self.num_envs:
-            raise ValueError(f"local must be in [0, {self.num_envs}) for {self.num_envs} envs "
-                             f"(the workers need at least one), got {local}")  # fmt: skip
+            raise ValueError(
+                f"local must be in [0, {self.num_envs}) for {self.num_envs} envs "
+                f"(the workers need at least one), got {local}"
+            )
         self.local = int(local)
         workers = max(1, min(int(workers), self.num_envs - self.local))
         bounds = np.linspace(self.local, self.num_envs, workers + 1).round().astype(int)
@@ -257,17 +263,27 @@ class WorkerVectorEnv(VectorEnv):
         keys = tuple(obs_keys) if obs_keys else None
         for sl in self._slices:
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, daemon=True,
-                               args=(child, CloudpickleWrapper(env_fns[sl]), keys,
-                                     None if info_keys is None else tuple(info_keys)))  # fmt: skip
+            proc = ctx.Process(
+                target=_worker,
+                daemon=True,
+                args=(
+                    child,
+                    CloudpickleWrapper(env_fns[sl]),
+                    keys,
+                    None if info_keys is None else tuple(info_keys),
+                ),
+            )
             with _bare_preparation():
                 proc.start()
             child.close()
             self._pipes.append(parent)
             self._procs.append(proc)
         # after the workers started: their server process must not inherit a GL context
-        self._local = (_LocalSlice(env_fns[: self.local], keys, info_keys and tuple(info_keys))
-                       if self.local else None)  # fmt: skip
+        self._local = (
+            _LocalSlice(env_fns[: self.local], keys, info_keys and tuple(info_keys))
+            if self.local
+            else None
+        )
         first, *_ = self._receive()
         obs_space, act_space, self.metadata, self.spec = first
         if keys and isinstance(obs_space, gym.spaces.Dict):

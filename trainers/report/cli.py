@@ -77,9 +77,12 @@ from torch_homing.trainers.report.tables import (
 
 
 def write_report(
-    paths: Sequence[str | Path], out: str | Path | None = None, focus: str | None = None,
-    first: int = 2, confidence: float = 0.95,
-) -> Path:  # fmt: skip
+    paths: Sequence[str | Path],
+    out: str | Path | None = None,
+    focus: str | None = None,
+    first: int = 2,
+    confidence: float = 0.95,
+) -> Path:
     """Load the run folders, draw every figure, write ``table.csv`` and ``report.md``."""
     if first < 1:
         raise ReportError(f"--first must be ≥ 1, got {first}")
@@ -195,8 +198,9 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
         status = "starting" if not rows else "evaluating" if left == 0.0 else "running"
     if status in ("finished", "diverged"):
         left = 0.0
-    return Progress(algorithm_label(cfg), path, status, len(rows), runs * episodes,
-                    len(diverged), idle, left)  # fmt: skip
+    return Progress(
+        algorithm_label(cfg), path, status, len(rows), runs * episodes, len(diverged), idle, left
+    )
 
 
 def _time_left(rows: list[dict], runs: int, episodes: int, diverged: set[int]) -> float:
@@ -227,18 +231,25 @@ def _duration(seconds: float) -> str:
 def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[str]:
     """The ``--status`` table: a line per job, then the total."""
     jobs = [job_progress(p, now) for p in expand_run_dirs(paths)]
-    lines = ["| job | folder | status | episodes logged | last written | training left (est.) |",
-             "|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "| job | folder | status | episodes logged | last written | training left (est.) |",
+        "|---|---|---|---|---|---|",
+    ]
     for j in jobs:
         share = j.logged / j.planned if j.planned else math.nan
         runs = f"{j.diverged} run{'s' if j.diverged > 1 else ''} diverged"
         status = j.status + (f" ({runs})" if j.diverged else "")
-        lines.append(f"| {j.label} | `{j.folder.name}` | {status} | {j.logged} / {j.planned} "
-                     f"({100 * share:.0f} %) | {_duration(j.idle_s)} ago | "
-                     f"{_duration(j.left_s)} |")  # fmt: skip
+        lines.append(
+            f"| {j.label} | `{j.folder.name}` | {status} | {j.logged} / {j.planned} "
+            f"({100 * share:.0f} %) | {_duration(j.idle_s)} ago | "
+            f"{_duration(j.left_s)} |"
+        )
     done = sum(j.status in ("finished", "diverged") for j in jobs)
-    lines += ["", f"{done} of {len(jobs)} jobs done; the estimates count training only (an "
-              "evaluation follows it) at each run's recent pace."]  # fmt: skip
+    lines += [
+        "",
+        f"{done} of {len(jobs)} jobs done; the estimates count training only (an "
+        "evaluation follows it) at each run's recent pace.",
+    ]
     return lines
 
 
@@ -250,8 +261,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="homing-report",
         description="The paper's Fig. 5-9 and the comparison table from homing-train run folders.",
     )
-    parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
-                        help="run folders, or sweep folders holding them")  # fmt: skip
+    parser.add_argument(
+        "run_dirs", nargs="+", metavar="RUN_DIR", help="run folders, or sweep folders holding them"
+    )
     parser.add_argument("--out", help="output folder (default: <the runs' parent>/report)")
     parser.add_argument("--focus", help="the algorithm of Fig. 5-7 (default: TD-conj hs)")
     parser.add_argument(
@@ -261,12 +273,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="first episode used (default 2: the paper leaves out episode 1)",
     )
     parser.add_argument("--confidence", type=float, default=0.95)
-    parser.add_argument("--versus", nargs=2, action="append", default=[], metavar=("A", "B"),
-                        help='final comparisons: also test "A is better than B" (labels or '
-                        "folder names); repeatable")  # fmt: skip
-    parser.add_argument("--status", action="store_true",
-                        help="print how far each job is (episodes, time left) and exit; draws "
-                        "and writes nothing")  # fmt: skip
+    parser.add_argument(
+        "--versus",
+        nargs=2,
+        action="append",
+        default=[],
+        metavar=("A", "B"),
+        help='final comparisons: also test "A is better than B" (labels or '
+        "folder names); repeatable",
+    )
+    parser.add_argument(
+        "--status",
+        action="store_true",
+        help="print how far each job is (episodes, time left) and exit; draws and writes nothing",
+    )
     args = parser.parse_args(argv)
     try:
         if args.status:  # checking on a long sweep while it runs
@@ -281,11 +301,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             path = study_report.write_study_report(args.run_dirs, args.out, args.confidence)
         elif final_report.is_final(args.run_dirs):  # +experiment=final: each at its best α₀
             path = final_report.write_final_report(
-                args.run_dirs, args.out, args.confidence,
+                args.run_dirs,
+                args.out,
+                args.confidence,
                 paper=lambda out, focus: write_report(
-                    args.run_dirs, out, args.focus or focus, args.first, args.confidence),
+                    args.run_dirs, out, args.focus or focus, args.first, args.confidence
+                ),
                 versus=[tuple(pair) for pair in args.versus],
-            )  # fmt: skip
+            )
         else:
             path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
     except ReportError as err:

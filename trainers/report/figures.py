@@ -51,9 +51,14 @@ def fit_trend(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, str]:
         span = max(xs[-1], 1.0)
         tail = ys[-max(1, len(ys) // 5) :].mean()
         try:
-            params, _ = curve_fit(_exponential, xs, ys, p0=(tail, ys[0] - tail, span / 3),
-                                  bounds=([-np.inf, -np.inf, 0.3], [np.inf, np.inf, 10 * span]),
-                                  maxfev=5000)  # fmt: skip
+            params, _ = curve_fit(
+                _exponential,
+                xs,
+                ys,
+                p0=(tail, ys[0] - tail, span / 3),
+                bounds=([-np.inf, -np.inf, 0.3], [np.inf, np.inf, 10 * span]),
+                maxfev=5000,
+            )
             fitted = _exponential(xs, *params)
             line = np.polyval(np.polyfit(xs, ys, 1), xs)
             if np.isfinite(fitted).all() and ((ys - fitted) ** 2).sum() <= (
@@ -105,9 +110,12 @@ def _sample_episode(job: Job) -> tuple[tuple[int, int], Path] | None:
 
 def fig6_internals(job: Job, first: int) -> Any:
     fig, axes = plt.subplots(1, 5, figsize=(19, 3.4))
-    for ax, key, title in zip(axes[:3], ("alpha", "epsilon", "exploration_share"),
-                              ("(a) α per episode", "(b) ε per episode",
-                               "(c) exploration share"), strict=True):  # fmt: skip
+    for ax, key, title in zip(
+        axes[:3],
+        ("alpha", "epsilon", "exploration_share"),
+        ("(a) α per episode", "(b) ε per episode", "(c) exploration share"),
+        strict=True,
+    ):
         data = plots.by_episode(job.rows, key, job.runs)[:, first - 1 :]
         x = np.arange(first, first + data.shape[1])
         ax.plot(x, np.nanmean(data, 0), lw=1)
@@ -130,8 +138,13 @@ def fig6_internals(job: Job, first: int) -> Any:
         if s:
             axes[4].set_ylim(-0.05, 1.05)
             above = float(np.mean(s["lambda"] > 0.5))
-            axes[4].text(0.02, 0.03, f"{100 * above:.0f} % of steps above 0.5",
-                         transform=axes[4].transAxes, fontsize=7)  # fmt: skip
+            axes[4].text(
+                0.02,
+                0.03,
+                f"{100 * above:.0f} % of steps above 0.5",
+                transform=axes[4].transAxes,
+                fontsize=7,
+            )
     else:
         for ax in axes[3:]:
             ax.text(0.5, 0.5, "no sample episode logged", ha="center", transform=ax.transAxes)
@@ -180,12 +193,20 @@ def fig8_returns(jobs: list[Job], first: int) -> Any:
         mean = np.nanmean(data, 0)
         curve, how = fit_trend(x, mean)
         style = "-" if job.is_lambda else "--"
-        ax.plot(x, curve, style, lw=2, color=_colour(job, jobs),
-                label=f"{job.label} ({how.split(',')[0]})")  # fmt: skip
+        ax.plot(
+            x,
+            curve,
+            style,
+            lw=2,
+            color=_colour(job, jobs),
+            label=f"{job.label} ({how.split(',')[0]})",
+        )
     ax.set_xlabel("episode")
     ax.set_ylabel("return (fitted)")
-    ax.set_title(f"Fig. 8 — fitted return curves, mean of each algorithm's run sets "
-                 f"(episodes {first}..)", fontsize=10)  # fmt: skip
+    ax.set_title(
+        f"Fig. 8 — fitted return curves, mean of each algorithm's run sets (episodes {first}..)",
+        fontsize=10,
+    )
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
@@ -207,23 +228,36 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
     kinds = sorted(dict.fromkeys(traces), key=lambda t: -traces.count(t))  # most common first
     styles = (("tab:blue", "o", "-"), ("tab:green", "D", "--"), ("tab:purple", "^", ":"))
     # one style per TraceKind (three), each kind a little left of the last: side by side
-    groups = [([r for r in lambdas if r.trace == t], *styles[i],
-               "TD(λ)" if len(kinds) == 1 else f"TD(λ) [{t}]", -0.01 * i)
-              for i, t in enumerate(kinds)]  # fmt: skip
+    groups = [
+        (
+            [r for r in lambdas if r.trace == t],
+            *styles[i],
+            "TD(λ)" if len(kinds) == 1 else f"TD(λ) [{t}]",
+            -0.01 * i,
+        )
+        for i, t in enumerate(kinds)
+    ]
     # conj runs at the same position (two readings, two traces) side by side, not on top
-    beside = {id(r): 0.015 * (1 + [c.position for c in conj[:i]].count(r.position))
-              for i, r in enumerate(conj)}  # fmt: skip
+    beside = {
+        id(r): 0.015 * (1 + [c.position for c in conj[:i]].count(r.position))
+        for i, r in enumerate(conj)
+    }
     # name each conj point by what tells it apart; tags all of them share go into the legend
     tags = {r.label.removeprefix("TD-conj ").partition(" [")[2] for r in conj}
     common = len(tags) == 1
-    conj_names = {id(r): r.label.removeprefix("TD-conj ").partition(" [")[0] if common
-                  else r.label.removeprefix("TD-conj ") for r in conj}  # fmt: skip
+    conj_names = {
+        id(r): r.label.removeprefix("TD-conj ").partition(" [")[0]
+        if common
+        else r.label.removeprefix("TD-conj ")
+        for r in conj
+    }
     conj_legend = f"TD-conj [{tags.pop()}" if common and conj else "TD-conj"
     ticks = sorted({0.0, 0.4, 0.8, 0.9, 0.95} | {r.position for r in jobs})
     for i, (ax, measure) in enumerate(zip(axes, measures, strict=True)):
         for group, colour, marker, line, label, shift in (
-            *groups, (conj, "tab:red", "s", "none", conj_legend, 0.0)
-        ):  # fmt: skip
+            *groups,
+            (conj, "tab:red", "s", "none", conj_legend, 0.0),
+        ):
             if not group:
                 continue
             cis = [summarise(r, measure, first, confidence) for r in group]
@@ -233,12 +267,28 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
             means = np.array([c.mean for c in cis])
             lo = np.array([c.mean - c.low if math.isfinite(c.low) else np.nan for c in cis])
             hi = np.array([c.high - c.mean if math.isfinite(c.high) else np.nan for c in cis])
-            ax.errorbar(xs, means, yerr=np.vstack([lo, hi]), fmt=marker, ls=line, color=colour,
-                        capsize=3, ms=5, lw=1, label=label)  # fmt: skip
+            ax.errorbar(
+                xs,
+                means,
+                yerr=np.vstack([lo, hi]),
+                fmt=marker,
+                ls=line,
+                color=colour,
+                capsize=3,
+                ms=5,
+                lw=1,
+                label=label,
+            )
             if group is conj:
                 for x, m, r in zip(xs, means, group, strict=True):
-                    ax.annotate(conj_names[id(r)], (x, m), fontsize=6, textcoords="offset points",
-                                xytext=(4, 4), color=colour)  # fmt: skip
+                    ax.annotate(
+                        conj_names[id(r)],
+                        (x, m),
+                        fontsize=6,
+                        textcoords="offset points",
+                        xytext=(4, 4),
+                        color=colour,
+                    )
         ax.set_title(f"{measure.arrow} {measure_title(measure, jobs[0])}", fontsize=9)
         values = np.array([summarise(r, measure, first, confidence).mean for r in jobs])
         values = values[np.isfinite(values)]
@@ -249,13 +299,20 @@ def fig9_measures(jobs: list[Job], first: int, confidence: float) -> Any:
         if 3 <= i < 6 or i >= len(measures) - 3:  # the bottom row of each block
             ax.set_xlabel("λ of TD(λ); the conj forms sit beside 0.8, 0.9, 0.95", fontsize=7)
     axes[0].legend(fontsize=7)
-    top.suptitle(f"during learning: each run set's mean over episodes {first}..EP, "
-                 f"± {100 * confidence:g} % CI over run sets", fontsize=10)  # fmt: skip
+    top.suptitle(
+        f"during learning: each run set's mean over episodes {first}..EP, "
+        f"± {100 * confidence:g} % CI over run sets",
+        fontsize=10,
+    )
     per_run = all(r.per_run_eval for r in jobs)
-    bottom.suptitle("after learning, ε-greedy; rows: " + ", ".join(STARTS[s] for s in starts)
-                    + "; "
-                    + ("each run set's own θ; " if per_run else "θ = the run sets' mean; ")
-                    + f"± {100 * confidence:g} % CI (Student t; Wilson for the shares) over "
-                    + ("run sets" if per_run else "evaluation episodes"), fontsize=10)  # fmt: skip
+    bottom.suptitle(
+        "after learning, ε-greedy; rows: "
+        + ", ".join(STARTS[s] for s in starts)
+        + "; "
+        + ("each run set's own θ; " if per_run else "θ = the run sets' mean; ")
+        + f"± {100 * confidence:g} % CI (Student t; Wilson for the shares) over "
+        + ("run sets" if per_run else "evaluation episodes"),
+        fontsize=10,
+    )
     fig.suptitle("Fig. 9 — the nine measures (arrows: the better direction)", fontsize=11)
     return fig

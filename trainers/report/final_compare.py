@@ -129,10 +129,15 @@ def summary_rows(jobs: list[Job], n: int, confidence: float) -> list[dict[str, A
     for job in jobs:
         picked = choice(job)
         row: dict[str, Any] = {
-            "algorithm": job.label, "trace": job.trace, "folder": job.path.name,
-            "status": job.results.get("status", "no results.json"), "alpha0": job_alpha0(job),
-            "edge": picked.get("edge", ""), "runs": job.runs, "job": job,
-        }  # fmt: skip
+            "algorithm": job.label,
+            "trace": job.trace,
+            "folder": job.path.name,
+            "status": job.results.get("status", "no results.json"),
+            "alpha0": job_alpha0(job),
+            "edge": picked.get("edge", ""),
+            "runs": job.runs,
+            "job": job,
+        }
         for q in quantities:
             row[q.key] = interval(per_run(job, q, n), q, confidence)
         for s in starts:
@@ -161,8 +166,14 @@ def best_of(jobs: list[Job], quantity: Quantity, n: int) -> Job | None:
 
 def paper_hs(jobs: list[Job]) -> Job | None:
     """The paper's own TD-conj: hs, clipped λ, accumulating traces, ``reading=paper``."""
-    mine = [j for j in jobs if j.form == "hs" and str(j.cfg.algo.get("bounds", "clip")) == "clip"
-            and j.trace == "accumulating" and reading_name(j.cfg.algo) == "paper"]  # fmt: skip
+    mine = [
+        j
+        for j in jobs
+        if j.form == "hs"
+        and str(j.cfg.algo.get("bounds", "clip")) == "clip"
+        and j.trace == "accumulating"
+        and reading_name(j.cfg.algo) == "paper"
+    ]
     return mine[0] if mine else None
 
 
@@ -170,8 +181,14 @@ def control_of(jobs: list[Job], hs: Job | None) -> Job | None:
     """TD(0.5), the control for hs's mean λ, with hs's trace kind and the whole-θ update."""
     if hs is None:
         return None
-    mine = [j for j in jobs if j.is_lambda and j.lam == 0.5 and j.trace == hs.trace
-            and reading_name(j.cfg.algo) == "gradient"]  # fmt: skip
+    mine = [
+        j
+        for j in jobs
+        if j.is_lambda
+        and j.lam == 0.5
+        and j.trace == hs.trace
+        and reading_name(j.cfg.algo) == "gradient"
+    ]
     return mine[0] if mine else None
 
 
@@ -196,27 +213,59 @@ def compare(a: Job, b: Job, n: int, confidence: float) -> list[dict[str, Any]]:
     out = []
     for q in curve_quantities(homing):
         x, y = per_run(a, q, n), per_run(b, q, n)
-        out.append(_test(q.title + f", episodes 1–{n}", q.arrow, q.higher, x, y,
-                         interval(x, q, confidence), interval(y, q, confidence)))  # fmt: skip
+        out.append(
+            _test(
+                q.title + f", episodes 1–{n}",
+                q.arrow,
+                q.higher,
+                x,
+                y,
+                interval(x, q, confidence),
+                interval(y, q, confidence),
+            )
+        )
     for s in STARTS:
         if not has_start([a, b], s):
             continue
         m = AFTER[s]
         x, y = samples_of(a, m, 1), samples_of(b, m, 1)
         title = f"after: home ≤ {a.success_steps[-1]} steps, {STARTS[s]}"
-        out.append(_test(title, m.arrow, True, x, y, summarise(a, m, 1, confidence),
-                         summarise(b, m, 1, confidence)))  # fmt: skip
+        out.append(
+            _test(
+                title,
+                m.arrow,
+                True,
+                x,
+                y,
+                summarise(a, m, 1, confidence),
+                summarise(b, m, 1, confidence),
+            )
+        )
     return out
 
 
-def _test(title: str, arrow: str, higher: bool, x: np.ndarray, y: np.ndarray,
-          ci_a: stats.MeanCI, ci_b: stats.MeanCI) -> dict[str, Any]:  # fmt: skip
+def _test(
+    title: str,
+    arrow: str,
+    higher: bool,
+    x: np.ndarray,
+    y: np.ndarray,
+    ci_a: stats.MeanCI,
+    ci_b: stats.MeanCI,
+) -> dict[str, Any]:
     welch, mwu = stats.welch_t_test(x, y), stats.mann_whitney_u(x, y)
     diff = ci_a.mean - ci_b.mean
     better = diff > 0 if higher else diff < 0
-    return {"measure": title, "arrow": arrow, "a": ci_a, "b": ci_b, "difference": diff,
-            "welch": welch, "mwu": mwu,
-            "verdict": stats.verdict(welch.p_value, better)}  # fmt: skip
+    return {
+        "measure": title,
+        "arrow": arrow,
+        "a": ci_a,
+        "b": ci_b,
+        "difference": diff,
+        "welch": welch,
+        "mwu": mwu,
+        "verdict": stats.verdict(welch.p_value, better),
+    }
 
 
 def asked(jobs: list[Job], versus: Sequence[tuple[str, str]]) -> list[tuple[str, Job, Job]]:
@@ -227,9 +276,11 @@ def asked(jobs: list[Job], versus: Sequence[tuple[str, str]]) -> list[tuple[str,
 
 
 def answer(
-    jobs: list[Job], n: int, confidence: float,
+    jobs: list[Job],
+    n: int,
+    confidence: float,
     pairs: Sequence[tuple[str, Job | None, Job | None]] | None = None,
-) -> list[dict[str, Any]]:  # fmt: skip
+) -> list[dict[str, Any]]:
     """Rows per comparison (default: the answer's, :func:`comparisons`) and measure of
     :func:`compare`; a comparison whose A or B is not in the sweep, or not finished, gets one row
     saying so (``why``)."""

@@ -40,7 +40,7 @@ from torch_homing.trainers.report.final_compare import (  # noqa: F401 (is_final
     paper_hs,
     per_run,
     summary_rows,
-)  # fmt: skip
+)
 from torch_homing.trainers.report.measures import STARTS, has_start
 from torch_homing.trainers.report.runs import (
     Job,
@@ -78,8 +78,9 @@ def draw(rows: list[dict[str, Any]], n: int, confidence: float) -> Any:
     cmap = plt.get_cmap("tab10" if len(bases) <= 10 else "tab20")
     window = max(1, n // 50)  # long runs: a running mean, or 500 noisy points hide the curves
     height = max(3.8, 0.17 * len(rows) + 1.2) * len(quantities)  # room for every label
-    fig, axes = plt.subplots(len(quantities), len(traces) + 1, squeeze=False,
-                             figsize=(5 * len(traces) + 6, height))  # fmt: skip
+    fig, axes = plt.subplots(
+        len(quantities), len(traces) + 1, squeeze=False, figsize=(5 * len(traces) + 6, height)
+    )
     for i, q in enumerate(quantities):
         for k, trace in enumerate(traces):
             ax = axes[i, k]
@@ -99,19 +100,25 @@ def draw(rows: list[dict[str, Any]], n: int, confidence: float) -> Any:
             if i == 0:
                 ax.legend(fontsize=6)
         ax = axes[i, -1]  # every algorithm's mean over episodes 1..n, best at the top
-        mine = sorted(rows, key=lambda r: r[q.key].mean if math.isfinite(r[q.key].mean)
-                      else math.inf, reverse=not q.higher)  # fmt: skip
+        mine = sorted(
+            rows,
+            key=lambda r: r[q.key].mean if math.isfinite(r[q.key].mean) else math.inf,
+            reverse=not q.higher,
+        )
         for y, r in enumerate(mine):
             ci, colour = r[q.key], cmap(bases.index(_base(r["job"])) % cmap.N)
             if math.isfinite(ci.mean):
                 err = [[ci.mean - ci.low], [ci.high - ci.mean]] if math.isfinite(ci.low) else None
                 ax.errorbar([ci.mean], [y], xerr=err, fmt="o", color=colour, capsize=3, ms=4)
-        ax.set_yticks(range(len(mine)), [f"{r['algorithm']}  α₀={r['alpha0']:g}" for r in mine],
-                      fontsize=6)  # fmt: skip
+        ax.set_yticks(
+            range(len(mine)), [f"{r['algorithm']}  α₀={r['alpha0']:g}" for r in mine], fontsize=6
+        )
         ax.set_xlabel(f"{q.title}, mean over episodes 1–{n}")
         ax.grid(True, axis="x", alpha=0.3)
-    fig.suptitle(f"Final comparison: each algorithm at its own best α₀, mean over runs ± "
-                 f"{100 * confidence:g} % Student-t CI (dashed: the paper's reading)")  # fmt: skip
+    fig.suptitle(
+        f"Final comparison: each algorithm at its own best α₀, mean over runs ± "
+        f"{100 * confidence:g} % Student-t CI (dashed: the paper's reading)"
+    )
     fig.tight_layout()
     return fig
 
@@ -185,9 +192,14 @@ def summary_lines(rows: list[dict[str, Any]], n: int, c: str) -> list[str]:
     quantities = (*curve_quantities(homing), SUCCESS)
     starts = [s for s in STARTS if has_start(jobs, s)]
     k = jobs[0].success_steps[-1]
-    head = ["algorithm", "α₀", "runs", *(f"{q.arrow} {q.title}, 1–{n} ± {c} CI" for q in
-            quantities), *(f"↑ after: home ≤ {k} steps, {STARTS[s]}" for s in starts),
-            "note"]  # fmt: skip
+    head = [
+        "algorithm",
+        "α₀",
+        "runs",
+        *(f"{q.arrow} {q.title}, 1–{n} ± {c} CI" for q in quantities),
+        *(f"↑ after: home ≤ {k} steps, {STARTS[s]}" for s in starts),
+        "note",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for r in rows:
         note = []
@@ -197,22 +209,37 @@ def summary_lines(rows: list[dict[str, Any]], n: int, c: str) -> list[str]:
             note.append(f"**{r['status']}**")
         if past := past_divergence_bound(r["job"]):
             note.append(f"**max\\|θ\\| passed the study's divergence bound in runs {past}**")
-        cells = [_md(r["algorithm"]), f"{r['alpha0']:g}", str(r["runs"]),
-                 *(_ci(r[q.key]) for q in quantities), *(_ci(r[AFTER[s].column]) for s in starts),
-                 "; ".join(note)]  # fmt: skip
+        cells = [
+            _md(r["algorithm"]),
+            f"{r['alpha0']:g}",
+            str(r["runs"]),
+            *(_ci(r[q.key]) for q in quantities),
+            *(_ci(r[AFTER[s].column]) for s in starts),
+            "; ".join(note),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
 
 def answer_lines(rows: list[dict[str, Any]], c: str) -> list[str]:
-    head = ["comparison (A vs B)", "measure", f"A ± {c} CI", f"B ± {c} CI", "A − B",
-            "Welch p", "Mann–Whitney p", 'verdict on "A is better"']  # fmt: skip
+    head = [
+        "comparison (A vs B)",
+        "measure",
+        f"A ± {c} CI",
+        f"B ± {c} CI",
+        "A − B",
+        "Welch p",
+        "Mann–Whitney p",
+        'verdict on "A is better"',
+    ]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     shown = set()
     for r in rows:
         a, b = r["a"], r["b"]
-        what = (f"{r['comparison']}: **{_md(a.label) if a else '–'}** vs "
-                f"**{_md(b.label) if b else '–'}**")  # fmt: skip
+        what = (
+            f"{r['comparison']}: **{_md(a.label) if a else '–'}** vs "
+            f"**{_md(b.label) if b else '–'}**"
+        )
         if r["comparison"] in shown:  # its further measures: the comparison is named once
             what = ""
         shown.add(r["comparison"])
@@ -220,29 +247,53 @@ def answer_lines(rows: list[dict[str, Any]], c: str) -> list[str]:
         if t is None:
             lines.append(f"| {what} | {r['why']} | | | | | | not tested |")
             continue
-        lines.append(f"| {what} | {t['arrow']} {_md(t['measure'])} | {t['a'].format()} | "
-                     f"{t['b'].format()} | {_g(t['difference'])} | {_p(t['welch'].p_value)} | "
-                     f"{_p(t['mwu'].p_value)} | {t['verdict']} |")  # fmt: skip
+        lines.append(
+            f"| {what} | {t['arrow']} {_md(t['measure'])} | {t['a'].format()} | "
+            f"{t['b'].format()} | {_g(t['difference'])} | {_p(t['welch'].p_value)} | "
+            f"{_p(t['mwu'].p_value)} | {t['verdict']} |"
+        )
     return lines
 
 
 def write_csvs(
-    rows: list[dict[str, Any]], answers: list[dict[str, Any]], out: Path,
+    rows: list[dict[str, Any]],
+    answers: list[dict[str, Any]],
+    out: Path,
     asked: list[dict[str, Any]] | None = None,
-) -> None:  # fmt: skip
+) -> None:
     keys = [k for k, v in rows[0].items() if isinstance(v, stats.MeanCI)]
     with open(out / "final.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["algorithm", "trace", "folder", "status", "seed", "commit", "alpha0", "edge",
-                    "runs",
-                    *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")]])  # fmt: skip
+        w.writerow(
+            [
+                "algorithm",
+                "trace",
+                "folder",
+                "status",
+                "seed",
+                "commit",
+                "alpha0",
+                "edge",
+                "runs",
+                *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")],
+            ]
+        )
         for r in rows:
             job = r["job"]
-            w.writerow([r["algorithm"], r["trace"], r["folder"], r["status"], int(job.cfg.seed),
-                        job.results.get("commit", "not recorded"), r["alpha0"],
-                        r["edge"], r["runs"],
-                        *[x for k in keys
-                          for x in (r[k].mean, r[k].low, r[k].high, r[k].n)]])  # fmt: skip
+            w.writerow(
+                [
+                    r["algorithm"],
+                    r["trace"],
+                    r["folder"],
+                    r["status"],
+                    int(job.cfg.seed),
+                    job.results.get("commit", "not recorded"),
+                    r["alpha0"],
+                    r["edge"],
+                    r["runs"],
+                    *[x for k in keys for x in (r[k].mean, r[k].low, r[k].high, r[k].n)],
+                ]
+            )
     write_answer_csv(answers, out / "final_answer.csv")
     if asked:
         write_answer_csv(asked, out / "final_versus.csv")
@@ -253,9 +304,30 @@ def write_csvs(
 def write_answer_csv(answers: list[dict[str, Any]], path: Path) -> None:
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["comparison", "a", "b", "measure", "a_mean", "a_low", "a_high", "a_n",
-                    "b_mean", "b_low", "b_high", "b_n", "difference", "welch_t", "welch_p",
-                    "mann_whitney_u", "mann_whitney_p", "verdict", "seeds", "commits"])  # fmt: skip
+        w.writerow(
+            [
+                "comparison",
+                "a",
+                "b",
+                "measure",
+                "a_mean",
+                "a_low",
+                "a_high",
+                "a_n",
+                "b_mean",
+                "b_low",
+                "b_high",
+                "b_n",
+                "difference",
+                "welch_t",
+                "welch_p",
+                "mann_whitney_u",
+                "mann_whitney_p",
+                "verdict",
+                "seeds",
+                "commits",
+            ]
+        )
         for r in answers:
             t, both = r["test"], [j for j in (r["a"], r["b"]) if j is not None]
             names = [r["a"].label if r["a"] else "", r["b"].label if r["b"] else ""]
@@ -264,11 +336,28 @@ def write_answer_csv(answers: list[dict[str, Any]], path: Path) -> None:
             if t is None:
                 w.writerow([r["comparison"], *names, *[""] * 14, "not tested", *made])
                 continue
-            w.writerow([r["comparison"], *names, t["measure"],
-                        t["a"].mean, t["a"].low, t["a"].high, t["a"].n,
-                        t["b"].mean, t["b"].low, t["b"].high, t["b"].n, t["difference"],
-                        t["welch"].statistic, t["welch"].p_value, t["mwu"].statistic,
-                        t["mwu"].p_value, t["verdict"], *made])  # fmt: skip
+            w.writerow(
+                [
+                    r["comparison"],
+                    *names,
+                    t["measure"],
+                    t["a"].mean,
+                    t["a"].low,
+                    t["a"].high,
+                    t["a"].n,
+                    t["b"].mean,
+                    t["b"].low,
+                    t["b"].high,
+                    t["b"].n,
+                    t["difference"],
+                    t["welch"].statistic,
+                    t["welch"].p_value,
+                    t["mwu"].statistic,
+                    t["mwu"].p_value,
+                    t["verdict"],
+                    *made,
+                ]
+            )
 
 
 #: under the answer table: how "best" was chosen and what the verdicts mean
@@ -285,44 +374,85 @@ ANSWER_NOTE = (
 )
 
 
-def markdown(rows, answers, jobs, n, confidence, figure: str, paper: str | None = None,
-             asked: list[dict[str, Any]] | None = None,
-             paper_error: str | None = None) -> str:  # fmt: skip
+def markdown(
+    rows,
+    answers,
+    jobs,
+    n,
+    confidence,
+    figure: str,
+    paper: str | None = None,
+    asked: list[dict[str, Any]] | None = None,
+    paper_error: str | None = None,
+) -> str:
     c = f"{100 * confidence:g} %"
     first = curve_quantities(any(is_homing(j) for j in jobs))[0]
-    lines = ["# The final comparison: each algorithm at its own best α₀, on fresh seeds", "",
-             *provenance(jobs), ""]  # fmt: skip
+    lines = [
+        "# The final comparison: each algorithm at its own best α₀, on fresh seeds",
+        "",
+        *provenance(jobs),
+        "",
+    ]
     edges = [r for r in rows if r["edge"]]
     if edges:
-        lines += ["**Warning:** the best α₀ of " + ", ".join(
-            f"{r['algorithm']} ({r['alpha0']:g}, the {r['edge']})" for r in edges)
+        lines += [
+            "**Warning:** the best α₀ of "
+            + ", ".join(f"{r['algorithm']} ({r['alpha0']:g}, the {r['edge']})" for r in edges)
             + " lies at the edge of its study grid: its optimum was not bracketed, so it may "
             "run here at a step size that is not its best (extend its grid and rerun the "
-            "study).", ""]  # fmt: skip
+            "study).",
+            "",
+        ]
     unfinished = [r for r in rows if r["status"] != "finished"]
     if unfinished:
         names = "; ".join(f"{r['algorithm']} ({r['status']})" for r in unfinished)
         lines += [f"**Not finished:** {names}. They take no part in choosing the best.", ""]
-    lines += ["## The answer", "", *answer_lines(answers, c), "",
-              ANSWER_NOTE.format(first=first.title), ""]  # fmt: skip
+    lines += [
+        "## The answer",
+        "",
+        *answer_lines(answers, c),
+        "",
+        ANSWER_NOTE.format(first=first.title),
+        "",
+    ]
     if asked:
-        lines += ["## Asked comparisons (`--versus A B`)", "", *answer_lines(asked, c), "",
-                  "The same measures and tests as the answer, for the pairs the command named "
-                  "(`final_versus.csv`).", ""]  # fmt: skip
-    lines += ["## Every algorithm", "", f"![final]({figure})", "",
-              f"Mean over runs of each run's mean over episodes 1–{n}, ± {c} Student-t CI over "
-              "runs; success shares (of episodes during learning; after learning, of each run's "
-              "evaluation episodes) with Wilson intervals over runs, which stay inside [0, 1]. "
-              "`final.csv` holds every cell's mean, interval and n.", "",
-              *summary_lines(rows, n, c), ""]  # fmt: skip
+        lines += [
+            "## Asked comparisons (`--versus A B`)",
+            "",
+            *answer_lines(asked, c),
+            "",
+            "The same measures and tests as the answer, for the pairs the command named "
+            "(`final_versus.csv`).",
+            "",
+        ]
+    lines += [
+        "## Every algorithm",
+        "",
+        f"![final]({figure})",
+        "",
+        f"Mean over runs of each run's mean over episodes 1–{n}, ± {c} Student-t CI over "
+        "runs; success shares (of episodes during learning; after learning, of each run's "
+        "evaluation episodes) with Wilson intervals over runs, which stay inside [0, 1]. "
+        "`final.csv` holds every cell's mean, interval and n.",
+        "",
+        *summary_lines(rows, n, c),
+        "",
+    ]
     if paper_error:
-        lines += ["## The paper's figures on these runs", "",
-                  f"Fig. 5–9 were not drawn: {_md(paper_error)}.", ""]  # fmt: skip
+        lines += [
+            "## The paper's figures on these runs",
+            "",
+            f"Fig. 5–9 were not drawn: {_md(paper_error)}.",
+            "",
+        ]
     elif paper:
-        lines += ["## The paper's figures on these runs", "",
-                  f"Fig. 5–9 and the paper's table of measures, from the same jobs: "
-                  f"[{paper}]({paper}) (Fig. 9 holds the three after-learning evaluations).",
-                  ""]  # fmt: skip
+        lines += [
+            "## The paper's figures on these runs",
+            "",
+            f"Fig. 5–9 and the paper's table of measures, from the same jobs: "
+            f"[{paper}]({paper}) (Fig. 9 holds the three after-learning evaluations).",
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -361,6 +491,7 @@ def write_final_report(
             link = paper(out / "paper", hs.path.name if hs else None).relative_to(out).as_posix()
         except ReportError as err:
             error = str(err)
-        path.write_text(markdown(rows, answers, jobs, n, confidence, "final.png", link,
-                                 versus_rows, error))  # fmt: skip
+        path.write_text(
+            markdown(rows, answers, jobs, n, confidence, "final.png", link, versus_rows, error)
+        )
     return path

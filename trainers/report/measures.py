@@ -13,8 +13,11 @@ from torch_homing.trainers.report.runs import Job, eval_samples, per_run
 
 #: The after-learning evaluations (``start`` in ``eval_episodes.csv``), SPEC §6: from the
 #: training start, from random starts, and kidnapped (moved to a random pose mid-episode).
-STARTS = {"train_start": "from the training start", "random_start": "from random starts",
-          "kidnapped": "kidnapped mid-episode"}  # fmt: skip
+STARTS = {
+    "train_start": "from the training start",
+    "random_start": "from random starts",
+    "kidnapped": "kidnapped mid-episode",
+}
 
 
 @dataclass(frozen=True)
@@ -56,8 +59,11 @@ MEASURES = (
 #: Fig. 9's after-learning row again for the other evaluations (its extra rows, and the table's).
 OTHER_STARTS = tuple(
     replace(m, start=start, title=m.title.replace("after:", f"after ({start.split('_')[0]}):"))
-    for start in STARTS if start != "train_start" for m in MEASURES if not m.during
-)  # fmt: skip
+    for start in STARTS
+    if start != "train_start"
+    for m in MEASURES
+    if not m.during
+)
 
 #: Reported in the table beside the nine (not in Fig. 9): how often an episode reached home, the
 #: mean λ_t, and the share of steps whose raw λ fell outside [0, 1] (the paper: 0.0058 % for hs).
@@ -105,5 +111,6 @@ def best_lambda(jobs: list[Job], first: int) -> Job | None:
     lambdas = [r for r in jobs if r.is_lambda]
     if not lambdas:
         return None
-    return max(lambdas, key=lambda r: np.nan_to_num(np.nanmean(per_run(r, "return", first)),
-                                                    nan=-np.inf))  # fmt: skip
+    return max(
+        lambdas, key=lambda r: np.nan_to_num(np.nanmean(per_run(r, "return", first)), nan=-np.inf)
+    )

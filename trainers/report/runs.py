@@ -160,8 +160,12 @@ def read_table(path: Path, live: bool = False) -> list[dict[str, Any]]:
                     + (" (the line is cut: the writer was stopped mid-line)" if cut else "")
                     + "; the table is damaged: leave the job out, or rerun it"
                 )
-            rows.append({k: v if k in TEXT_COLUMNS else _number(v, where, k)
-                         for k, v in zip(header, cells, strict=True)})  # fmt: skip
+            rows.append(
+                {
+                    k: v if k in TEXT_COLUMNS else _number(v, where, k)
+                    for k, v in zip(header, cells, strict=True)
+                }
+            )
     except csv.Error as err:
         raise ReportError(f"{path}, line {reader.line_num}: {err}; the table is damaged") from None
     return rows
@@ -376,8 +380,10 @@ def find_job(jobs: list[Job], name: str, option: str) -> Job:
     if len(named) == 1:
         return named[0]
     which = "matches no run" if not named else f"names {len(named)} runs"
-    raise ReportError(f"{option} {name!r} {which}: choose one of "
-                      f"{[r.label for r in (named or jobs)]} or a folder name")  # fmt: skip
+    raise ReportError(
+        f"{option} {name!r} {which}: choose one of "
+        f"{[r.label for r in (named or jobs)]} or a folder name"
+    )
 
 
 def find_focus(jobs: list[Job], name: str | None) -> Job:

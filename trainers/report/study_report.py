@@ -225,8 +225,9 @@ def draw(points: list[StudyPoint], first_n: str, confidence: float) -> Any:
     for ax in axes[0]:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             entries.setdefault(label, handle)
-    axes[0, -1].legend(entries.values(), entries.keys(), fontsize=7, loc="upper left",
-                       bbox_to_anchor=(1.01, 1.0))  # fmt: skip
+    axes[0, -1].legend(
+        entries.values(), entries.keys(), fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0)
+    )
     fig.suptitle(
         f"Parameter study: mean over runs, {100 * confidence:g} % Student-t CI\n"
         "(dashed: the paper's reading; × on the worse edge: an α₀ at which a run diverged)"
@@ -255,13 +256,35 @@ def _provenance(runs: list[Job]) -> list[str]:
     ]
 
 
-POINT_COLUMNS = ["algorithm", "trace", "alpha0", "measure", "mean", "low", "high", "runs",
-                 "diverged"]  # fmt: skip
+POINT_COLUMNS = [
+    "algorithm",
+    "trace",
+    "alpha0",
+    "measure",
+    "mean",
+    "low",
+    "high",
+    "runs",
+    "diverged",
+]
 BEST_COLUMNS = [
-    "algorithm", "trace", "best_alpha0", "edge", "return", "return_low", "return_high", "steps",
-    "steps_low", "steps_high", "success", "success_low", "success_high", "runs",
-    "diverged_alphas", "alphas",
-]  # fmt: skip
+    "algorithm",
+    "trace",
+    "best_alpha0",
+    "edge",
+    "return",
+    "return_low",
+    "return_high",
+    "steps",
+    "steps_low",
+    "steps_high",
+    "success",
+    "success_low",
+    "success_high",
+    "runs",
+    "diverged_alphas",
+    "alphas",
+]
 
 
 def write_study_report(
@@ -285,8 +308,19 @@ def write_study_report(
         w = csv.writer(f)
         w.writerow(POINT_COLUMNS)
         for p in points:
-            w.writerow([p.algorithm, p.trace, f"{p.alpha0:g}", p.measure, p.ci.mean, p.ci.low,
-                        p.ci.high, p.ci.n, p.diverged])  # fmt: skip
+            w.writerow(
+                [
+                    p.algorithm,
+                    p.trace,
+                    f"{p.alpha0:g}",
+                    p.measure,
+                    p.ci.mean,
+                    p.ci.low,
+                    p.ci.high,
+                    p.ci.n,
+                    p.diverged,
+                ]
+            )
     table = best_alphas(points)
     with open(out / "study_best.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=BEST_COLUMNS, restval="")

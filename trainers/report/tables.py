@@ -42,8 +42,14 @@ def significance(a: Job, b: Job, first: int) -> list[dict[str, Any]]:
         welch = stats.welch_t_test(x, y)
         mean_a, mean_b = (float(np.mean(v)) if len(v) else math.nan for v in (x, y))
         better = mean_a > mean_b if m.better == "higher" else mean_a < mean_b
-        out.append({"measure": m, "welch": welch, "mwu": stats.mann_whitney_u(x, y),
-                    "verdict": stats.verdict(welch.p_value, better)})  # fmt: skip
+        out.append(
+            {
+                "measure": m,
+                "welch": welch,
+                "mwu": stats.mann_whitney_u(x, y),
+                "verdict": stats.verdict(welch.p_value, better),
+            }
+        )
     return out
 
 
@@ -53,8 +59,10 @@ def run_set_lines(job: Job) -> list[str]:
     the last success limit. The means over run sets hide how far apart run sets end up."""
     data = plots.by_episode(job.rows, "steps", job.runs)
     tail = max(1, int(job.cfg.episodes) // 10)
-    cells = [f"{np.nanmean(d[np.isfinite(d)][-tail:]):.0f}" if np.isfinite(d).any() else "–"
-             for d in data]  # fmt: skip
+    cells = [
+        f"{np.nanmean(d[np.isfinite(d)][-tail:]):.0f}" if np.isfinite(d).any() else "–"
+        for d in data
+    ]
     last = f"last {tail} episodes" if tail > 1 else "last episode"
     lines = [f"| {_md(job.label)}: steps, {last} | " + " | ".join(cells) + " |"]
     rows = [r for r in job.eval_rows if r.get("start") == "train_start"]
@@ -64,10 +72,12 @@ def run_set_lines(job: Job) -> list[str]:
         for r in range(job.runs):
             mine = [x for x in rows if int(x["env"]) == r]
             homed = sum(1 for x in mine if x["success"] == 1 and x["steps"] <= k)
-            cells.append(f"{np.mean([x['steps'] for x in mine]):.0f} ({homed}/{len(mine)})"
-                         if mine else "–")  # fmt: skip
-        lines.append(f"| {_md(job.label)}: after, steps (≤ {k} steps) | " + " | ".join(cells)
-                     + " |")  # fmt: skip
+            cells.append(
+                f"{np.mean([x['steps'] for x in mine]):.0f} ({homed}/{len(mine)})" if mine else "–"
+            )
+        lines.append(
+            f"| {_md(job.label)}: after, steps (≤ {k} steps) | " + " | ".join(cells) + " |"
+        )
     return lines
 
 
@@ -90,8 +100,14 @@ def write_table_csv(table: list[dict[str, Any]], path: Path) -> Path:
     keys = [m.column for m in table_measures()]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["algorithm", "folder", "run_sets",
-                    *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")]])  # fmt: skip
+        w.writerow(
+            [
+                "algorithm",
+                "folder",
+                "run_sets",
+                *[f"{k}_{s}" for k in keys for s in ("mean", "low", "high", "n")],
+            ]
+        )
         for row in table:
             cells = [row["algorithm"], row["folder"], row["run_sets"]]
             for k in keys:
@@ -177,9 +193,13 @@ METHOD_NOTES = (
 
 def _provenance_lines(jobs: list[Job]) -> list[str]:
     """The jobs, their status and speed, what is unfinished, the sweep's span and the settings."""
-    lines = ["Made by `homing-report` from these run folders:", "",
-             "| algorithm | folder | run sets × episodes | step cap | status | job wall time "
-             "| agent-steps/s |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "Made by `homing-report` from these run folders:",
+        "",
+        "| algorithm | folder | run sets × episodes | step cap | status | job wall time "
+        "| agent-steps/s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in jobs:
         cap = r.cfg.env.get("kwargs", {}).get("max_episode_steps", "–")
         wall = r.results.get("wall_time", math.nan)
@@ -187,30 +207,52 @@ def _provenance_lines(jobs: list[Job]) -> list[str]:
         # by its last session's wall time alone
         sps = r.results.get("total_steps", math.nan) * r.runs / wall if wall else math.nan
         status = r.results.get("status", "no results.json")
-        lines.append(f"| {r.label} | `{_shown(r.path)}` | {r.runs} × {r.cfg.episodes} | {cap} | "
-                     f"{status} | {_g(wall)} s | {_g(sps)} |")  # fmt: skip
-    unfinished = [f"{r.label} ({r.results.get('status', 'no results.json: stopped or running')}"
-                  f", {len(r.rows)} of {r.runs * int(r.cfg.episodes)} episodes)"
-                  for r in jobs if r.results.get("status") != "finished"]  # fmt: skip
+        lines.append(
+            f"| {r.label} | `{_shown(r.path)}` | {r.runs} × {r.cfg.episodes} | {cap} | "
+            f"{status} | {_g(wall)} s | {_g(sps)} |"
+        )
+    unfinished = [
+        f"{r.label} ({r.results.get('status', 'no results.json: stopped or running')}"
+        f", {len(r.rows)} of {r.runs * int(r.cfg.episodes)} episodes)"
+        for r in jobs
+        if r.results.get("status") != "finished"
+    ]
     if unfinished:
-        lines += ["", "**Not finished:** " + "; ".join(unfinished) + ". Their curves stop where "
-                  "they stopped and they have no after-learning measures."]  # fmt: skip
+        lines += [
+            "",
+            "**Not finished:** " + "; ".join(unfinished) + ". Their curves stop where "
+            "they stopped and they have no after-learning measures.",
+        ]
     starts = [(r.path / ".hydra" / "config.yaml").stat().st_mtime for r in jobs]
-    ends = [(r.path / "results.json").stat().st_mtime for r in jobs
-            if (r.path / "results.json").is_file()]  # fmt: skip
+    ends = [
+        (r.path / "results.json").stat().st_mtime
+        for r in jobs
+        if (r.path / "results.json").is_file()
+    ]
     longest = max([float(r.results.get("wall_time", 0.0)) for r in jobs] + [0.0])
     span = max(ends) - min(starts) if ends else 0.0
     # Hydra writes the config as a job starts, the trainer its results as it ends; copied or
     # checked-out folders lose those times (then the span is shorter than a job, and not shown)
     if span >= longest > 0:
-        lines += ["", f"Wall time from the first job's start to the last job's end: "
-                  f"{span / 60:.1f} min ({span:.0f} s; from the folders' file times, so only "
-                  "meaningful for one uninterrupted sweep)."]  # fmt: skip
+        lines += [
+            "",
+            f"Wall time from the first job's start to the last job's end: "
+            f"{span / 60:.1f} min ({span:.0f} s; from the folders' file times, so only "
+            "meaningful for one uninterrupted sweep).",
+        ]
     settings = sorted({_settings(r) for r in jobs})
-    lines += ["", "Settings: " + "; ".join(f"`{x}`" for x in settings)
-              + (" (they differ between runs!)" if len(settings) > 1 else "")
-              + ("; α₀: each algorithm's own best, from its study (`final_alpha.json`)"
-                 if all(final.is_final(r.cfg) for r in jobs) else ""), ""]  # fmt: skip
+    lines += [
+        "",
+        "Settings: "
+        + "; ".join(f"`{x}`" for x in settings)
+        + (" (they differ between runs!)" if len(settings) > 1 else "")
+        + (
+            "; α₀: each algorithm's own best, from its study (`final_alpha.json`)"
+            if all(final.is_final(r.cfg) for r in jobs)
+            else ""
+        ),
+        "",
+    ]
     return lines
 
 
@@ -220,48 +262,70 @@ def _table_lines(jobs: list[Job], table: list[dict[str, Any]], first: int, c: st
     lines.append("| measure | " + " | ".join(row["algorithm"] for row in table) + " |")
     lines.append("|---" * (len(table) + 1) + "|")
     for m in table_measures(jobs):
-        lines.append(f"| {_md(f'{m.arrow} {measure_title(m, jobs[0])}')} | "
-                     + " | ".join(row[m.column].format() for row in table) + " |")  # fmt: skip
+        lines.append(
+            f"| {_md(f'{m.arrow} {measure_title(m, jobs[0])}')} | "
+            + " | ".join(row[m.column].format() for row in table)
+            + " |"
+        )
     return lines
 
 
-def _tests_lines(lead: Job, best: Job | None, tests: list[dict[str, Any]], first: int,
-                 confidence: float) -> list[str]:  # fmt: skip
+def _tests_lines(
+    lead: Job, best: Job | None, tests: list[dict[str, Any]], first: int, confidence: float
+) -> list[str]:
     lines = ["", "## TD-conj hs against the best TD(λ)", ""]
     if not tests:
         return [*lines, NOT_TESTED, ""]
     finished = all(r.results.get("status") == "finished" for r in (lead, best))
-    lines += [TESTS_NOTE.format(best=best.label, lead=lead.label)
-              + ("" if finished else TESTS_UNFINISHED), "",
-              f"| measure | {lead.label} | {best.label} | Welch t | p | "
-              "Mann–Whitney U | p | verdict |", "|---" * 8 + "|"]  # fmt: skip
+    lines += [
+        TESTS_NOTE.format(best=best.label, lead=lead.label)
+        + ("" if finished else TESTS_UNFINISHED),
+        "",
+        f"| measure | {lead.label} | {best.label} | Welch t | p | Mann–Whitney U | p | verdict |",
+        "|---" * 8 + "|",
+    ]
     for t in tests:
         m = t["measure"]
         a = summarise(lead, m, first, confidence).format()
         b = summarise(best, m, first, confidence).format()
         w, u = t["welch"], t["mwu"]
-        lines.append(f"| {_md(f'{m.arrow} {measure_title(m, lead)}')} | {a} | {b} "
-                     f"| {_g(w.statistic)} "
-                     f"| {_p(w.p_value)} | {_g(u.statistic)} | {_p(u.p_value)} "
-                     f"| {t['verdict']} |")  # fmt: skip
+        lines.append(
+            f"| {_md(f'{m.arrow} {measure_title(m, lead)}')} | {a} | {b} "
+            f"| {_g(w.statistic)} "
+            f"| {_p(w.p_value)} | {_g(u.statistic)} | {_p(u.p_value)} "
+            f"| {t['verdict']} |"
+        )
     return lines
 
 
 def _run_set_section(jobs: list[Job]) -> list[str]:
     width = max(r.runs for r in jobs)
-    lines = ["", "## Each run set", "", RUN_SET_NOTE, "",
-             "| | " + " | ".join(f"run set {i}" for i in range(width)) + " |",
-             "|---" * (width + 1) + "|"]  # fmt: skip
+    lines = [
+        "",
+        "## Each run set",
+        "",
+        RUN_SET_NOTE,
+        "",
+        "| | " + " | ".join(f"run set {i}" for i in range(width)) + " |",
+        "|---" * (width + 1) + "|",
+    ]
     for r in jobs:
         lines += [line + " – |" * (width - r.runs) for line in run_set_lines(r)]
     return lines
 
 
 def markdown_report(
-    jobs: list[Job], lead: Job, best: Job | None, table: list[dict[str, Any]],
-    tests: list[dict[str, Any]], figures: dict[str, tuple[Path, str]], out: Path, first: int,
-    confidence: float, has_pose: bool,
-) -> str:  # fmt: skip
+    jobs: list[Job],
+    lead: Job,
+    best: Job | None,
+    table: list[dict[str, Any]],
+    tests: list[dict[str, Any]],
+    figures: dict[str, tuple[Path, str]],
+    out: Path,
+    first: int,
+    confidence: float,
+    has_pose: bool,
+) -> str:
     """The text of ``report.md``: the jobs, the figures, the table, the tests, each run set."""
     lines = ["# TD-conj against TD(λ): the paper's sections 5–6 for this world", ""]
     lines += _provenance_lines(jobs)
