@@ -4,6 +4,8 @@
 # Every key is typed by torch_homing.config.TrainConfig: a typo fails at once.
 defaults:
   - train_schema
+  # the algorithm when the tuning names none (tuning=paper, tuning=none: the paper's
+  # Sarsa-conj(0) hs); tuning=default, which bare `homing-train` runs, sets Sarsa(0.98)
   - algo: td_conj_hs
   - logger: tensorboard
   # the learning settings: default (what learns here), paper (Table 1 as printed), calibrated,
