@@ -4,7 +4,7 @@
 # Every key is typed by torch_homing.config.TrainConfig: a typo fails at once.
 defaults:
   - train_schema
-  # the algorithm when the tuning names none (tuning=paper, tuning=none: the paper's
+  # the algorithm where the tuning names none (paper, calibrated, none: the paper's
   # Sarsa-conj(0) hs); tuning=default, which bare `homing-train` runs, sets Sarsa(0.98)
   - algo: td_conj_hs
   - logger: tensorboard
