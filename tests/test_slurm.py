@@ -23,7 +23,8 @@ from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
 
-pytestmark = pytest.mark.slow
+# one worker runs them all, one after another: each brings up a local SLURM on the same ports
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("slurm")]
 register_configs()
 
 ROOT = Path(__file__).resolve().parent.parent
