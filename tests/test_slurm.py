@@ -23,8 +23,8 @@ from hydra import compose, initialize_config_module
 
 from torch_homing.config import register_configs
 
-# one worker runs them all, one after another: each brings up a local SLURM on the same ports
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("slurm")]
+# run alone, after the parallel part of CI: a local SLURM on fixed ports, beside other workers
+pytestmark = [pytest.mark.slow, pytest.mark.serial]
 register_configs()
 
 ROOT = Path(__file__).resolve().parent.parent
