@@ -2,7 +2,7 @@
 
 ``homing-train +experiment=param_study env=acrobot`` (20,736 tile features per action and the
 bias, 9 α₀ x 20 seeds = 180 runs in one batch), TD-conj hs with dutch traces, one episode of
-``--steps`` steps, with ``env.features.sparse=false`` (every product over all features) and
+``--steps`` steps, with ``env.features.binary_inputs=false`` (every product over all features) and
 ``true`` (over the 17 ones of u, ``TDConjLoss(binary_inputs=True)``), ``--rounds`` times each in
 turns: wall seconds per batched step of the loop (set-up and the final checkpoint not counted).
 
@@ -32,7 +32,7 @@ from torch_homing.config import register_configs
 from torch_homing.trainers.train import train
 
 
-def study_step(sparse: bool, steps: int, algo: str = "td_conj_hs", trace: str = "dutch") -> float:
+def study_step(binary: bool, steps: int, algo: str = "td_conj_hs", trace: str = "dutch") -> float:
     """Wall seconds per batched step of one Acrobot study job (180 runs): the loop alone
     (``Loop.run``), not the set-up nor the final checkpoint."""
     from torch_homing.trainers import train as train_module
@@ -48,7 +48,7 @@ def study_step(sparse: bool, steps: int, algo: str = "td_conj_hs", trace: str = 
                 f"algo.trace={trace}",
                 "episodes=1",
                 f"env.kwargs.max_episode_steps={steps}",
-                f"env.features.sparse={str(sparse).lower()}",
+                f"env.features.binary_inputs={str(binary).lower()}",
                 "checkpoint_every=0",
             ],
         )
@@ -75,8 +75,8 @@ def binary_vs_dense(steps: int = 60, rounds: int = 2) -> dict:
     ``rounds`` in turns), and their ratio."""
     times: dict[str, list[float]] = {"dense": [], "binary": []}
     for _ in range(rounds):
-        for name, sparse in (("dense", False), ("binary", True)):
-            times[name].append(study_step(sparse, steps))
+        for name, binary in (("dense", False), ("binary", True)):
+            times[name].append(study_step(binary, steps))
     median = {k: float(np.median(v)) for k, v in times.items()}
     return {
         "runs": 180,

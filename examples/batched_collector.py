@@ -52,8 +52,10 @@ def main(
             EGreedyModule(spec, eps_init=eps, eps_end=eps),
         )
     )
-    # the trainer's sparse products where the config asks for them (Acrobot's 20,736 tiles)
-    loss = TDConjLoss(q, form=form, alpha=preset.alpha, binary_inputs=preset.env.features.sparse)
+    # products over the ones of u only where the config asks for it (Acrobot's 20,736 tiles)
+    loss = TDConjLoss(
+        q, form=form, alpha=preset.alpha, binary_inputs=preset.env.features.binary_inputs
+    )
     collector = Collector(
         env,
         actor,

@@ -74,8 +74,10 @@ def main(
     q = LinearQNetwork(
         n_features, int(env.action_spec_unbatched.n), num_runs=runs, init=q0 / n_tilings
     )
-    # the trainer's sparse products where the config asks for them (Acrobot's 20,736 tiles)
-    loss = TDConjLoss(q, form=form, alpha=preset.alpha, binary_inputs=preset.env.features.sparse)
+    # products over the ones of u only where the config asks for it (Acrobot's 20,736 tiles)
+    loss = TDConjLoss(
+        q, form=form, alpha=preset.alpha, binary_inputs=preset.env.features.binary_inputs
+    )
     policy = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=seed)  # ε-greedy, ties at random
     epsilon = torch.full((runs,), preset.epsilon)
 

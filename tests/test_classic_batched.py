@@ -189,8 +189,8 @@ def test_native_training_equals_sync_training(tmp_path, env):
 
 @pytest.mark.parametrize(
     "env,trace",
-    # Acrobot's 20,736 tile features go through the binary-input kernel (env.features.sparse),
-    # whose ones of u_{t-1} a resumed run finds again
+    # Acrobot's 20,736 tile features go through the binary-input kernel, whose ones of
+    # u_{t-1} a resumed run finds again
     [("mountaincar", "accumulating"), ("acrobot", "dutch")],
 )
 def test_native_resume_is_exact(tmp_path, env, trace):
@@ -201,7 +201,7 @@ def test_native_resume_is_exact(tmp_path, env, trace):
         "episodes=4",
         "env.kwargs.max_episode_steps=60",
     ]
-    assert config(*over).env.features.sparse == (env == "acrobot")
+    assert config(*over).env.features.binary_inputs == (env == "acrobot")
     full, part = tmp_path / "full", tmp_path / "part"
     train(config(*over), full)
     assert train(config(*over, "stop_after_episodes=2"), part)["status"] == "interrupted"
@@ -213,14 +213,31 @@ def test_native_resume_is_exact(tmp_path, env, trace):
     assert a["q"]["theta"].abs().sum() > 0  # it learnt something
 
 
-def test_sparse_features_need_uncentred_tile_coding(tmp_path):
+def test_binary_inputs_need_uncentred_tile_coding(tmp_path):
     from torch_homing.config import ConfigError
 
     with pytest.raises(ConfigError, match="feature_centering=false"):
         train(
-            config("env=mountaincar", "env.features.sparse=true", "feature_centering=true"),
+            config("env=mountaincar", "env.features.binary_inputs=true", "feature_centering=true"),
             tmp_path,
         )
+
+
+def test_the_old_name_of_binary_inputs_still_works_and_names_the_new_one(tmp_path):
+    """env.features.sparse (0.2.0) moves to env.features.binary_inputs, with a warning; the
+    new name is the one checked and recorded."""
+    from torch_homing.config import ConfigError, upgrade_renamed_keys
+
+    cfg = config("env=mountaincar", "env.features.sparse=true")
+    with pytest.warns(FutureWarning, match=r"env.features.binary_inputs=true"):
+        upgrade_renamed_keys(cfg)
+    assert cfg.env.features.binary_inputs is True and cfg.env.features.sparse is None
+    with pytest.raises(ConfigError, match="env.features.binary_inputs=true needs 0/1"):
+        with pytest.warns(FutureWarning):
+            train(
+                config("env=mountaincar", "env.features.sparse=true", "feature_centering=true"),
+                tmp_path,
+            )
 
 
 def test_docstring_examples_run():

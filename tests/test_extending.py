@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from torch_homing import LinearQNetwork, TDConjLoss, conj
-from torch_homing.binary_inputs import RowInputs, active_inputs
+from torch_homing.binary_inputs import RowOnes, ones_of
 
 RUNS, ACTIONS, FEATURES, STEPS = 3, 3, 12, 60
 
@@ -33,7 +33,7 @@ class Halving:
         conj._decay_(r.trace, 0.5 * r.gl, r.first)
         r.trace.index_put_((r.rows, r.action), r.u, accumulate=True)
 
-    def ones_(self, r, at: RowInputs):
+    def ones_(self, r, at: RowOnes):
         conj._decay_(r.trace, 0.5 * r.gl, r.first)
         before = at.row_values(r.trace)
         at.row_add_(r.trace, at.dot_values(r.u))
@@ -91,11 +91,11 @@ def test_a_new_form_and_kind_run_both_ways_in_and_agree(toys, form, kind, binary
             kind,
             alpha,
         )
-        active = active_inputs(u) if binary else None
-        active_prev = active_inputs(prev[1]) if binary else None
-        prev_step = conj.Previous(prev[0], prev[1], prev[2], active_prev)
+        ones = ones_of(u) if binary else None
+        ones_prev = ones_of(prev[1]) if binary else None
+        prev_step = conj.Previous(prev[0], prev[1], prev[2], ones_prev)
         rows = conj.linear_conj_step_(
-            spec, delta, u, action, prev_step, rows_trace, first, kind, alpha, active=active
+            spec, delta, u, action, prev_step, rows_trace, first, kind, alpha, ones=ones
         )
         torch.testing.assert_close(rows.lam, flat.lam, rtol=1e-12, atol=1e-12)
         flat_trace = flat.trace

@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from torch_homing import LinearQNetwork, TDConjLoss
-from torch_homing.binary_inputs import active_inputs
+from torch_homing.binary_inputs import ones_of
 from torch_homing.conj import LAMBDA_FORMS, TRACE_KINDS
 from torch_homing.qnet import EnsembleValue
 
@@ -299,23 +299,29 @@ def test_binary_inputs_resume_bit_for_bit(form, trace):
 
 
 @torch.no_grad()
-def test_binary_inputs_notice_a_rewritten_input():
-    """The ones found for a tensor are reused only while it is unchanged: writing new features
-    into the same tensor finds them again."""
+def test_binary_inputs_find_the_ones_of_u_unless_given():
+    """The loss finds u's ones in u, uses the caller's where given (no cache: a rewritten u
+    is searched again), and names an input whose runs have different numbers of ones."""
     q = LinearQNetwork(40, ACTIONS, RUNS, bias=False, dtype=torch.float64)
     loss = TDConjLoss(q, form="hs", trace="accumulating", binary_inputs=True)
     u = torch.zeros(RUNS, 40, dtype=torch.float64)
     u[:, :5] = 1.0
-    assert torch.equal(loss.active_of(u), torch.arange(5).expand(RUNS, 5))
+    assert torch.equal(loss.ones_of(u), torch.arange(5).expand(RUNS, 5))
     u.zero_()
     u[:, 10:15] = 1.0
-    assert torch.equal(loss.active_of(u), torch.arange(10, 15).expand(RUNS, 5))
+    assert torch.equal(loss.ones_of(u), torch.arange(10, 15).expand(RUNS, 5))
+    given = torch.arange(10, 15).expand(RUNS, 5)
+    assert loss.ones_of(u, given) is given
+    dense = TDConjLoss(q, form="hs", trace="accumulating")
+    assert dense.ones_of(u) is None and dense.ones_of(u, given) is None
     uneven = torch.zeros(RUNS, 40, dtype=torch.float64)
     uneven[0, :3], uneven[1, :1], uneven[2, :2] = 1.0, 1.0, 1.0  # 6 ones: 2 per run on average
     with pytest.raises(
         ValueError, match=r"same number of non-zero inputs in every run, got \[3, 1, 2\]"
     ):
-        loss.active_of(uneven)
+        loss.ones_of(uneven)
+    with pytest.warns(DeprecationWarning, match="now ones_of"):
+        assert torch.equal(loss.active_of(u), given)
 
 
 @pytest.mark.parametrize("bias", [False, True])
@@ -342,14 +348,16 @@ def test_the_tile_coders_indices_spare_the_search_for_the_ones(bias, monkeypatch
         torch.float64,
     )
     obs = np.random.default_rng(0).uniform([-1.5, -2.5, -0.5], [1.5, 2.5, 3.5], (runs, 3))
-    u = agent.net_input(agent.features(obs))
-    searched = active_inputs(u)
-    monkeypatch.setattr(loss_module, "active_inputs", lambda *a: pytest.fail("searched u"))
-    assert torch.equal(loss.active_of(u), searched)
-    assert searched.shape == (runs, 4 + bias)
-    u.add_(0.0)  # written to: the indices no longer count for it
-    with pytest.raises(pytest.fail.Exception):
-        loss.active_of(u)
+    x = agent.net_input(*agent.features(obs))
+    searched = ones_of(x.u)
+    assert torch.equal(x.ones, searched) and searched.shape == (runs, 4 + bias)
+    assert torch.equal(agent.net_input(agent.features(obs)[0]).ones, searched)  # (a load's way)
+    monkeypatch.setattr(loss_module, "ones_of", lambda *a: pytest.fail("searched u"))
+    action = torch.zeros(runs, dtype=torch.long)
+    next_values, next_action, _ = agent.look_ahead(x, torch.zeros(runs, dtype=torch.float64))
+    zero, no = torch.zeros(runs, dtype=torch.float64), torch.zeros(runs, dtype=torch.bool)
+    agent.learn(x, action, zero - 1, no, no, next_values, next_action, zero + 0.1)
+    assert q.theta.any()  # it learnt, and nothing searched u
 
 
 @pytest.mark.parametrize("form,trace,reading,bias", CASES)
@@ -432,9 +440,9 @@ def test_binary_inputs_keep_the_trace_norm_the_trainer_reads(form, trace, readin
         )
         exact = loss.applied_trace().double().abs().sum(-1).to(dtype)
         torch.testing.assert_close(loss.applied_trace_l1(), exact, rtol=rtol, atol=1e-12)
-        if i == 100:  # as study.freeze_runs does: the kept norms are stale, and found again
-            loss.trace[1] = 0.0
-            assert loss.applied_trace_l1()[1] == 0.0
+        if i == 100:  # as study.freeze_runs does: the kept norms are found again
+            loss.zero_runs_(torch.tensor([False, True, False]))
+            assert loss.applied_trace_l1()[1] == 0.0 and not loss.trace[1].any()
     assert loss.applied_trace_l1().sum() > 0
     other = TDConjLoss(
         LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype),

@@ -170,7 +170,7 @@ def test_param_study_sweep_and_its_report(tmp_path):
 def test_study_points_and_best_alpha_from_known_rows(tmp_path):
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.report.runs import Job
+    from torch_homing.trainers.report.jobs import Job
     from torch_homing.trainers.report.study_report import best_alphas, study_points
 
     cfg = OmegaConf.create(
@@ -330,8 +330,6 @@ def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(
 ):
     """θ is read only when the bound on max|θ| could pass study.divergence_bound: the rows, the
     steps at which runs stop and θ equal a check that reads θ at every step."""
-    from torch_homing.trainers import train as train_module
-
     overrides, runs = DIVERGING[case]
     over = [
         *overrides,
@@ -345,7 +343,7 @@ def test_the_divergence_check_reads_theta_rarely_and_stops_the_same_runs(
     monkeypatch.setattr(study, "theta_extent", lambda w: reads.append(1) or extent(w))
     rare = train(config(*over), tmp_path / "rare")
     rare_reads, reads[:] = len(reads), []
-    monkeypatch.setattr(train_module, "EXTENT_MARGIN", -1.0)  # no bound is ever below: read θ
+    monkeypatch.setattr(study, "EXTENT_MARGIN", -1.0)  # no bound is ever below: read θ
     always = train(config(*over), tmp_path / "always")
     # one read per step, and one for the results record's theta_extent at the end
     assert len(reads) == always["total_steps"] + 1 and rare_reads < 0.1 * len(reads)

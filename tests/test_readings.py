@@ -212,14 +212,14 @@ def test_run_network_holds_one_runs_theta_and_feature_mean():
     with torch.no_grad():
         q.theta.normal_()
     for r in range(3):
-        q.observe_features(torch.rand(3, 5) + r, torch.ones(3, dtype=torch.bool))
-    q.end_episode(torch.ones(3, dtype=torch.bool))
+        q.centering.observe(torch.rand(3, 5) + r, torch.ones(3, dtype=torch.bool))
+    q.centering.end_episode(torch.ones(3, dtype=torch.bool))
     one = run_network(q, 1, copies=2)
     phi = torch.rand(2, 5)
     expected = q(phi[:1].expand(3, 5))[1]
     assert torch.allclose(one(phi[:1].expand(2, 5)), expected.expand(2, 3))
-    assert torch.equal(one.feature_mean, q.feature_mean[1:2].expand(2, 5))
-    assert not torch.allclose(one.feature_mean[0], q.feature_mean[0])
+    assert torch.equal(one.centering.mean, q.centering.mean[1:2].expand(2, 5))
+    assert not torch.allclose(one.centering.mean[0], q.centering.mean[0])
 
 
 def test_best_evaluation_plays_the_chosen_runs_theta(tmp_path):
@@ -258,7 +258,7 @@ def test_tuning_presets_compose_paper_and_calibrated_on_request():
         with initialize_config_module("torch_homing.conf", version_base="1.3"):
             return compose("config", overrides=list(overrides))
 
-    paper = config("tuning=paper")
+    paper = config("tuning=table1")
     assert paper.alpha0 == 2e-6 and paper.epsilon0 == 0.5 and not paper.feature_centering
     cal = config("tuning=calibrated")
     assert cal.env.kwargs.psi_upper == 0.96 and cal.env.kwargs.psi_lower == 0.94

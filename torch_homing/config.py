@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import math
 import typing
+import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, is_dataclass
+from importlib import resources
 from typing import Annotated, Any, Literal
 
 from hydra.core.config_store import ConfigStore
@@ -104,9 +107,10 @@ class FeaturesConfig:
     sigma: Annotated[float | None, POSITIVE] = None
     low: list[float] | None = None  # None: the observation space's bounds (must be finite)
     high: list[float] | None = None
-    # tile_coding: the learner touches only the active tiles' entries in each product with u
+    # tile_coding: the learner touches only the entries of u's ones in each product with u
     # (several times faster at thousands of features; the sums' last bits differ from dense)
-    sparse: bool = False
+    binary_inputs: bool = False
+    sparse: bool | None = None  # 0.2.0's name of binary_inputs (see RENAMED_KEYS)
 
 
 @dataclass
@@ -270,6 +274,71 @@ def _env_size_problems(cfg: Any) -> list[str]:
     return problems
 
 
+#: config keys renamed since a released version: old → new (the old name works until 0.4)
+RENAMED_KEYS = {"env.features.sparse": "env.features.binary_inputs"}
+
+
+def upgrade_renamed_keys(cfg: DictConfig) -> None:
+    """Move each old key's value to its new name (:data:`RENAMED_KEYS`), with a warning that
+    names the new one; the old key is left None, so a run's record holds one name."""
+    for old, new in RENAMED_KEYS.items():
+        value = OmegaConf.select(cfg, old)
+        if value is None:
+            continue
+        warnings.warn(
+            f"{old} is now {new}: use {new}={str(value).lower()} (the old name goes in 0.4)",
+            FutureWarning,  # (shown to a command-line user, unlike a DeprecationWarning)
+            stacklevel=2,
+        )
+        OmegaConf.update(cfg, new, value, merge=False)
+        OmegaConf.update(cfg, old, None, merge=False)
+
+
+#: config choices renamed since 0.2.0 by what they are, ``(group, old): new`` (the old name
+#: works until 0.4, with a warning naming the new one)
+RENAMED_CHOICES = {
+    ("tuning", "paper"): "table1",  # Table 1's learning settings as printed
+    ("preset", "paper"): "paper_scale",  # the paper's budget: 10 runs x 500 episodes
+    ("experiment", "paper"): "paper_figures",  # the Fig. 5-9 comparison sweep
+}
+#: config groups merged since 0.2.0: old → new (the same choices)
+RENAMED_GROUPS = {"paper_algo": "study_algo"}
+
+
+def renamed_choices(choices: Mapping[str, Any], overrides: Sequence[str] = ()) -> list[str]:
+    """A message for each old choice name among Hydra's ``choices`` (``hydra.runtime.choices``)
+    and the command line's ``overrides`` (a sweep's lists), naming the new one."""
+    used = {(str(k).lstrip("+"), str(v)) for k, v in choices.items() if v is not None}
+    for override in overrides:
+        key, _, values = str(override).partition("=")
+        used |= {(key.lstrip("+~"), v.strip()) for v in values.split(",")}
+    messages = [
+        f"{group}={old} is now {group}={RENAMED_CHOICES[group, old]} (the old name goes in 0.4)"
+        for group, old in sorted(used)
+        if (group, old) in RENAMED_CHOICES
+    ]
+    messages += [
+        f"+{old}= is now +{new}= (the groups were merged; the old name goes in 0.4)"
+        for old, new in RENAMED_GROUPS.items()
+        if any(group == old for group, _ in used)
+    ]
+    return messages
+
+
+def _store_renamed_choices(cs: ConfigStore) -> None:
+    """The old names of :data:`RENAMED_CHOICES` and :data:`RENAMED_GROUPS` as copies of the new
+    configs, so they still compose (every one is a ``_global_`` package)."""
+    root = resources.files("torch_homing.conf")
+    for (group, old), new in RENAMED_CHOICES.items():
+        node = OmegaConf.create((root / group / f"{new}.yaml").read_text(encoding="utf-8"))
+        cs.store(group=group, name=old, node=node, package="_global_")
+    for old, new in RENAMED_GROUPS.items():
+        for path in (root / new).iterdir():
+            if path.name.endswith(".yaml"):
+                node = OmegaConf.create(path.read_text(encoding="utf-8"))
+                cs.store(group=old, name=path.name[:-5], node=node, package="_global_")
+
+
 def validate(cfg: DictConfig | TrainConfig) -> None:
     """Check every choice and range of the schema (and ``device``) in one pass.
 
@@ -283,13 +352,13 @@ def validate(cfg: DictConfig | TrainConfig) -> None:
     features, centering = OmegaConf.select(cfg, "env.features"), cfg.get("feature_centering")
     if (
         features is not None
-        and features.get("sparse")
+        and features.get("binary_inputs")
         and (features.get("kind") != "tile_coding" or centering)
     ):
         problems.append(
-            f"env.features.sparse=true needs 0/1 inputs: tile coding (env.features.kind="
+            f"env.features.binary_inputs=true needs 0/1 inputs: tile coding (env.features.kind="
             f"tile_coding, got {features.get('kind')}) without centring (feature_centering="
-            f"false, got {centering}); set env.features.sparse=false"
+            f"false, got {centering}); set env.features.binary_inputs=false"
         )
     problems += _env_size_problems(cfg)
     catchment = OmegaConf.select(cfg, "eval.catchment.enabled")
@@ -357,6 +426,7 @@ def register_configs() -> None:
     ``- /algo_schema@_here_`` in its defaults list.
     """
     cs = ConfigStore.instance()
+    _store_renamed_choices(cs)
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="algo_schema", node=AlgoConfig)
     cs.store(name="env_schema", node=EnvConfig)

@@ -48,7 +48,7 @@ from typing import Any, Literal, NamedTuple, get_args
 import torch
 from torch import Tensor
 
-from torch_homing.binary_inputs import RowInputs
+from torch_homing.binary_inputs import RowOnes
 
 LambdaForm = Literal["hs", "fr", "pr", "hs_true_gradient", "fixed"]
 LAMBDA_FORMS: tuple[str, ...] = get_args(LambdaForm)
@@ -292,7 +292,7 @@ class Accumulating:
         _decay_(r.trace, r.gl, r.first)
         r.trace.index_put_((r.rows, r.action), r.u, accumulate=True)
 
-    def ones_(self, r: RowStep, at: RowInputs) -> Tensor:
+    def ones_(self, r: RowStep, at: RowOnes) -> Tensor:
         _decay_(r.trace, r.gl, r.first)
         before = at.row_values(r.trace)
         at.row_add_(r.trace, at.dot_values(r.u))
@@ -316,7 +316,7 @@ class Replacing:
         new = torch.where(r.u.abs() >= decayed.abs(), r.u, decayed)
         r.trace[r.rows, r.action] = torch.where(r.first.unsqueeze(-1), r.u, new)
 
-    def ones_(self, r: RowStep, at: RowInputs) -> Tensor:
+    def ones_(self, r: RowStep, at: RowOnes) -> Tensor:
         decayed = r.gl.unsqueeze(-1) * at.row_values(r.trace)  # u is 0 off its ones
         _decay_(r.trace, r.gl, r.first)
         before, ones = at.row_values(r.trace), at.dot_values(r.u)
@@ -342,7 +342,7 @@ class Dutch:
         _decay_(r.trace, r.gl, r.first)
         r.trace.index_put_((r.rows, r.action), coef.unsqueeze(-1) * r.u, accumulate=True)
 
-    def ones_(self, r: RowStep, at: RowInputs) -> Tensor:
+    def ones_(self, r: RowStep, at: RowOnes) -> Tensor:
         coef = self._coef(r, at.row_dot(r.trace, r.u))
         _decay_(r.trace, r.gl, r.first)
         before = at.row_values(r.trace)
@@ -462,7 +462,7 @@ def linear_theta_step_(
     u: Tensor,
     rows: Tensor,
     action: Tensor,
-    ones: RowInputs | None = None,
+    ones: RowOnes | None = None,
     taken: bool = False,
     out: Tensor | None = None,
 ) -> None:
@@ -499,7 +499,7 @@ def linear_theta_update(
     u: Tensor,
     rows: Tensor,
     action: Tensor,
-    ones: RowInputs | None = None,
+    ones: RowOnes | None = None,
     taken: bool = False,
     out: Tensor | None = None,
 ) -> Tensor:
@@ -624,13 +624,13 @@ class BinaryRows(DenseRows):
         u_prev,
         action_prev,
         state: bool,
-        active: Tensor,
-        active_prev: Tensor,
+        ones: Tensor,
+        ones_prev: Tensor,
     ) -> None:
         super().__init__(trace, rows, u, action, u_prev, action_prev, state)
         self.at, self.at_prev = (
-            RowInputs(rows, action, active),
-            RowInputs(rows, action_prev, active_prev),
+            RowOnes(rows, action, ones),
+            RowOnes(rows, action_prev, ones_prev),
         )
 
     def gg(self) -> Tensor:
@@ -657,7 +657,7 @@ class Previous(NamedTuple):
     delta: Tensor  # δ_{t-1} [runs]
     u: Tensor  # u_{t-1} [runs, m]
     action: Tensor  # a_{t-1} [runs]
-    active: Tensor | None = None  # the ones of u_{t-1} [runs, k] (0/1 inputs)
+    ones: Tensor | None = None  # binary inputs: the indices of the ones of u_{t-1} [runs, k]
 
 
 def linear_conj_step_(
@@ -672,7 +672,7 @@ def linear_conj_step_(
     alpha: Tensor | float | None = None,
     lambda_from: LambdaFrom = "gradient",
     rows: Tensor | None = None,
-    active: Tensor | None = None,
+    ones: Tensor | None = None,
     row_l1: Tensor | None = None,
 ) -> ConjStep:
     """:func:`conj_trace_step` for a per-action linear Q (θ ``[runs, A, m]``), ``trace`` in
@@ -685,19 +685,19 @@ def linear_conj_step_(
         delta, first, kind, alpha: as :func:`conj_trace_step`.
         lambda_from: ``gradient`` (g over the whole θ) or ``state`` (u and Σ_a e(a): SPEC §1).
         rows: ``arange(runs)`` on the trace's device (made here if not given).
-        active: for a 0/1 input, the indices ``[runs, k]`` of the ones of u_t
-            (:mod:`torch_homing.binary_inputs`); then ``prev.active`` is needed too.
-        row_l1: with ``active``, ‖e_{t-1}(a)‖₁ ``[runs, A]``, replaced by ‖e_t(a)‖₁ from the k
+        ones: for a 0/1 input, the indices ``[runs, k]`` of the ones of u_t
+            (:mod:`torch_homing.binary_inputs`); then ``prev.ones`` is needed too.
+        row_l1: with ``ones``, ‖e_{t-1}(a)‖₁ ``[runs, A]``, replaced by ‖e_t(a)‖₁ from the k
             entries that change (:func:`_track_row_l1_`), not a pass over the trace.
     """
     rows = torch.arange(trace.shape[0], device=trace.device) if rows is None else rows
     rule = trace_rule(kind, alpha)
     args = (trace, rows, u, action, prev.u, prev.action, lambda_from == "state")
-    products = DenseRows(*args) if active is None else BinaryRows(*args, active, prev.active)
+    products = DenseRows(*args) if ones is None else BinaryRows(*args, ones, prev.ones)
     dots = {name: getattr(products, name)() for name in LAMBDA_DOTS[spec.form]}
     step = _bounded(spec, *lambda_from_dots(spec, delta, prev.delta, **dots), first)
     r = RowStep(trace, u, rows, action, spec.gamma * step.lam, first, alpha)
-    if active is None:
+    if ones is None:
         rule.rows_(r)
     else:
         before = rule.ones_(r, products.at)

@@ -14,7 +14,7 @@ from torch import Tensor
 from torchrl.objectives import LossModule
 
 from torch_homing.batched import warn_if_copies
-from torch_homing.binary_inputs import RowInputs, active_inputs
+from torch_homing.binary_inputs import RowOnes, ones_of
 from torch_homing.conj import READINGS as _READINGS
 from torch_homing.conj import (
     BoundRule,
@@ -254,16 +254,13 @@ class TDConjLoss(LossModule):
         self._dutch_pending: tuple[Tensor, Tensor] | tuple[()] | None = (
             () if self._trace_rule.needs_alpha and self.linear else None
         )
-        self._active_prev: Tensor | None = None  # the ones of u_{t-1} (binary_inputs)
+        self._ones_prev: Tensor | None = None  # binary inputs: the ones of u_{t-1}
         # |weight·c_e| and |weight·c_g| (or None) of the last in-place step_: θ moved by c_e·e
         # (+ c_g·u in row a_t, dutch); None where θ moved otherwise (theta_change_bound)
         self._moved_by: tuple[Tensor, Tensor | None] | None = None
-        # the last three (u, its version, its ones): u′ of one step is u of the next
-        self._active_seen: list[tuple[Tensor, int, Tensor]] = []
-        # binary inputs: ‖e(a)‖₁ per run and row, kept by step_ (conj.linear_conj_step_), and
-        # the trace's version it holds for (any other write to the trace: found again, exactly)
+        # binary inputs: ‖e(a)‖₁ per run and row, kept by step_ (conj.linear_conj_step_);
+        # None where the trace was written otherwise (zero_runs_, a load): found again from it
         self._row_l1: Tensor | None = None
-        self._row_l1_of: tuple[Tensor | None, int] = (None, -1)
         self._register_state(net)
 
     def _register_state(self, net: RunBatchedValue) -> None:
@@ -304,6 +301,16 @@ class TDConjLoss(LossModule):
             self.has_prev.zero_()
         else:
             self.has_prev &= ~runs.to(self.has_prev.device)
+
+    @torch.no_grad()
+    def zero_runs_(self, runs: Tensor) -> None:
+        """Zero every per-run number of ``runs`` (a bool mask ``[runs]``): the trace, step
+        t − 1 and Q_old, as for a study's run stopped by divergence, whose θ is zeroed too."""
+        for name in ("trace", "u_prev", "grad_prev", "delta_prev", "q_old", "q_diff"):
+            if name in self._buffers:  # u_prev: a linear Q's last gradient; grad_prev: any other's
+                self._buffers[name][runs] = 0.0
+        self.reset_traces(runs)
+        self._row_l1 = None
 
     def _get(self, td: TensorDictBase, key: NestedKey, field_name: str) -> Tensor:
         value = td.get(key, None)
@@ -530,35 +537,38 @@ class TDConjLoss(LossModule):
         self._starts_checked = True
         warn_if_copies(tensordict, ignore=(self.tensor_keys.step_weight,), stacklevel=4)
 
-    def active_of(self, u: Tensor) -> Tensor | None:
-        """With ``binary_inputs``, the indices ``[runs, k]`` of the ones of u (None otherwise),
-        kept while u is unchanged: the trainer finds them once, for Q(s′, ·), and the next
-        :meth:`step_` at s′ reads them again."""
+    def ones_of(self, u: Tensor, ones: Tensor | None = None) -> Tensor | None:
+        """With ``binary_inputs``, the indices ``[runs, k]`` of u's ones: ``ones`` where the
+        caller has them (a tile coder's own), else found in u; None for a dense input."""
         if not self.binary_inputs:
             return None
-        for seen, version, active in self._active_seen:
-            if seen is u and version == u._version:  # the same tensor, not written to since
-                return active
-        active = active_inputs(u)
-        self.remember_active(u, active)
-        return active
+        return ones_of(u) if ones is None else ones
 
-    def remember_active(self, u: Tensor, active: Tensor) -> None:
-        """With ``binary_inputs``, hand over the indices ``[runs, k]`` of u's ones, ascending,
-        as found where u was made (a tile coder's own indices), so :meth:`active_of` need not
-        search u for them; they count while u is unchanged (the last 3 are kept)."""
-        if self.binary_inputs:
-            self._active_seen = [*self._active_seen[-2:], (u, u._version, active)]
+    def active_of(self, u: Tensor) -> Tensor | None:  # 0.2.0's name, for one version
+        warnings.warn(
+            "TDConjLoss.active_of(u) is now ones_of(u) (the old name goes in 0.4)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.ones_of(u)
 
-    def _previous_active(self, active: Tensor | None) -> Tensor | None:
+    def remember_active(self, u: Tensor, active: Tensor) -> None:  # 0.2.0's, for one version
+        warnings.warn(
+            "TDConjLoss.remember_active is gone: pass the indices of u's ones to the step "
+            "(step_(..., ones=...)); without them the step finds them in u",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+
+    def _previous_ones(self, ones: Tensor | None) -> Tensor | None:
         """The ones of u_{t-1} (binary inputs): kept from the last step, or found in the saved
         u_{t-1} after a load, in ascending order as
-        :func:`~torch_homing.binary_inputs.active_inputs` gives them."""
-        if active is None:
+        :func:`~torch_homing.binary_inputs.ones_of` gives them."""
+        if ones is None:
             return None
-        prev = self._active_prev
-        if prev is None or prev.shape != active.shape:
-            k = active.shape[1]
+        prev = self._ones_prev
+        if prev is None or prev.shape != ones.shape:
+            k = ones.shape[1]
             prev = self._buffers["u_prev"].abs().topk(k, dim=-1).indices.sort(-1).values
         return prev
 
@@ -580,6 +590,7 @@ class TDConjLoss(LossModule):
         weight: Tensor,
         return_update: bool = False,
         step_size: Tensor | None = None,
+        ones: Tensor | None = None,
     ) -> ConjStep:
         """One Sarsa step of TD(λ_t) for a :class:`~torch_homing.qnet.LinearQNetwork` on raw,
         unchecked tensors: the kernel of :meth:`forward`, :meth:`step` and the trainer. ``u`` =
@@ -588,35 +599,34 @@ class TDConjLoss(LossModule):
         (all ``[runs]``, none requiring grad). θ moves in place by ``weight`` × the step (the
         bits of SGD at lr = 1 on ``loss_td``; to rounding with ``binary_inputs``), or not at all
         with ``return_update`` (the step is returned as ``ConjStep.update``). ``step_size``:
-        the dutch trace's α per run (None: ``alpha`` × ``weight``).
+        the dutch trace's α per run (None: ``alpha`` × ``weight``). ``ones``: the indices
+        ``[runs, k]`` of u's ones (``binary_inputs``) where the caller has them.
         """
         b, spec = self._buffers, self.spec  # straight from the dicts: nn.Module's lookup costs µs
         theta = self._modules["value_network"]._parameters["theta"].detach()
-        rows, active = b["_rows"], self.active_of(u)
-        ones = None if active is None else RowInputs(rows, action, active)
-        q = torch.linalg.vecdot(theta[rows, action], u) if ones is None else ones.row_dot(theta, u)
+        rows, ones = b["_rows"], self.ones_of(u, ones)
+        at = None if ones is None else RowOnes(rows, action, ones)
+        q = torch.linalg.vecdot(theta[rows, action], u) if at is None else at.row_dot(theta, u)
         q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
         delta = td_error(reward, terminated, q_next, q, spec.gamma)  # δ_t
         _check_finite(delta)
         first, trace = ~b["has_prev"], b["trace"].view(theta.shape)
         alpha = self._step_size(weight) if step_size is None else step_size
-        prev = Previous(b["delta_prev"], b["u_prev"], b["a_prev"], self._previous_active(active))
-        row_l1 = None if active is None else self._tracked_row_l1()
+        prev = Previous(b["delta_prev"], b["u_prev"], b["a_prev"], self._previous_ones(ones))
+        row_l1 = None if ones is None else self._tracked_row_l1()
         kind, reads = self.trace_kind, self.lambda_from
         step = linear_conj_step_(
-            spec, delta, u, action, prev, trace, first, kind, alpha, reads, rows, active, row_l1
+            spec, delta, u, action, prev, trace, first, kind, alpha, reads, rows, ones, row_l1
         )  # λ_t and e_t
-        if active is not None:
-            self._row_l1_of = (b["trace"], trace._version)
         scale, g_scale = self._theta_scales(weight, delta, q, first)  # Δθ = scale·e + g_scale·g
         taken = self.update_rows == "taken"
         if return_update:
-            step.update = linear_theta_update(trace, scale, g_scale, u, rows, action, ones, taken)
+            step.update = linear_theta_update(trace, scale, g_scale, u, rows, action, at, taken)
         else:
-            out = self._work_tensor(theta, taken, ones is not None)
-            linear_theta_step_(theta, trace, scale, g_scale, u, rows, action, ones, taken, out)
+            out = self._work_tensor(theta, taken, at is not None)
+            linear_theta_step_(theta, trace, scale, g_scale, u, rows, action, at, taken, out)
         self._moved_by = None if return_update else (scale, g_scale)
-        self._remember_(step, u, active, action, delta, q_next, done)
+        self._remember_(step, u, ones, action, delta, q_next, done)
         return step
 
     def _work_tensor(self, theta: Tensor, taken: bool, binary: bool) -> Tensor | None:
@@ -636,12 +646,12 @@ class TDConjLoss(LossModule):
         torch.neg(c_g, out=self._buffers["q_diff"])  # Q_t − Q_old
         return weight * c_e, (weight * c_g).unsqueeze(-1)
 
-    def _remember_(self, step: ConjStep, u, active, action, delta, q_next, done) -> None:
+    def _remember_(self, step: ConjStep, u, ones, action, delta, q_next, done) -> None:
         """What the next step reads as t − 1, and the λ counters."""
         b = self._buffers
         b["q_old"].copy_(q_next)
         b["u_prev"].copy_(u)
-        self._active_prev = active
+        self._ones_prev = ones
         b["a_prev"].copy_(action)
         b["delta_prev"].copy_(delta)
         torch.logical_not(done, out=b["has_prev"])
@@ -735,13 +745,12 @@ class TDConjLoss(LossModule):
 
     def _tracked_row_l1(self) -> Tensor:
         """‖e(a)‖₁ ``[runs, A]`` in float64 as :meth:`step_` keeps it (binary inputs), found
-        again from the trace (one pass) wherever something else wrote to the trace since."""
-        trace = self._buffers["trace"]
-        if self._row_l1_of[0] is not trace or self._row_l1_of[1] != trace._version:
+        again from the trace (one pass) after :meth:`zero_runs_`, a load or a move."""
+        trace, row_l1 = self._buffers["trace"], self._row_l1
+        if row_l1 is None or row_l1.device != trace.device:
             rows = trace.view(self.value_network.theta.shape)
-            self._row_l1 = torch.linalg.vector_norm(rows, 1, dim=-1, dtype=torch.float64)
-            self._row_l1_of = (trace, trace._version)
-        return self._row_l1
+            row_l1 = self._row_l1 = torch.linalg.vector_norm(rows, 1, dim=-1, dtype=torch.float64)
+        return row_l1
 
     def applied_trace_l1(self) -> Tensor:
         """‖:meth:`applied_trace`‖₁ per run ``[runs]``, without building it (with binary inputs,
@@ -813,7 +822,7 @@ def _load_flat_gradient_state(
 ) -> None:
     """Load a state dict saved before the linear kernel: ``grad_prev`` ``[runs, P]`` becomes
     (u_{t-1}, a_{t-1}), and a bias network's ``[W | b]`` layout becomes θ's rows."""
-    module._active_prev = None  # u_{t-1} may change: its ones are found again from it
+    module._ones_prev = module._row_l1 = None  # found again from the loaded u_{t-1} and trace
     grad = state_dict.pop(prefix + "grad_prev", None)
     if grad is None:
         return

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from typing import Literal
 
 import torch
@@ -92,6 +93,72 @@ class RunBatchedValue(nn.Module):
         return q.detach(), grad
 
 
+class FeatureMean(nn.Module):
+    """Each run's mean feature vector μ so far, and the bias input that goes with it: what a
+    :class:`LinearQNetwork` with ``center=True`` subtracts from φ (docs/learning.md).
+
+    The trainer's loop counts each step's φ (:meth:`observe`) and moves μ to the mean so far
+    where an episode ended (:meth:`end_episode`), so each TD error uses one feature map, as
+    with σ̂²; a run's very first view sets μ at once, so no episode is learnt uncentred.
+
+    Args:
+        runs, n: the runs and the feature dimension.
+        center_bias: the bias's input. ``"rms"``: the RMS norm of the centred features,
+            sqrt(E‖φ‖² − ‖μ‖²); ``"mean_norm"``: ‖μ‖ (at least 1, either way).
+    """
+
+    def __init__(
+        self, runs: int, n: int, center_bias: CenterBias = "rms", dtype=None, device=None
+    ) -> None:
+        super().__init__()
+        self.center_bias = check_choice("center_bias", center_bias, CenterBias)
+        kw, f64 = {"dtype": dtype, "device": device}, {"dtype": torch.float64, "device": device}
+        self.register_buffer("mean", torch.zeros(runs, n, **kw))
+        self.register_buffer("total", torch.zeros(runs, n, **f64))
+        self.register_buffer("count", torch.zeros(runs, **f64))
+        self.register_buffer("sq_total", torch.zeros(runs, **f64))  # Σ‖φ‖²
+        self.register_buffer("bias_input", torch.ones(runs, **kw))
+
+    @torch.no_grad()
+    def observe(self, features: Tensor, runs: Tensor | None = None) -> None:
+        """Count one step's raw features ``[runs, n]`` per run (those in the bool mask ``runs``)."""
+        count = self.count
+        first = count == 0 if runs is None else (count == 0) & runs.to(torch.bool)
+        f64 = features.to(self.total)
+        if runs is None:  # every run counts: no weights to multiply by (the same sums)
+            self.total += f64
+            self.sq_total += (f64 * f64).sum(-1)
+            self.count += 1.0
+        else:
+            weight = runs.to(count)
+            self.total += weight.unsqueeze(-1) * f64
+            self.sq_total += weight * (f64 * f64).sum(-1)
+            self.count += weight
+        if first.any():
+            self.mean[first] = features[first].to(self.mean)
+            self._set_bias_input()
+
+    @torch.no_grad()
+    def end_episode(self, runs: Tensor) -> None:
+        """μ ← the mean of all features so far, for the runs (bool ``[runs]``) whose episode
+        ended."""
+        runs = runs.to(self.count.device) & (self.count > 0)
+        if runs.any():
+            self.mean[runs] = (self.total[runs] / self.count[runs].unsqueeze(-1)).to(self.mean)
+            self._set_bias_input()
+
+    def _set_bias_input(self) -> None:
+        mean = self.mean.to(self.total)
+        if self.center_bias == "mean_norm":
+            value = mean.norm(dim=-1)
+        else:  # E‖φ − μ‖² = E‖φ‖² − ‖μ‖², with μ the mean at this moment
+            count = self.count.clamp_min(1.0)
+            second = self.sq_total / count
+            centred = second - 2 * (mean * self.total).sum(-1) / count
+            value = (centred + (mean * mean).sum(-1)).clamp_min(0.0).sqrt()
+        self.bias_input.copy_(value.clamp_min(1.0))
+
+
 class LinearQNetwork(RunBatchedValue):
     """Q(s, a) = θ_aᵀ φ(s) (+ b_a): a weight row per action, per run (the paper's linear nets).
 
@@ -105,10 +172,10 @@ class LinearQNetwork(RunBatchedValue):
         num_actions: |A| (3 for the homing robot; 1 gives a state-value function V(s)).
         num_runs: independent parameter sets held side by side.
         bias: add a per-action bias (the paper has none).
-        center: learn on φ − μ, μ the run's mean feature vector so far (updated by
-            :meth:`observe_features` and :meth:`end_episode`), with a per-action bias. The same
-            functions θ·φ + b, far better conditioned when φ has a large common mode
-            (docs/learning.md).
+        center: learn on φ − μ, μ the run's mean feature vector so far, kept by
+            :attr:`centering` (a :class:`FeatureMean`, None without centring), with a
+            per-action bias. The same functions θ·φ + b, far better conditioned when φ has a
+            large common mode (docs/learning.md).
         center_bias: the bias's input when centering. ``"rms"`` (default): the RMS norm of the
             centred features, sqrt(E‖φ‖² − ‖μ‖²), so the bias takes steps of the same size as
             the informative directions and α can be chosen for them. ``"mean_norm"``: ‖μ‖, so
@@ -157,15 +224,11 @@ class LinearQNetwork(RunBatchedValue):
         self.row_size = in_features + self.has_bias
         self.theta = nn.Parameter(torch.full((num_runs, num_actions, self.row_size), init, **kw))
         self.center, self.center_bias = center, center_bias
-        if center:
-            self.register_buffer("feature_mean", torch.zeros(num_runs, in_features, **kw))
-            f64 = {"dtype": torch.float64, "device": device}
-            self.register_buffer("feature_total", torch.zeros(num_runs, in_features, **f64))
-            self.register_buffer("feature_count", torch.zeros(num_runs, **f64))
-            self.register_buffer("feature_sq_total", torch.zeros(num_runs, **f64))  # Σ‖φ‖²
-        # the bias's input: 1, or (centering) the RMS of ‖φ − μ‖ or ‖μ‖
+        self.centering = FeatureMean(num_runs, in_features, center_bias, **kw) if center else None
+        # the bias's input without centring (with it: centering.bias_input)
         self.register_buffer("bias_input", torch.ones(num_runs, **kw))
         self._register_load_state_dict_pre_hook(_merge_weight_and_bias, with_module=True)
+        self._register_load_state_dict_pre_hook(_centering_keys, with_module=True)
 
     @property
     def weight(self) -> Tensor:
@@ -179,9 +242,12 @@ class LinearQNetwork(RunBatchedValue):
 
     def net_input(self, features: Tensor) -> Tensor:
         """u(s) ``[runs, m]``: φ (centred, if so) and the bias input, so Q(s, a) = θ_aᵀu(s)."""
-        features = features.to(self.theta.dtype)
-        x = features - self.feature_mean if self.center else features
-        return torch.cat([x, self.bias_input.unsqueeze(-1)], -1) if self.has_bias else x
+        features, centering = features.to(self.theta.dtype), self.centering
+        x = features if centering is None else features - centering.mean
+        if not self.has_bias:
+            return x
+        bias_input = self.bias_input if centering is None else centering.bias_input
+        return torch.cat([x, bias_input.unsqueeze(-1)], -1)
 
     def values(self, u: Tensor, active: Tensor | None = None) -> Tensor:
         """Q(s, ·) ``[runs, A]`` from :meth:`net_input`'s u: one matrix-vector product per run,
@@ -192,54 +258,18 @@ class LinearQNetwork(RunBatchedValue):
         index = active.unsqueeze(1).expand(-1, self.theta.shape[1], -1)
         return (self.theta.gather(-1, index) * u.gather(-1, active).unsqueeze(1)).sum(-1)
 
-    @torch.no_grad()
     def observe_features(self, features: Tensor, runs: Tensor | None = None) -> None:
-        """Count one step's raw features per run (those in the bool mask ``runs``).
+        """0.2.0's :meth:`FeatureMean.observe` (``q.centering.observe``), for one version."""
+        _warn_moved("observe_features", "centering.observe")
+        if self.centering is not None:
+            self.centering.observe(features, runs)
 
-        A run's very first view sets μ at once, so no episode is learnt uncentered.
-        """
-        if not self.center:
-            return
-        count = self.feature_count
-        first = count == 0 if runs is None else (count == 0) & runs.to(torch.bool)
-        f64 = features.to(self.feature_total)
-        if runs is None:  # every run counts: no weights to multiply by (the same sums)
-            self.feature_total += f64
-            self.feature_sq_total += (f64 * f64).sum(-1)
-            self.feature_count += 1.0
-        else:
-            weight = runs.to(count)
-            self.feature_total += weight.unsqueeze(-1) * f64
-            self.feature_sq_total += weight * (f64 * f64).sum(-1)
-            self.feature_count += weight
-        if first.any():
-            self.feature_mean[first] = features[first].to(self.feature_mean)
-            self._set_bias_input()
-
-    @torch.no_grad()
     def end_episode(self, runs: Tensor) -> None:
-        """μ ← the mean of all features so far, for the runs whose episode ended.
-
-        μ moves only between episodes (like σ̂²), so each TD error uses one feature map.
-        """
-        if not self.center:
-            return
-        runs = runs.to(self.feature_count.device) & (self.feature_count > 0)
-        if runs.any():
-            mean = self.feature_total[runs] / self.feature_count[runs].unsqueeze(-1)
-            self.feature_mean[runs] = mean.to(self.feature_mean)
-            self._set_bias_input()
-
-    def _set_bias_input(self) -> None:
-        mean = self.feature_mean.to(self.feature_total)
-        if self.center_bias == "mean_norm":
-            value = mean.norm(dim=-1)
-        else:  # E‖φ − μ‖² = E‖φ‖² − ‖μ‖², with μ the mean at this moment
-            count = self.feature_count.clamp_min(1.0)
-            second = self.feature_sq_total / count
-            centred = second - 2 * (mean * self.feature_total).sum(-1) / count
-            value = (centred + (mean * mean).sum(-1)).clamp_min(0.0).sqrt()
-        self.bias_input.copy_(value.clamp_min(1.0))
+        """0.2.0's :meth:`FeatureMean.end_episode` (``q.centering.end_episode``), for one
+        version."""
+        _warn_moved("end_episode", "centering.end_episode")
+        if self.centering is not None:
+            self.centering.end_episode(runs)
 
     def forward(self, features: Tensor) -> Tensor:
         if features.ndim == 1 and self.num_runs == 1:  # one unbatched run, e.g. env.reset()'s
@@ -273,6 +303,32 @@ class LinearQNetwork(RunBatchedValue):
         grad[rows, action] = u
         q = torch.linalg.vecdot(self.theta.detach()[rows, action], u)
         return q, grad.view(self.num_runs, -1)
+
+
+def _warn_moved(old: str, new: str) -> None:
+    msg = f"LinearQNetwork.{old} is now q.{new} (the old name goes in 0.4)"
+    warnings.warn(msg, DeprecationWarning, stacklevel=3)
+
+
+#: 0.2.0's centring buffers of LinearQNetwork, now FeatureMean's (``centering.*``)
+_CENTERING_KEYS = {
+    "feature_mean": "mean",
+    "feature_total": "total",
+    "feature_count": "count",
+    "feature_sq_total": "sq_total",
+}
+
+
+def _centering_keys(module, state_dict, prefix, *_args) -> None:
+    """Load a centred network's state dict saved by 0.2.0, whose centring buffers (and the
+    bias input they set) were the network's own."""
+    if prefix + "feature_mean" not in state_dict or module.centering is None:
+        return
+    for old, new in _CENTERING_KEYS.items():
+        state_dict[f"{prefix}centering.{new}"] = state_dict.pop(prefix + old)
+    bias_input = state_dict[prefix + "bias_input"]
+    state_dict[f"{prefix}centering.bias_input"] = bias_input
+    state_dict[prefix + "bias_input"] = torch.ones_like(bias_input)
 
 
 def _merge_weight_and_bias(module, state_dict, prefix, *_args) -> None:

@@ -18,6 +18,7 @@ Each rewrites the observation spec, so ``check_env_specs`` passes on the transfo
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -251,12 +252,20 @@ class TileCoding(BoxFeatureTransform):
         stay the shared zero page, so 256 runs × 20,736 features cost ~3 ms, not the ~15-50 ms
         of writing 21 MB of zeros), handed over as a tensor without a copy.
         """
-        return self.features_and_active(obs)[0]
+        return self.features_and_ones(obs)[0]
 
-    def features_and_active(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+    def features_and_active(self, obs: Tensor) -> tuple[Tensor, Tensor]:  # 0.2.0's name
+        warnings.warn(
+            "TileCoding.features_and_active is now features_and_ones (the old name goes in 0.4)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.features_and_ones(obs)
+
+    def features_and_ones(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         """:meth:`features` and :meth:`active_tiles` of ``obs`` from one index computation: the
-        indices, ascending (tiling t's lie below tiling t + 1's), spare a learner with binary
-        inputs the search of the features for their ones."""
+        indices of the ones, ascending (tiling t's lie below tiling t + 1's), spare a learner
+        with binary inputs the search of the features for them."""
         self._check(obs)
         dtype = _NUMPY_DTYPES.get(self.out_dtype)
         if obs.device.type == "cpu" and self.low.device.type == "cpu" and dtype is not None:

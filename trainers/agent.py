@@ -4,7 +4,7 @@ policy (:class:`Agent`), and each run's α_ep and ε_ep (:class:`Schedule`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -19,6 +19,15 @@ from torch_homing.trainers import study
 from torch_homing.trainers.adapters import observation
 
 
+class NetInput(NamedTuple):
+    """Q's input u(s) ``[runs, m]`` and, with binary inputs, the indices ``[runs, k]`` of its
+    ones (the tile coder's own, the bias input's last), made together and passed together, so
+    no product searches u for its ones (None: a dense u)."""
+
+    u: torch.Tensor
+    ones: torch.Tensor | None = None
+
+
 @dataclass
 class Agent:
     """The learner's side of the loop: φ, the Q-network, the TD-conj loss and the policy."""
@@ -31,8 +40,6 @@ class Agent:
     n_actions: int
     device: torch.device
     dtype: torch.dtype
-    # binary inputs: the last features() and the tile coder's indices of their ones
-    _ones: tuple[torch.Tensor, torch.Tensor] | None = field(default=None, init=False, repr=False)
 
     @classmethod
     def build(cls, cfg: DictConfig, envs, device: torch.device) -> Agent:
@@ -48,7 +55,7 @@ class Agent:
             if phi is not None
             else int(np.prod(observation(space, cfg.env.features_key).shape))
         )
-        sparse = bool(cfg.env.features.get("sparse", False))  # checked by config.validate
+        binary = bool(cfg.env.features.binary_inputs)  # checked by config.validate
         q = LinearQNetwork(
             n_features,
             n_actions,
@@ -59,7 +66,8 @@ class Agent:
             center=cfg.feature_centering,
             center_bias=cfg.centering_bias,
         )
-        # θ moves by step_weight × the step: each run's α_ep is its step_weight (alpha=1.0)
+        # each step gets each run's own α (α_ep, or 0 for a stopped run): the loss's α is the
+        # unit, for the check that a dutch trace has one
         loss = TDConjLoss(
             q,
             form=cfg.algo.form,
@@ -72,65 +80,67 @@ class Agent:
             reading=reading,
             lambda_from=parts[0],
             update_rows=parts[1],
-            binary_inputs=sparse,
+            binary_inputs=binary,
         )
         policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
         return cls(q, loss, policy, phi, n_features, n_actions, device, dtype)
 
-    def features(self, array: np.ndarray) -> torch.Tensor:
-        """φ of every run's observation entry, ``[runs, n_features]`` in θ's dtype."""
-        x, active = torch.as_tensor(array, device=self.device), None
+    def features(self, array: np.ndarray) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """φ of every run's observation entry, ``[runs, n_features]`` in θ's dtype, and with
+        binary inputs the tile coder's indices ``[runs, k]`` of its ones (else None)."""
+        x, ones = torch.as_tensor(array, device=self.device), None
         if self.phi is not None and self.loss.binary_inputs:  # a tile coder (config.validate)
-            x, active = self.phi.features_and_active(x)
+            x, ones = self.phi.features_and_ones(x)
+            ones = ones.reshape(self.q.num_runs, -1)
         elif self.phi is not None:
             x = self.phi.features(x)
-        x = x.to(self.dtype).reshape(self.q.num_runs, self.n_features)
-        self._ones = None if active is None else (x, active.reshape(self.q.num_runs, -1))
-        return x
+        return x.to(self.dtype).reshape(self.q.num_runs, self.n_features), ones
 
-    def net_input(self, features: torch.Tensor) -> torch.Tensor:
-        """Q's input u for φ; with binary inputs, the tile coder's indices of the ones of the
-        last :meth:`features` (and the bias input's) go to the loss with it."""
+    def net_input(self, features: torch.Tensor, ones: torch.Tensor | None = None) -> NetInput:
+        """Q's input for φ: u, and with binary inputs the indices of its ones, those of φ
+        (``ones``, from :meth:`features`) and the bias input's, or found in u (after a load)."""
         u = self.q.net_input(features)
-        if self._ones is not None and self._ones[0] is features:
-            active = self._ones[1]
-            if self.q.has_bias:  # the bias input (≥ 1) is u's last entry
-                bias = active.new_full((active.shape[0], 1), self.n_features)
-                active = torch.cat([active, bias], -1)
-            self.loss.remember_active(u, active)
-        return u
+        if not self.loss.binary_inputs:
+            return NetInput(u)
+        if ones is None:
+            return NetInput(u, self.loss.ones_of(u))
+        if self.q.has_bias:  # the bias input (≥ 1) is u's last entry
+            ones = torch.cat([ones, ones.new_full((ones.shape[0], 1), self.n_features)], -1)
+        return NetInput(u, ones)
 
-    def act(self, u: torch.Tensor, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        """Each run's action at Q's input ``u`` with its ε, and whether it explored."""
+    def act(self, x: NetInput, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each run's action at Q's input ``x`` with its ε, and whether it explored."""
         with torch.no_grad():
-            values = self.q.values(u, self.loss.active_of(u))
+            values = self.q.values(x.u, x.ones)
             return self.policy(values, torch.as_tensor(eps, device=self.device, dtype=self.dtype))
 
-    def look_ahead(self, features: torch.Tensor, eps: torch.Tensor):
-        """At s′: Q's input u′, Q(s′,·) (a DivergenceError where θ is no longer finite), and
-        Sarsa's a′ from the θ before this step's update, with whether it explored."""
-        u_next = self.net_input(features)
+    def look_ahead(self, x_next: NetInput, eps: torch.Tensor):
+        """At s′: Q(s′,·) (a DivergenceError where θ is no longer finite) and Sarsa's a′ from
+        the θ before this step's update, with whether it explored."""
         with torch.no_grad():
-            next_values = self.q.values(u_next, self.loss.active_of(u_next))
+            next_values = self.q.values(x_next.u, x_next.ones)
             if bad := nonfinite_runs(next_values):
                 raise DivergenceError(f"θ became non-finite for runs {bad}")
             next_action, next_explored = self.policy(next_values, eps)
-        return u_next, next_values, next_action, next_explored
+        return next_values, next_action, next_explored
 
     def learn(
-        self, u, action, reward, terminated, done, next_values, next_action, weight
+        self, x: NetInput, action, reward, terminated, done, next_values, next_action, alpha
     ) -> ConjStep:
-        """One TD-conj step per run, θ in place by ``weight`` × the step (0: a frozen run)."""
+        """One TD-conj step per run at Q's input ``x``: θ ← θ + α·(step) in place, with each
+        run's α ``[runs]`` (0: a frozen run), which a dutch trace reads too."""
         device, dtype = self.device, self.dtype
         return self.loss.step_(
-            u,
+            x.u,
             action,
             torch.as_tensor(reward, device=device, dtype=dtype),
             torch.as_tensor(terminated, device=device),
             torch.as_tensor(done, device=device),
             next_values,
             next_action,
-            weight,
+            alpha,
+            step_size=alpha,
+            ones=x.ones,
         )
 
 
@@ -141,7 +151,7 @@ class EpisodeValues:
     active: np.ndarray  # the run still has episodes to play
     alpha: np.ndarray
     eps: np.ndarray
-    weight: torch.Tensor  # α_ep where active, else 0: how far θ moves
+    alpha_t: torch.Tensor  # α_ep where active, else 0: each run's step size
     eps_t: torch.Tensor
     active_t: torch.Tensor  # float64, for the accumulator and the feature mean
     counted: torch.Tensor | None = field(init=False)  # whose features count; None: every run

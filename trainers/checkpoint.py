@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from torch_homing.config import RENAMED_KEYS
 from torch_homing.trainers.atomic import named, write_atomic
 
 if TYPE_CHECKING:
@@ -169,6 +170,9 @@ def saved_fingerprint(payload: Mapping[str, Any]) -> dict[str, Any]:
     """The fingerprint of a loaded checkpoint, also for those written before it covered the
     whole config (they saved the resolved config too, and the shapes in ``fingerprint``)."""
     saved = config_fingerprint(payload.get("config", {}))
+    for old, new in RENAMED_KEYS.items():  # a key renamed since: compared under its new name
+        if saved.get(old) is not None:
+            saved[new] = saved.pop(old)
     shapes = payload.get("fingerprint", {})
     saved.update({k: shapes[k] for k in ("n_features", "n_actions") if k in shapes})
     return saved

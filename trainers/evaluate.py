@@ -61,9 +61,10 @@ def _replicated(
     with torch.no_grad():
         for target, source in zip(out.parameters(), q.parameters(), strict=True):
             target.copy_(pick(source).expand_as(target))
-        if q.center:  # the feature map goes with its θ (each run's θ_b learnt with its own)
-            out.feature_mean.copy_(pick(q.feature_mean).expand_as(out.feature_mean))
-            out.bias_input.copy_(pick(q.bias_input).expand_as(out.bias_input))
+        if q.centering is not None:  # the feature map goes with its θ (each run's learnt own)
+            for name in ("mean", "bias_input"):
+                target = getattr(out.centering, name)
+                target.copy_(pick(getattr(q.centering, name)).expand_as(target))
     return out
 
 

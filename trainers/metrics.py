@@ -85,7 +85,7 @@ class EpisodeAccumulator:
     def add_step(
         self,
         step: ConjStep,
-        weight: torch.Tensor,
+        alpha: torch.Tensor,
         trace_l1: torch.Tensor,
         explored: torch.Tensor,
         reward: np.ndarray,
@@ -94,14 +94,14 @@ class EpisodeAccumulator:
         active_t: torch.Tensor,
     ) -> None:
         """One step's outputs, summed where a run is active: the learner's (its
-        :class:`~torch_homing.conj.ConjStep`, the weight and the trace's L1 norm θ moved by,
+        :class:`~torch_homing.conj.ConjStep`, each run's α and the trace's L1 norm θ moved by,
         whether the action explored) and the env's (reward, the env adapter's step measures).
         ``active_t`` is ``active`` as the learner's float64 tensor."""
         self.add_env(reward, active, info)
         self.add_learner(
             torch.stack(
                 [
-                    weight * step.td_error.abs() * trace_l1,
+                    alpha * step.td_error.abs() * trace_l1,
                     explored,
                     step.lam,
                     step.out_of_bounds | step.degenerate,

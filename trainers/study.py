@@ -14,6 +14,8 @@ Seeds: a job's env seeds are ``seed * 10_007 + index``; the study uses ``seed=0`
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from omegaconf import DictConfig
@@ -73,6 +75,37 @@ def theta_extent(weight: torch.Tensor) -> torch.Tensor:
     return torch.maximum(flat.amax(1), flat.amin(1).neg())
 
 
+#: below this share of the divergence bound, the bound on max|θ| needs no read of θ (the
+#: margin covers the rounding of the bound's sums and of θ's updates over any run length)
+EXTENT_MARGIN = 0.999
+
+
+class DivergenceWatch:
+    """A study's watch on each run's max|θ| against ``study.divergence_bound``. θ is read (a
+    pass over it) only where a bound on max|θ|, grown by each step's bound on |Δθ|, could have
+    passed the limit, so the same runs stop at the same step as with a read every step."""
+
+    def __init__(self, limit: float, dtype: torch.dtype, device: torch.device) -> None:
+        self.limit = limit
+        self.extent: torch.Tensor | None = None  # ≥ max|θ| per run [runs]; None: unknown
+        self._infinity = torch.tensor(math.inf, dtype=dtype, device=device)
+
+    def passed(self, theta: torch.Tensor, change: torch.Tensor | None) -> np.ndarray | None:
+        """The runs (bool ``[runs]``) whose max|θ| is past the limit or NaN after a step that
+        moved θ by at most ``change`` per run (None: unknown, read θ); None where none can be."""
+        if self.extent is not None and change is not None:
+            # one ulp up per step: θ's fused updates may round up by that much
+            self.extent = torch.nextafter(self.extent + change, self._infinity)
+            if bool((self.extent <= EXTENT_MARGIN * self.limit).all()):  # (NaN: read θ)
+                return None
+        self.extent = theta_extent(theta)
+        return (~(self.extent <= self.limit)).cpu().numpy()  # NaN: diverged too
+
+    def zeroed(self, runs: np.ndarray) -> None:
+        """The runs (bool ``[runs]``) whose θ was zeroed (:func:`freeze_runs`)."""
+        self.extent[torch.as_tensor(runs, device=self.extent.device)] = 0.0
+
+
 @torch.no_grad()
 def freeze_runs(q: LinearQNetwork, loss: TDConjLoss, runs: np.ndarray) -> None:
     """Zero θ and the loss's per-run state of ``runs`` (a bool mask), so a stopped run's numbers
@@ -80,7 +113,4 @@ def freeze_runs(q: LinearQNetwork, loss: TDConjLoss, runs: np.ndarray) -> None:
     mask = torch.as_tensor(runs, device=q.theta.device)
     for p in q.parameters():
         p[mask] = 0.0
-    for name in ("trace", "u_prev", "grad_prev", "delta_prev", "q_old", "q_diff"):
-        if name in loss._buffers:  # u_prev: a linear Q's last gradient; grad_prev: any other's
-            loss._buffers[name][mask] = 0.0
-    loss.reset_traces(mask)
+    loss.zero_runs_(mask)

@@ -26,7 +26,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from torch_homing.config import ConfigError, register_configs, validate
+from torch_homing.config import ConfigError, register_configs, upgrade_renamed_keys, validate
 from torch_homing.loss import DivergenceError
 from torch_homing.trainers import study, vector
 from torch_homing.trainers.adapters import EnvAdapter, adapter_for, final_observation, observation
@@ -61,9 +61,6 @@ from torch_homing.trainers.state import TrainState
 from torch_homing.trainers.summary import print_summary
 
 log = logging.getLogger("torch_homing.train")
-#: below this share of study.divergence_bound, the bound on max|θ| needs no read of θ (the
-#: margin covers the rounding of the bound's sums and of θ's updates over any run length)
-EXTENT_MARGIN = 0.999
 
 
 class TrainingStopped(Exception):
@@ -121,6 +118,7 @@ def _one_writer(fn):
 def train(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Train ``cfg.runs`` agents for ``cfg.episodes`` episodes each, evaluate, return results."""
     run_dir = Path(run_dir)
+    upgrade_renamed_keys(cfg)
     validate(cfg)  # every range and choice, now, not after hours of training
     if cfg.resume == "auto" and (status := finished_status(run_dir)):
         log.info("resume=auto: %s already %s; nothing to do", run_dir, status)
@@ -188,6 +186,7 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
     """A fresh state at the envs' first observations, or the one saved at ``resume``."""
     runs = cfg.runs
     obs, _ = envs.reset(seed=study.run_seeds(cfg))
+    features, ones = agent.features(observation(obs, cfg.env.features_key))
     state = TrainState(
         agent.q,
         agent.loss,
@@ -196,7 +195,7 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
         EpisodeAccumulator(runs, agent.device),
         fingerprint(cfg, agent.n_features, agent.n_actions),
         OmegaConf.to_container(cfg, resolve=True),
-        features=agent.features(observation(obs, cfg.env.features_key)),
+        features=features,
         completed=np.zeros(runs, dtype=np.int64),  # episodes finished, per run
         diverged_at=np.zeros(runs, dtype=np.int64),  # a study's run stopped in this episode
         divergence_bound=cfg.study.divergence_bound,  # no checkpoint holds a θ past it
@@ -208,8 +207,8 @@ def _start(cfg: DictConfig, agent: Agent, envs, schedule: Schedule, resume) -> T
             vector.pause(envs, state.completed >= cfg.episodes)
     else:
         state.acc.reset(np.ones(runs, dtype=bool), time.perf_counter())
-        u = agent.net_input(state.features)
-        state.action, state.explored = agent.act(u, schedule.epsilon(state.completed + 1))
+        x = agent.net_input(features, ones)
+        state.action, state.explored = agent.act(x, schedule.epsilon(state.completed + 1))
     return state
 
 
@@ -238,9 +237,13 @@ class Loop:
         self.episodes, self.fkey = cfg.episodes, cfg.env.features_key
         # read once: an OmegaConf read costs more than a step's learning arithmetic
         self.checkpoint_every, self.stop_after = cfg.checkpoint_every, cfg.stop_after_episodes
-        self.divergence_bound = cfg.study.divergence_bound
         self.pipelined = cfg.pipeline and vector.can_step_async(envs)
-        self.in_study = study.is_study(cfg)
+        # a study stops the runs whose θ diverges (None: not a study)
+        self.watch = (
+            study.DivergenceWatch(cfg.study.divergence_bound, agent.dtype, agent.device)
+            if study.is_study(cfg)
+            else None
+        )
         self.sample_eps = {
             e if e > 0 else (cfg.episodes if e == -1 else max(1, cfg.episodes // 2))
             for e in cfg.logger.sample_episodes
@@ -249,10 +252,9 @@ class Loop:
         self.progress = _progress(cfg, cfg.runs * cfg.episodes, int(state.completed.sum()))
         self.next_checkpoint = _next_multiple(state.completed.min(), cfg.checkpoint_every)
         self.in_flight = False  # the envs are already stepping with state.action
-        self.theta_extent: torch.Tensor | None = None  # ≥ max|θ| per run (a study; None: unknown)
-        self._infinity = torch.tensor(math.inf, dtype=agent.dtype, device=agent.device)
-        self.u = agent.net_input(state.features)  # Q's input for s: φ (centred), bias input
-        self.values: EpisodeValues | None = None  # None: an episode ended, look them up again
+        self.centering = agent.q.centering  # learning on φ − μ: μ from the features seen (or None)
+        self.x = agent.net_input(state.features)  # Q's input for s: φ (centred), bias input
+        self.values = self._episode_values()
 
     @property
     def signal(self) -> str | None:
@@ -278,7 +280,7 @@ class Loop:
                 return "interrupted"
             self.state.save(self.run_dir / CHECKPOINT_NAME)
         except DivergenceError as err:
-            advice = _divergence_advice(self.cfg, self.run_dir, self.state.completed, self.u)
+            advice = _divergence_advice(self.cfg, self.run_dir, self.state.completed, self.x.u)
             log.error("DivergenceError: %s. %s", err, advice)
             raise
         finally:
@@ -287,10 +289,7 @@ class Loop:
         return "finished"
 
     def step(self) -> None:
-        s, agent = self.state, self.agent
-        if self.values is None:
-            self.values = self.schedule.at(s.completed, agent.device, agent.dtype)
-        ep = self.values
+        s, agent, ep = self.state, self.agent, self.values
 
         # -- act in the world; s' is the final observation where an episode ended -------------
         if self.in_flight:
@@ -298,28 +297,32 @@ class Loop:
         else:
             obs, reward, terminated, truncated, info = self.envs.step(s.action.cpu().numpy())
         done = terminated | truncated
-        next_feats = agent.features(final_observation(obs, info, done, self.fkey))
-        u_next, next_values, next_action, next_explored = agent.look_ahead(next_feats, ep.eps_t)
+        next_feats, next_ones = agent.features(final_observation(obs, info, done, self.fkey))
+        x_next = agent.net_input(next_feats, next_ones)
+        next_values, next_action, next_explored = agent.look_ahead(x_next, ep.eps_t)
         # a' is the next action unless an episode ended (its run starts afresh below, from the
         # updated θ): then send it now, and learn while the envs step
         self.in_flight = self.pipelined and not done.any() and self.signal is None
         if self.in_flight:
             self.envs.step_async(next_action.cpu().numpy())
 
-        # -- learn: one TD-conj step per run, θ in place (a frozen run has weight 0) ----------
+        # -- learn: one TD-conj step per run, θ in place (a frozen run has α = 0) -------------
         step = agent.learn(
-            self.u, s.action, reward, terminated, done, next_values, next_action, ep.weight
+            self.x, s.action, reward, terminated, done, next_values, next_action, ep.alpha_t
         )
         trace_l1 = agent.loss.applied_trace_l1()  # ‖e‖₁ θ moved along: Σ|Δθ| and the bound
         active = ep.active
-        if self.in_study and (still := self._stop_diverged(ep.active, trace_l1)) is not None:
-            active, trace_l1 = still, agent.loss.applied_trace_l1()  # stopped runs' e are 0 now
+        if self.watch is not None:  # a study: a run whose θ diverges stops, the others go on
+            active, trace_l1 = self._stop_diverged(active, trace_l1)
         s.total_steps += 1
-        agent.q.observe_features(s.features, ep.counted)
+        if self.centering is not None:
+            self.centering.observe(s.features, ep.counted)
 
         # -- measure: sums per run, read where an episode ends --------------------------------
         measures = self.adapter.step_info(info, done)
-        s.acc.add_step(step, ep.weight, trace_l1, s.explored, reward, measures, active, ep.active_t)
+        s.acc.add_step(
+            step, ep.alpha_t, trace_l1, s.explored, reward, measures, active, ep.active_t
+        )
         episode = s.completed + 1
         if sampling := [r for r in self.sample_runs if active[r] and episode[r] in self.sample_eps]:
             append_samples(
@@ -340,29 +343,27 @@ class Loop:
         ended = done & active
         if ended.any():
             self._end_episodes(ended, terminated, ep)
-        self._advance(obs, done, next_feats, u_next, next_action, next_explored)
+        self._advance(obs, done, next_feats, x_next, next_action, next_explored)
 
-    def _stop_diverged(self, active: np.ndarray, trace_l1: torch.Tensor) -> np.ndarray | None:
-        """A diverging α is a result of the study: its run stops, the rest go on (the runs
-        still active where one stopped, else None). max|θ| is read (a pass over θ) only where
-        a bound on it, grown by each step's bound on |Δθ|, could have passed the divergence
-        bound, so the same runs stop at the same step as with a read every step."""
-        s, q, limit = self.state, self.agent.q, self.divergence_bound
-        change = self.agent.loss.theta_change_bound(trace_l1)
-        if self.theta_extent is not None and change is not None:
-            # one ulp up per step: θ's fused updates may round up by that much
-            self.theta_extent = torch.nextafter(self.theta_extent + change, self._infinity)
-            if bool((self.theta_extent <= EXTENT_MARGIN * limit).all()):  # (NaN: read θ)
-                return None
-        self.theta_extent = study.theta_extent(q.theta)
-        gone = (~(self.theta_extent <= limit)).cpu().numpy() & active  # NaN: diverged too
-        if not gone.any():
-            return None
-        study.freeze_runs(q, self.agent.loss, gone)
-        self.theta_extent[torch.as_tensor(gone, device=q.theta.device)] = 0.0  # θ zeroed
+    def _episode_values(self) -> EpisodeValues:
+        """α_ep, ε_ep and the active runs of the episodes the runs play now: they change only
+        where an episode ends or a study's run stops."""
+        return self.schedule.at(self.state.completed, self.agent.device, self.agent.dtype)
+
+    def _stop_diverged(
+        self, active: np.ndarray, trace_l1: torch.Tensor
+    ) -> tuple[np.ndarray, torch.Tensor]:
+        """A diverging α is a result of the study: its run stops, the rest go on. The runs
+        still active and ‖e‖₁ of the step (0 for a stopped run), as given where none stopped."""
+        s, q, loss = self.state, self.agent.q, self.agent.loss
+        gone = self.watch.passed(q.theta, loss.theta_change_bound(trace_l1))
+        if gone is None or not (gone := gone & active).any():
+            return active, trace_l1
+        study.freeze_runs(q, loss, gone)
+        self.watch.zeroed(gone)
         s.diverged_at[gone], s.completed[gone] = s.completed[gone] + 1, self.episodes
         active = s.completed < self.episodes
-        self.values = None  # the stopped runs' weight is 0 from the next step on
+        self.values = self._episode_values()  # the stopped runs' α is 0 from the next step
         if not self.in_flight:  # (else its env is paused when the next run finishes)
             vector.pause(self.envs, ~active)
         log.warning(
@@ -370,7 +371,7 @@ class Loop:
             np.flatnonzero(gone).tolist(),
             self.schedule.alpha0[gone].tolist(),
         )
-        return active
+        return active, loss.applied_trace_l1()  # the stopped runs' e are 0 now
 
     def _end_episodes(self, ended: np.ndarray, terminated: np.ndarray, ep: EpisodeValues) -> None:
         """Log each ended episode's row (and its sample episode); the runs' next episodes
@@ -401,24 +402,25 @@ class Loop:
                 sps=f"{s.total_steps / max(now - s.started, 1e-9):.0f}",
             )
         s.completed[ended] += 1
-        self.values = None  # α_ep, ε_ep and the active runs change
+        self.values = self._episode_values()
         s.acc.reset(ended, now)
-        self.agent.q.end_episode(torch.as_tensor(ended, device=self.agent.device))
+        if self.centering is not None:  # μ moves between episodes only
+            self.centering.end_episode(torch.as_tensor(ended, device=self.agent.device))
         if (s.completed[ended] >= self.episodes).any():  # a run is done: its env stops
             vector.pause(self.envs, s.completed >= self.episodes)  # (evaluation's reset wakes it)
 
-    def _advance(self, obs, done, next_feats, u_next, next_action, next_explored) -> None:
+    def _advance(self, obs, done, next_feats, x_next, next_action, next_explored) -> None:
         """s ← s′ and a ← a′; where an episode ended, its reset observation and a fresh action
         from the updated θ with the next episode's ε."""
         s, agent = self.state, self.agent
         if not done.any():
-            s.features, self.u = next_feats, u_next
+            s.features, self.x = next_feats, x_next
             s.action, s.explored = next_action, next_explored
             return
-        s.features = agent.features(observation(obs, self.fkey))
-        self.u = agent.net_input(s.features)
+        s.features, ones = agent.features(observation(obs, self.fkey))
+        self.x = agent.net_input(s.features, ones)
         eps = self.schedule.epsilon(np.minimum(s.completed + 1, self.episodes))
-        fresh_action, fresh_explored = agent.act(self.u, eps)
+        fresh_action, fresh_explored = agent.act(self.x, eps)
         done_t = torch.as_tensor(done, device=agent.device)
         s.action = torch.where(done_t, fresh_action, next_action)
         s.explored = torch.where(done_t, fresh_explored, next_explored)

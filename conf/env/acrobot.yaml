@@ -27,7 +27,7 @@ env:
     # the learner reads and writes only the 16 active tiles (and the bias) of each u: at
     # 20,736 features it is ~1.7x faster per step than the dense products (whose sums' last
     # bits it does not reproduce; MountainCar, with 648, stays dense)
-    sparse: true
+    binary_inputs: true
   kwargs:
     max_episode_steps: 500   # gymnasium's TimeLimit (truncation: bootstraps)
   eval_kwargs: {}
