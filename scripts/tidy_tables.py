@@ -27,8 +27,8 @@ import numpy as np
 
 from torch_homing.trainers import plots
 from torch_homing.trainers.labels import reading_name
+from torch_homing.trainers.report.jobs import Job, load_jobs
 from torch_homing.trainers.report.measures import STARTS
-from torch_homing.trainers.report.runs import Job, load_runs
 
 #: during learning: each run's mean of these ``episodes.csv`` columns over episodes 1..N
 DURING = ("steps", "return", "success", "sum_abs_dtheta", "lambda_mean")
@@ -259,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         )
         print(f"{args.out}: {len(tables)} tables in blocks of {args.blocks}")
         return
-    jobs = load_runs(args.folders)
+    jobs = load_jobs(args.folders)
     rows = [row for job in jobs for row in job_rows(job)]
     write_table(rows, args.out)
     meta = sidecar(jobs, args.command or _guess_command(jobs), args.out, args.note)
@@ -268,7 +268,7 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 
 def _guess_command(jobs: Sequence[Job]) -> str:
-    from torch_homing.trainers.report.runs import sweep_command
+    from torch_homing.trainers.report.jobs import sweep_command
 
     try:
         return sweep_command(jobs)

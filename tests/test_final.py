@@ -22,7 +22,7 @@ from torch_homing.trainers import final
 from torch_homing.trainers.labels import algorithm_label
 from torch_homing.trainers.launch import check_before_run
 from torch_homing.trainers.report import final_report
-from torch_homing.trainers.report.runs import Job
+from torch_homing.trainers.report.jobs import Job
 
 register_configs()
 
@@ -275,7 +275,7 @@ def test_the_reports_command_comes_from_each_jobs_own_overrides(tmp_path):
     command that made every job: a grid when the jobs are one, each job's own part otherwise."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.report.runs import Job, sweep_command
+    from torch_homing.trainers.report.jobs import Job, sweep_command
 
     def job(name, *own):
         (tmp_path / name / ".hydra").mkdir(parents=True)
@@ -307,7 +307,7 @@ def test_reports_name_every_folder_their_jobs_came_from(tmp_path):
     """A study whose grid was extended into folders of its own names each folder and its jobs."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.report.runs import Job, job_folders
+    from torch_homing.trainers.report.jobs import Job, job_folders
 
     def jobs(folder, n):
         return [Job(tmp_path / folder / f"job{i}", OmegaConf.create({}), []) for i in range(n)]
@@ -324,7 +324,7 @@ def test_a_job_still_running_is_not_a_second_commit(tmp_path):
     warning that the jobs' commits differ; two recorded commits are still flagged."""
     from omegaconf import OmegaConf
 
-    from torch_homing.trainers.report.runs import Job, commits_text
+    from torch_homing.trainers.report.jobs import Job, commits_text
 
     def job(name, **results):
         return Job(tmp_path / name, OmegaConf.create({}), [], results=results)
@@ -357,7 +357,7 @@ def test_runs_past_the_studys_divergence_bound_are_flagged_in_the_final(tmp_path
 
 def test_versus_tests_the_pairs_a_reader_names(tmp_path):
     from torch_homing.trainers.report.final_compare import asked
-    from torch_homing.trainers.report.runs import ReportError
+    from torch_homing.trainers.report.jobs import ReportError
 
     rng = np.random.default_rng(1)
     jobs = [

@@ -229,7 +229,7 @@ def test_the_checker_sees_this_tree():
     } <= sources
     where = {i.where for i in imports}
     assert where == {"module", "function", "type_checking"}
-    assert any(i.target == "torch_homing.trainers.report.runs" for i in imports)
+    assert any(i.target == "torch_homing.trainers.report.jobs" for i in imports)
 
 
 def test_every_package_is_in_the_wheel():

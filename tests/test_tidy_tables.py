@@ -53,7 +53,7 @@ def make_job(folder: Path) -> Path:
 
 
 def test_a_job_becomes_one_row_per_run_with_its_means_and_shares(tmp_path):
-    job = tidy.load_runs([make_job(tmp_path / "sarsa_lambda_0.9_dutch")])[0]
+    job = tidy.load_jobs([make_job(tmp_path / "sarsa_lambda_0.9_dutch")])[0]
     rows = tidy.job_rows(job)
     assert [r["run"] for r in rows] == [0, 1]
     first = rows[0]

@@ -1,11 +1,11 @@
-"""``homing-report RUN_DIRS...``: the paper's Fig. 5–9 and its comparison table, from logged runs.
+"""``homing-report JOB_DIRS...``: the paper's Fig. 5–9 and its comparison table, from logged runs.
 
-Reads what ``homing-train`` wrote into each run folder — ``episodes.csv``, ``samples/*.csv``,
+Reads what ``homing-train`` wrote into each job folder — ``episodes.csv``, ``samples/*.csv``,
 ``eval.json`` / ``eval_episodes.csv``, ``results.json`` and ``.hydra/config.yaml`` — and writes
 PNG figures, ``table.csv`` and ``report.md`` into one output folder::
 
-    homing-train -m +experiment=paper                # the sweep: one folder per algorithm
-    homing-report outputs/paper/2026-12-14_18-40-00   # a sweep folder, or run folders
+    homing-train -m +experiment=paper_figures                # the sweep: one folder per algorithm
+    homing-report outputs/paper/2026-12-14_18-40-00   # a sweep folder, or job folders
 
 Figures (SPEC §5): ``fig5_learning.png`` (return, steps, Σ|Δθ| of one algorithm with fitted
 curves), ``fig6_internals.png`` (α, ε, exploration share; δ_t and λ_t of a sample episode),
@@ -57,15 +57,15 @@ from torch_homing.trainers.report.figures import (
     fig9_measures,
     save_figure,
 )
-from torch_homing.trainers.report.measures import best_lambda
-from torch_homing.trainers.report.runs import (
+from torch_homing.trainers.report.jobs import (
     ReportError,
-    expand_run_dirs,
+    expand_job_dirs,
     find_focus,
-    load_runs,
+    load_jobs,
     read_json,
     read_table,
 )
+from torch_homing.trainers.report.measures import best_lambda
 from torch_homing.trainers.report.tables import (
     comparison_table,
     markdown_report,
@@ -83,12 +83,12 @@ def write_report(
     first: int = 2,
     confidence: float = 0.95,
 ) -> Path:
-    """Load the run folders, draw every figure, write ``table.csv`` and ``report.md``."""
+    """Load the job folders, draw every figure, write ``table.csv`` and ``report.md``."""
     if first < 1:
         raise ReportError(f"--first must be ≥ 1, got {first}")
     if not 0 < confidence < 1:
         raise ReportError(f"--confidence must lie in (0, 1), got {confidence}")
-    jobs = load_runs(paths)
+    jobs = load_jobs(paths)
     if out is None:
         parents = {r.path.parent for r in jobs}
         out = (parents.pop() if len(parents) == 1 else Path.cwd()) / "report"
@@ -184,7 +184,7 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
     """One job folder's progress (``now``: the clock to measure idleness against)."""
     config = path / ".hydra" / "config.yaml"
     if not config.is_file():
-        raise ReportError(f"{path} has no .hydra/config.yaml: is it a homing-train run folder?")
+        raise ReportError(f"{path} has no .hydra/config.yaml: is it a homing-train job folder?")
     cfg = OmegaConf.load(config)
     runs, episodes = int(cfg.runs), int(cfg.episodes)
     rows = read_table(path / "episodes.csv", live=True)  # a line being written: left out
@@ -230,7 +230,7 @@ def _duration(seconds: float) -> str:
 
 def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[str]:
     """The ``--status`` table: a line per job, then the total."""
-    jobs = [job_progress(p, now) for p in expand_run_dirs(paths)]
+    jobs = [job_progress(p, now) for p in expand_job_dirs(paths)]
     lines = [
         "| job | folder | status | episodes logged | last written | training left (est.) |",
         "|---|---|---|---|---|---|",
@@ -259,10 +259,13 @@ def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="homing-report",
-        description="The paper's Fig. 5-9 and the comparison table from homing-train run folders.",
+        description="The paper's Fig. 5-9 and the comparison table from homing-train job folders.",
     )
     parser.add_argument(
-        "run_dirs", nargs="+", metavar="RUN_DIR", help="run folders, or sweep folders holding them"
+        "job_dirs",
+        nargs="+",
+        metavar="JOB_DIR",
+        help="job folders (one homing-train job each), or sweep folders holding them",
     )
     parser.add_argument("--out", help="output folder (default: <the runs' parent>/report)")
     parser.add_argument("--focus", help="the algorithm of Fig. 5-7 (default: TD-conj hs)")
@@ -290,27 +293,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.status:  # checking on a long sweep while it runs
-            print("\n".join(status_lines(args.run_dirs)))
+            print("\n".join(status_lines(args.job_dirs)))
             return 0
-        if args.versus and not final_report.is_final(args.run_dirs):
+        if args.versus and not final_report.is_final(args.job_dirs):
             raise ReportError(
                 "--versus compares jobs of a final comparison "
                 "(+experiment=final); these folders hold none: leave it out"
             )
-        if study_report.is_study(args.run_dirs):  # +experiment=param_study jobs: the α study
-            path = study_report.write_study_report(args.run_dirs, args.out, args.confidence)
-        elif final_report.is_final(args.run_dirs):  # +experiment=final: each at its best α₀
+        if study_report.is_study(args.job_dirs):  # +experiment=param_study jobs: the α study
+            path = study_report.write_study_report(args.job_dirs, args.out, args.confidence)
+        elif final_report.is_final(args.job_dirs):  # +experiment=final: each at its best α₀
             path = final_report.write_final_report(
-                args.run_dirs,
+                args.job_dirs,
                 args.out,
                 args.confidence,
                 paper=lambda out, focus: write_report(
-                    args.run_dirs, out, args.focus or focus, args.first, args.confidence
+                    args.job_dirs, out, args.focus or focus, args.first, args.confidence
                 ),
                 versus=[tuple(pair) for pair in args.versus],
             )
         else:
-            path = write_report(args.run_dirs, args.out, args.focus, args.first, args.confidence)
+            path = write_report(args.job_dirs, args.out, args.focus, args.first, args.confidence)
     except ReportError as err:
         parser.error(str(err))
     print(f"wrote {path} and its figures")

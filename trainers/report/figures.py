@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from torch_homing.trainers import plots
+from torch_homing.trainers.report.jobs import Job
 from torch_homing.trainers.report.measures import (
     MEASURES,
     OTHER_STARTS,
@@ -22,7 +23,6 @@ from torch_homing.trainers.report.measures import (
     measure_title,
     summarise,
 )
-from torch_homing.trainers.report.runs import Job
 
 plt = plots.plt  # matplotlib with the Agg backend, as plots.py set it up
 

@@ -23,8 +23,8 @@ from omegaconf import OmegaConf
 
 from torch_homing.trainers import final, stats
 from torch_homing.trainers.labels import reading_name
+from torch_homing.trainers.report.jobs import Job, ReportError, every_job_is, find_job
 from torch_homing.trainers.report.measures import MEASURES, STARTS, has_start, samples_of, summarise
-from torch_homing.trainers.report.runs import Job, ReportError, every_job_is, find_job
 from torch_homing.trainers.report.study_report import per_run_means
 
 

@@ -41,15 +41,15 @@ from torch_homing.trainers.report.final_compare import (  # noqa: F401 (is_final
     per_run,
     summary_rows,
 )
-from torch_homing.trainers.report.measures import STARTS, has_start
-from torch_homing.trainers.report.runs import (
+from torch_homing.trainers.report.jobs import (
     Job,
     ReportError,
     commits_text,
     job_folders,
-    load_runs,
+    load_jobs,
     sweep_command,
 )
+from torch_homing.trainers.report.measures import STARTS, has_start
 
 plt = plots.plt
 
@@ -470,7 +470,7 @@ def write_final_report(
     better than B", by label or folder name."""
     if not 0 < confidence < 1:
         raise ReportError(f"--confidence must lie in (0, 1), got {confidence}")
-    jobs = load_runs(paths)
+    jobs = load_jobs(paths)
     n = episodes_n(jobs)
     pairs = asked(jobs, versus)  # a name that matches no job stops here, before anything is written
     out = Path(out) if out else jobs[0].path.parent / "report"

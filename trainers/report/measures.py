@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from torch_homing.trainers import stats
-from torch_homing.trainers.report.runs import Job, eval_samples, per_run
+from torch_homing.trainers.report.jobs import Job, eval_samples, per_run
 
 #: The after-learning evaluations (``start`` in ``eval_episodes.csv``), SPEC §6: from the
 #: training start, from random starts, and kidnapped (moved to a random pose mid-episode).

@@ -26,13 +26,13 @@ from omegaconf import OmegaConf
 import torch_homing.config  # noqa: F401  (registers the study_runs and study_grid resolvers)
 from torch_homing.trainers import plots, stats
 from torch_homing.trainers.labels import study_label
-from torch_homing.trainers.report.runs import (
+from torch_homing.trainers.report.jobs import (
     Job,
     commits_text,
     every_job_is,
-    expand_run_dirs,
+    expand_job_dirs,
     job_folders,
-    load_run,
+    load_job,
     sweep_command,
 )
 
@@ -59,7 +59,7 @@ class StudyPoint:
 
 
 def is_study_dir(path: Path) -> bool:
-    """Whether a run folder is a parameter-study job (its config has ``study.alphas``)."""
+    """Whether a job folder is a parameter-study job (its config has ``study.alphas``)."""
     config = Path(path) / ".hydra" / "config.yaml"
     if not config.is_file():
         return False
@@ -68,7 +68,7 @@ def is_study_dir(path: Path) -> bool:
 
 
 def is_study(paths: Sequence[str | Path]) -> bool:
-    """Whether every run folder the arguments name is a parameter-study job."""
+    """Whether every job folder the arguments name is a parameter-study job."""
     return every_job_is(paths, is_study_dir)
 
 
@@ -77,49 +77,49 @@ def _base(label: str) -> str:
     return label.removesuffix(" [paper]").removesuffix(" [gradient]")
 
 
-def run_alpha0(run: Job) -> np.ndarray:
+def run_alpha0(job: Job) -> np.ndarray:
     """α₀ of every run of a job: its ``alpha0`` column, else the config's grid (run order)."""
     seen: dict[int, float] = {}
-    for row in run.rows:
+    for row in job.rows:
         a = row.get("alpha0", math.nan)
         if isinstance(a, (int, float)) and math.isfinite(a):
             seen.setdefault(int(row["run"]), float(a))
-    if len(seen) == run.runs:
-        return np.array([seen[r] for r in range(run.runs)])
-    study = run.cfg.study
+    if len(seen) == job.runs:
+        return np.array([seen[r] for r in range(job.runs)])
+    study = job.cfg.study
     return np.repeat(np.asarray(list(study.alphas), dtype=float), int(study.seeds_per_alpha))
 
 
-def per_run_means(run: Job, key: str, first_n: int) -> tuple[np.ndarray, np.ndarray]:
+def per_run_means(job: Job, key: str, first_n: int) -> tuple[np.ndarray, np.ndarray]:
     """Per run: the mean of ``key`` over episodes 1..first_n, and whether the run diverged."""
-    data = plots.by_episode(run.rows, key, run.runs)[:, :first_n]
+    data = plots.by_episode(job.rows, key, job.runs)[:, :first_n]
     complete = np.isfinite(data).all(1) & (data.shape[1] == first_n)
-    diverged_at = np.asarray(run.results.get("diverged_at", [0] * run.runs))
+    diverged_at = np.asarray(job.results.get("diverged_at", [0] * job.runs))
     diverged = (diverged_at > 0) & (diverged_at <= first_n)
-    means = np.full(run.runs, math.nan)
+    means = np.full(job.runs, math.nan)
     means[complete] = data[complete].mean(1)
     return means, diverged
 
 
-def study_points(runs: list[Job], first_n: int | None, confidence: float) -> list[StudyPoint]:
+def study_points(jobs: list[Job], first_n: int | None, confidence: float) -> list[StudyPoint]:
     points = []
-    for run in runs:
-        n = first_n or int(run.cfg.episodes)
-        if n > int(run.cfg.episodes):
+    for job in jobs:
+        n = first_n or int(job.cfg.episodes)
+        if n > int(job.cfg.episodes):
             raise ValueError(
-                f"first_n={n} is more than the {run.cfg.episodes} episodes of {run.path}"
+                f"first_n={n} is more than the {job.cfg.episodes} episodes of {job.path}"
             )
-        alpha0 = run_alpha0(run)
-        trace = run.trace
+        alpha0 = run_alpha0(job)
+        trace = job.trace
         for key, _, _ in (*MEASURES, *TABLE_ONLY):
-            means, diverged = per_run_means(run, key, n)
+            means, diverged = per_run_means(job, key, n)
             for a in sorted(set(alpha0.tolist())):
                 mine = alpha0 == a
                 interval = stats.proportion_ci if key in SHARES else stats.mean_ci
                 ci = interval(means[mine & ~diverged], confidence)
                 points.append(
                     StudyPoint(
-                        study_label(run.cfg.algo),
+                        study_label(job.cfg.algo),
                         trace,
                         a,
                         key,
@@ -243,12 +243,12 @@ def _ci_text(row: dict[str, Any], key: str, confidence: float) -> str:
     return stats.MeanCI(row[key], low, high, row["runs"], confidence).format()
 
 
-def _provenance(runs: list[Job]) -> list[str]:
-    seeds = sorted({(int(r.cfg.seed), int(r.cfg.study.seeds_per_alpha)) for r in runs})
+def _provenance(jobs: list[Job]) -> list[str]:
+    seeds = sorted({(int(j.cfg.seed), int(j.cfg.study.seeds_per_alpha)) for j in jobs})
     return [
-        f"- jobs: {job_folders(runs)}",
-        f"- command: `{sweep_command(runs)}`",
-        f"- commit: {commits_text(runs)}",
+        f"- jobs: {job_folders(jobs)}",
+        f"- command: `{sweep_command(jobs)}`",
+        f"- commit: {commits_text(jobs)}",
         "- seeds: "
         + "; ".join(
             f"seed={s} (env seeds {s * 10_007}..{s * 10_007 + k - 1}, {k} per α₀)" for s, k in seeds
@@ -294,13 +294,13 @@ def write_study_report(
     first_n: int | None = None,
 ) -> Path:
     """Draw ``study.png`` and write the tables; returns the path of ``study_best.md``."""
-    runs = [load_run(p) for p in expand_run_dirs(paths)]
-    out = Path(out) if out else runs[0].path.parent / "report"
+    jobs = [load_job(p) for p in expand_job_dirs(paths)]
+    out = Path(out) if out else jobs[0].path.parent / "report"
     # TD(λ) by λ, then the conj forms, as the final's report: folder names sort TD(0.95) first
-    runs.sort(key=lambda r: r.sort_key)
+    jobs.sort(key=lambda j: j.sort_key)
     out.mkdir(parents=True, exist_ok=True)
-    points = study_points(runs, first_n, confidence)
-    n_label = str(first_n) if first_n else "/".join(sorted({str(r.cfg.episodes) for r in runs}))
+    points = study_points(jobs, first_n, confidence)
+    n_label = str(first_n) if first_n else "/".join(sorted({str(r.cfg.episodes) for r in jobs}))
     fig = draw(points, n_label, confidence)
     fig.savefig(out / "study.png", dpi=120)
     plt.close(fig)
@@ -327,12 +327,12 @@ def write_study_report(
         w.writeheader()
         w.writerows(table)
     path = out / "study_best.md"
-    path.write_text(best_markdown(table, runs, n_label, confidence))
+    path.write_text(best_markdown(table, jobs, n_label, confidence))
     return path
 
 
 def best_markdown(
-    table: list[dict[str, Any]], runs: list[Job], n_label: str, confidence: float
+    table: list[dict[str, Any]], jobs: list[Job], n_label: str, confidence: float
 ) -> str:
     """``study_best.md``: the figure, each algorithm's best α₀ with its CIs, the provenance."""
     c = f"{100 * confidence:g} %"
@@ -361,5 +361,5 @@ def best_markdown(
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "A best α₀ at the edge of its grid is not bracketed: extend the grid.", ""]
-    lines += [*_provenance(runs), ""]
+    lines += [*_provenance(jobs), ""]
     return "\n".join(lines)

@@ -11,6 +11,7 @@ import numpy as np
 
 from torch_homing.trainers import final, plots, stats
 from torch_homing.trainers.adapters import adapter_for
+from torch_homing.trainers.report.jobs import Job
 from torch_homing.trainers.report.measures import (
     MEASURES,
     OTHER_STARTS,
@@ -20,7 +21,6 @@ from torch_homing.trainers.report.measures import (
     summarise,
     table_measures,
 )
-from torch_homing.trainers.report.runs import Job
 
 
 def comparison_table(jobs: list[Job], first: int, confidence: float) -> list[dict[str, Any]]:
@@ -194,7 +194,7 @@ METHOD_NOTES = (
 def _provenance_lines(jobs: list[Job]) -> list[str]:
     """The jobs, their status and speed, what is unfinished, the sweep's span and the settings."""
     lines = [
-        "Made by `homing-report` from these run folders:",
+        "Made by `homing-report` from these job folders:",
         "",
         "| algorithm | folder | run sets × episodes | step cap | status | job wall time "
         "| agent-steps/s |",

@@ -98,10 +98,6 @@ class Job:
         return dict(sorted(out.items()))
 
 
-#: The name this class had before the report was split (it is a job, not a run set).
-RunSet = Job
-
-
 # -- reading ---------------------------------------------------------------------------------------
 
 
@@ -279,7 +275,7 @@ def every_job_is(paths: Sequence[str | Path], kind: Callable[[Path], bool]) -> b
     """Whether the arguments name job folders and ``kind`` holds for every one (False when they
     name none: the comparison report then gives the clear error)."""
     try:
-        dirs = expand_run_dirs(paths)
+        dirs = expand_job_dirs(paths)
     except ReportError:
         return False
     return bool(dirs) and all(kind(d) for d in dirs)
@@ -290,11 +286,11 @@ def every_job_is(paths: Sequence[str | Path], kind: Callable[[Path], bool]) -> b
 REPORT_FILES = ("report.md", "final.md", "study_best.md")
 
 
-def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
+def expand_job_dirs(paths: Sequence[str | Path]) -> list[Path]:
     """Job folders from the arguments: a job folder itself, or a sweep folder holding some (a
     folder homing-report wrote is passed over)."""
     if not paths:
-        raise ReportError("no run folders given: pass homing-train run folders or a sweep folder")
+        raise ReportError("no job folders given: pass homing-train job folders or a sweep folder")
     found: list[Path] = []
     for arg in paths:
         path = Path(arg)
@@ -322,17 +318,17 @@ def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
             )
         found.extend(children)
     if not found:
-        raise ReportError(f"no run folders among {[str(p) for p in paths]}: only reports")
+        raise ReportError(f"no job folders among {[str(p) for p in paths]}: only reports")
     unique = list(dict.fromkeys(p.resolve() for p in found))
     return unique
 
 
-def load_run(path: Path) -> Job:
+def load_job(path: Path) -> Job:
     """One job folder; a clear :class:`ReportError` for anything the report cannot use."""
     path = Path(path)
     table = path / "episodes.csv"
     if not table.is_file():
-        raise ReportError(f"{path} has no episodes.csv: is it a homing-train run folder?")
+        raise ReportError(f"{path} has no episodes.csv: is it a homing-train job folder?")
     config = path / ".hydra" / "config.yaml"
     if not config.is_file():
         raise ReportError(
@@ -363,8 +359,8 @@ def load_run(path: Path) -> Job:
     return job
 
 
-def load_runs(paths: Sequence[str | Path]) -> list[Job]:
-    jobs = [load_run(p) for p in expand_run_dirs(paths)]
+def load_jobs(paths: Sequence[str | Path]) -> list[Job]:
+    jobs = [load_job(p) for p in expand_job_dirs(paths)]
     labels = [r.label for r in jobs]
     for r in jobs:  # the same algorithm twice (another seed, another sweep): tell them apart
         if labels.count(r.label) > 1:
