@@ -18,9 +18,10 @@ Measured on whatever machine runs it (all cores = ``os.sched_getaffinity``):
   ``SARSALambdaContinuous`` (``bench_peers.py``; our rows only where MushroomRL is absent);
 * Acrobot's study step (180 runs) with the dense and the binary-input products, in turns
   (``bench_acrobot.py``);
-* the ratios the issue sets targets for, and the projected wall time of the ``paper`` sweep
-  (``homing-train -m +experiment=paper preset=paper``): every algorithm's job, ``cores`` jobs at
-  once as the joblib launcher runs them, measured here as that many concurrent ``train()``s.
+* the ratios the issue sets targets for, and the projected wall time of the paper's figures
+  sweep (``homing-train -m +experiment=paper_figures preset=paper_scale``): every algorithm's
+  job, ``cores`` jobs at once as the joblib launcher runs them, measured here as that many
+  concurrent ``train()``s.
 
 Other jobs on the machine change every number: the load average is printed and recorded, and
 each ratio is taken between numbers measured in this one run.
@@ -235,12 +236,13 @@ def episode_steps(paths: list[Path]) -> dict[str, float]:
 
 
 def paper_sweep() -> dict:
-    """Jobs, runs, episodes and evaluation episodes of ``-m +experiment=paper preset=paper``."""
+    """Jobs, runs, episodes and evaluation episodes of the paper's figures sweep at its scale
+    (``-m +experiment=paper_figures preset=paper_scale``)."""
     from omegaconf import OmegaConf
 
     conf = resources.files("torch_homing.conf")
     sweep = OmegaConf.load(str(conf / "experiment" / "paper.yaml"))
-    algos = str(sweep.hydra.sweeper.params["+paper_algo"]).split(",")
+    algos = str(sweep.hydra.sweeper.params["+study_algo"]).split(",")
     preset = OmegaConf.load(str(conf / "preset" / "paper.yaml"))
     evals = preset.eval.episodes * 2  # from the training start and from random starts
     return {
@@ -526,12 +528,12 @@ def main() -> None:
     r["features_s_per_image"] = {"cpu (numpy, the env's path)": features(size["repeats"], 1, "cpu")}
     _measure_cuda(r, size["repeats"], args.no_cuda)
     print(f"[4/5] paper-sweep throughput: {cores} concurrent runs=10 jobs ...", flush=True)
-    # the sweep's own settings (+experiment=paper), at its runs=10; and with worker envs
-    rate = sweep_rate(cores, size["sweep"], "+experiment=paper")
-    r["sweep_rates"] = {"+experiment=paper": rate}
+    # the sweep's own settings (+experiment=paper_figures), at its runs=10; and with worker envs
+    rate = sweep_rate(cores, size["sweep"], "+experiment=paper_figures")
+    r["sweep_rates"] = {"+experiment=paper_figures": rate}
     if not args.quick:  # the jobs already fill the cores: do worker processes still pay?
         r["sweep_rates"]["vector=workers"] = sweep_rate(
-            cores, size["sweep"], "+experiment=paper", "vector=workers"
+            cores, size["sweep"], "+experiment=paper_figures", "vector=workers"
         )
     mixes = episode_mixes([Path(c) for c in args.episodes_csv])
     bare_all = r["render_env"]["bare_render_fps"].get(str(cores), 0.0) or (

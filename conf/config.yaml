@@ -1,18 +1,18 @@
 # torch-homing trainer. Bare `homing-train` learns to home in ~10 min on 2 cores: Sarsa(0.98) with
 # true online traces and the calibrated settings (tuning=default). The paper's Sarsa-conj(0) (hs)
-# with Table 1 as printed: tuning=paper; at Table 1's scale as well: tuning=paper preset=paper.
+# with Table 1 as printed: tuning=table1; at Table 1's scale as well: preset=paper_scale.
 # Every key is typed by torch_homing.config.TrainConfig: a typo fails at once.
 defaults:
   - train_schema
-  # the algorithm where the tuning names none (paper, calibrated, none: the paper's
+  # the algorithm where the tuning names none (table1, calibrated, none: the paper's
   # Sarsa-conj(0) hs); tuning=default, which bare `homing-train` runs, sets Sarsa(0.98)
   - algo: td_conj_hs
   - logger: tensorboard
-  # the learning settings: default (what learns here), paper (Table 1 as printed), calibrated,
+  # the learning settings: default (what learns here), table1 (Table 1 as printed), calibrated,
   # none (the env config's own: MountainCar, CartPole and the pose oracle choose it themselves)
   - tuning: default
   - env: khepera_homing  # after tuning, so that an env config can choose its own (tuning: none)
-  - preset: default      # the budget: 2 runs x 150 episodes; quick (40), reduced, paper
+  - preset: default      # the budget: 2 runs x 150 episodes; quick (40), reduced, paper_scale
   # -m sweeps run their jobs in parallel processes, one per core (the joblib launcher's default
   # n_jobs=-1; set hydra.launcher.n_jobs=N to change it). Any other Hydra launcher is a config
   # choice: hydra/launcher=submitit_local or submitit_slurm (docs/cluster.md).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -63,7 +64,7 @@ def test_the_default_is_the_configuration_that_homes():
     assert (hs.algo.form, hs.algo.trace, hs.alpha0, hs.eval.theta) == ("hs", "dutch", 0.01, "best")
     assert make(["tuning=calibrated"]).eval.theta == "per_run"  # the calibrated preset as it was
     # the old default, Table 1 on the 40-episode budget, is two overrides away
-    old = make(["tuning=paper", "preset=quick"])
+    old = make(["tuning=table1", "preset=quick"])
     assert (old.algo.name, old.runs, old.episodes, old.env.kwargs.max_episode_steps) == (
         "td_conj_hs",
         2,
@@ -73,7 +74,7 @@ def test_the_default_is_the_configuration_that_homes():
 
 
 def test_tuning_paper_is_table_1():
-    cfg = make(["tuning=paper"])
+    cfg = make(["tuning=table1"])
     assert cfg.algo.form == "hs" and cfg.algo.bounds == "clip"
     assert cfg.algo.trace == "accumulating" and not cfg.feature_centering
     assert cfg.gibbs_weight == 0.5 and cfg.eval.theta == "mean"
@@ -86,7 +87,7 @@ def test_tuning_paper_is_table_1():
         1.0,
     )
     assert cfg.env.kwargs.bin_size == 3 and cfg.env.kwargs.n_views == 3
-    paper = make(["tuning=paper", "preset=paper"])
+    paper = make(["tuning=table1", "preset=paper_scale"])
     assert (paper.episodes, paper.runs, paper.eval.episodes) == (500, 10, 100)
     assert paper.env.kwargs.max_episode_steps == 1000
 
@@ -181,7 +182,7 @@ def test_the_defaults_and_every_shipped_config_are_valid():
         ["env=cartpole"],
         ["env=khepera_pose_oracle"],
         ["tuning=calibrated"],
-        ["+experiment=paper", "+paper_algo=td_conj_fr"],
+        ["+experiment=paper_figures", "+study_algo=td_conj_fr"],
         *([f"algo={a}"] for a in ALGOS),
     ):
         validate(make(overrides))
@@ -218,3 +219,49 @@ def test_schemas_are_not_choices():
             match=f"(?s)Could not find .{group}/{group}_schema.*Available options",
         ):
             make([f"{group}={group}_schema"])
+
+
+@pytest.mark.parametrize(
+    "old,new",
+    [
+        (["tuning=paper"], ["tuning=table1"]),
+        (["tuning=paper", "preset=paper"], ["tuning=table1", "preset=paper_scale"]),
+        (
+            ["+experiment=paper", "+paper_algo=td_conj_fr"],
+            ["+experiment=paper_figures", "+study_algo=td_conj_fr"],
+        ),
+    ],
+)
+def test_the_old_names_of_renamed_choices_compose_the_same_and_name_the_new_ones(old, new):
+    """0.2.0's ``paper`` choices, renamed by what they are, still work for one version: the same
+    config, and the trainer's preflight warns naming the new name."""
+    from hydra import compose, initialize_config_module
+
+    from torch_homing.trainers.launch import _warn_renamed
+
+    assert make(old) == make(new)
+    with initialize_config_module("torch_homing.conf", version_base="1.3"):
+        cfg = compose("config", overrides=old, return_hydra_config=True)
+        fresh = compose("config", overrides=new, return_hydra_config=True)
+    with pytest.warns(FutureWarning) as caught:
+        _warn_renamed(cfg)
+    messages = " ".join(str(w.message) for w in caught)
+    for override in new:
+        group, _, name = override.lstrip("+").partition("=")
+        if group != "study_algo":
+            assert f"{group}={name}" in messages
+    assert ("+study_algo=" in messages) == any("paper_algo" in o for o in old)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _warn_renamed(fresh)  # the new names: no warning
+
+
+def test_a_sweep_over_an_old_group_name_is_named_too():
+    from torch_homing.config import renamed_choices
+
+    assert renamed_choices({}, ["+paper_algo=td_conj_hs,sarsa_lambda_0.9", "seed=0,1"]) == [
+        "+paper_algo= is now +study_algo= (the groups were merged; the old name goes in 0.4)"
+    ]
+    assert renamed_choices({"tuning": "calibrated"}, ["tuning=calibrated,paper"]) == [
+        "tuning=paper is now tuning=table1 (the old name goes in 0.4)"
+    ]

@@ -1,4 +1,5 @@
-"""+experiment=paper, a real sweep through the submitit launcher, and homing-report on its output.
+"""+experiment=paper_figures, a real sweep through the submitit launcher, and homing-report on
+its output.
 
 One tiny sweep (two algorithms, a 32x24 camera, 25-step episodes) is run once for the module,
 through Hydra's submitit_local launcher: each job is a separate process started by submitit's
@@ -24,7 +25,7 @@ from omegaconf import OmegaConf
 from tests.test_train import TINY as TRAIN_TINY
 from torch_homing.config import register_configs
 from torch_homing.trainers.report.cli import main
-from torch_homing.trainers.report.runs import ReportError, eval_samples, load_runs
+from torch_homing.trainers.report.jobs import ReportError, eval_samples, load_jobs
 from torch_homing.trainers.report.tables import run_set_lines
 from torch_homing.trainers.train import train
 
@@ -74,9 +75,9 @@ def sweep(tmp_path_factory) -> Path:
         "-m",
         "torch_homing.trainers.train",
         "-m",
-        "+experiment=paper",
+        "+experiment=paper_figures",
         "hydra/launcher=submitit_local",
-        "+paper_algo=sarsa_lambda_0.9,td_conj_hs",
+        "+study_algo=sarsa_lambda_0.9,td_conj_hs",
         *TINY,
         f"hydra.sweep.dir={out}",
     ]
@@ -88,14 +89,14 @@ def sweep(tmp_path_factory) -> Path:
 
 
 def test_experiment_paper_sweeps_the_eight_algorithms_at_two_scales():
-    cfg = compose_cfg("+experiment=paper")
-    names = cfg.hydra.sweeper.params["+paper_algo"].split(",")
+    cfg = compose_cfg("+experiment=paper_figures")
+    names = cfg.hydra.sweeper.params["+study_algo"].split(",")
     assert dict.fromkeys(names) == dict.fromkeys(PAPER_ALGOS)
     for name, (form, lam) in PAPER_ALGOS.items():
-        job = compose_cfg("+experiment=paper", f"+paper_algo={name}")
+        job = compose_cfg("+experiment=paper_figures", f"+study_algo={name}")
         assert (job.algo.form, job.algo.lam, job.algo.bounds) == (form, lam, "clip")
         assert (job.runs, job.episodes, job.env.kwargs.max_episode_steps) == (4, 75, 500)
-    full = compose_cfg("+experiment=paper", "+paper_algo=td_conj_hs", "preset=paper")
+    full = compose_cfg("+experiment=paper_figures", "+study_algo=td_conj_hs", "preset=paper_scale")
     assert (full.runs, full.episodes, full.eval.episodes) == (10, 500, 100)
     assert full.env.kwargs.max_episode_steps == 1000 and full.alpha0 == 2e-6
     assert cfg.hydra.sweep.subdir == "td_conj_hs_seed0"  # ${algo.name}_seed${seed}
@@ -168,7 +169,7 @@ def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
 
 
 def test_report_reads_a_run_folder_list_and_labels_duplicates(sweep):
-    runs = load_runs([sweep / JOBS[1], sweep / JOBS[0], sweep])
+    runs = load_jobs([sweep / JOBS[1], sweep / JOBS[0], sweep])
     assert [r.label for r in runs] == ["TD(0.9)", "TD-conj hs [gradient]"]  # sorted, once each
     assert [r.position for r in runs] == [0.9, 0.8]
 
@@ -188,7 +189,7 @@ def test_after_learning_unit_is_the_run_set_with_per_run_theta(sweep, tmp_path):
         "random_start,0,5,-4,1",
     ]
     (folder / "eval_episodes.csv").write_text("\n".join(rows) + "\n")
-    (per_run,) = load_runs([folder])
+    (per_run,) = load_jobs([folder])
     assert eval_samples(per_run, "eval_steps").tolist() == [105.0, 30.0]  # per run set
     assert eval_samples(per_run, "eval_success_0").tolist() == [0.5, 0.0]  # ≤ 175 steps
     training, after = run_set_lines(per_run)  # the report's "Each run set" rows
@@ -196,7 +197,7 @@ def test_after_learning_unit_is_the_run_set_with_per_run_theta(sweep, tmp_path):
     assert after == "| TD-conj hs [gradient]: after, steps (≤ 185 steps) | 105 (1/2) | 30 (0/2) |"
     cfg.eval.theta = "mean"
     OmegaConf.save(cfg, folder / ".hydra" / "config.yaml")
-    (mean_theta,) = load_runs([folder])
+    (mean_theta,) = load_jobs([folder])
     assert eval_samples(mean_theta, "eval_steps").tolist() == [10.0, 30.0, 200.0, 30.0]
     assert len(run_set_lines(mean_theta)) == 1  # the mean θ has no per-run-set evaluation
 
@@ -220,11 +221,11 @@ def test_report_errors_name_the_problem(tmp_path, capsys):
     (bare / ".hydra").mkdir()
     (bare / ".hydra" / "config.yaml").write_text("runs: 1\n")
     with pytest.raises(ReportError, match="has no 'algo'"):
-        load_runs([bare])
+        load_jobs([bare])
 
 
 def test_resume_auto_continues_a_stopped_job_and_skips_a_finished_one(tmp_path):
-    base = ["+experiment=paper", "+paper_algo=td_conj_hs", *TINY, "resume=auto"]
+    base = ["+experiment=paper_figures", "+study_algo=td_conj_hs", *TINY, "resume=auto"]
     first = train(compose_cfg(*base, "stop_after_episodes=1", hydra=False), tmp_path)
     assert first["status"] == "interrupted"
     second = train(compose_cfg(*base, hydra=False), tmp_path)
@@ -282,7 +283,7 @@ def test_success_share_intervals_stay_inside_zero_one_with_per_run_theta(sweep, 
         )
     ]
     (folder / "eval_episodes.csv").write_text("\n".join(rows) + "\n")
-    (run,) = load_runs([folder])
+    (run,) = load_jobs([folder])
     share = next(m for m in MEASURES if m.key == "eval_success_0")
     assert eval_samples(run, "eval_success_0").tolist() == [0.5, 0.0, 0.0, 0.0]
     ci = summarise(run, share, 2, 0.95)  # a t interval would go below 0 here
@@ -305,7 +306,7 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     from torch_homing.trainers.report.figures import fig9_measures, plt
 
     best = tmp_path / "study_best.csv"
-    alpha0 = {p: float(load_runs([sweep / p])[0].cfg.alpha0) for p in JOBS}
+    alpha0 = {p: float(load_jobs([sweep / p])[0].cfg.alpha0) for p in JOBS}
     best.write_text(
         "algorithm,trace,best_alpha0,edge\n"
         f"TD(0.9),dutch,{alpha0[JOBS[0]]},\nTD(0.9),accumulating,{alpha0[JOBS[0]]},\n"
@@ -335,11 +336,11 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
     assert "α₀=" not in settings and "differ" not in settings  # α₀ differ by design in a final
     assert "α₀: each algorithm's own best" in settings
     # Fig. 9 joins TD(λ) of one trace kind by a line, not dutch and accumulating together
-    fig = fig9_measures(load_runs(jobs), 1, 0.95)
+    fig = fig9_measures(load_jobs(jobs), 1, 0.95)
     labels = fig.axes[0].get_legend_handles_labels()[1]
     assert {"TD(λ) [accumulating]", "TD(λ) [dutch]", "TD(λ) [replacing]"} <= set(labels)
     assert "TD(λ)" not in labels
-    single = fig9_measures(load_runs([sweep / p for p in JOBS]), 1, 0.95)
+    single = fig9_measures(load_jobs([sweep / p for p in JOBS]), 1, 0.95)
     assert "TD(λ)" in single.axes[0].get_legend_handles_labels()[1]
     plt.close(fig)
     plt.close(single)
@@ -354,15 +355,15 @@ def test_a_homing_final_report_holds_the_papers_figures_of_its_jobs(sweep, tmp_p
 
 
 def test_a_report_folder_among_the_runs_is_passed_over(sweep, tmp_path):
-    from torch_homing.trainers.report.runs import expand_run_dirs
+    from torch_homing.trainers.report.jobs import expand_job_dirs
 
     report = tmp_path / "report"
     report.mkdir()
     (report / "final.md").write_text("# a report\n")
     jobs = [sweep / p for p in JOBS]
-    assert expand_run_dirs([*jobs, report]) == [p.resolve() for p in jobs]  # sweep/*/
+    assert expand_job_dirs([*jobs, report]) == [p.resolve() for p in jobs]  # sweep/*/
     with pytest.raises(ReportError, match=r"is a report homing-report wrote \(final.md\), not a"):
-        expand_run_dirs([report])
+        expand_job_dirs([report])
 
 
 def test_status_says_how_far_each_job_is_and_writes_nothing(sweep, tmp_path, capsys):
@@ -410,16 +411,16 @@ def test_status_says_how_far_each_job_is_and_writes_nothing(sweep, tmp_path, cap
 
 
 def test_a_sweep_folder_with_a_report_inside_is_still_a_sweep(sweep, tmp_path):
-    from torch_homing.trainers.report.runs import expand_run_dirs
+    from torch_homing.trainers.report.jobs import expand_job_dirs
 
     copy = tmp_path / "sweep"
     for job in JOBS:
         shutil.copytree(sweep / job, copy / job)
     (copy / "report.md").write_text("# a report written with --out into the sweep\n")
-    assert [p.name for p in expand_run_dirs([copy])] == JOBS
+    assert [p.name for p in expand_job_dirs([copy])] == JOBS
     only = tmp_path / "reports"
     for name in ("a", "b"):
         (only / name).mkdir(parents=True)
         (only / name / "final.md").write_text("# a report\n")
-    with pytest.raises(ReportError, match="no run folders among .*: only reports"):
-        expand_run_dirs([only / "a", only / "b"])
+    with pytest.raises(ReportError, match="no job folders among .*: only reports"):
+        expand_job_dirs([only / "a", only / "b"])

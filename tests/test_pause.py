@@ -18,7 +18,7 @@ from torch_homing.trainers.train import train
 register_configs()
 
 HOMING = [
-    "tuning=paper",
+    "tuning=table1",
     "env.kwargs.camera_width=32",
     "env.kwargs.camera_height=24",
     "env.kwargs.max_episode_steps=50",

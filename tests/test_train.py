@@ -27,7 +27,7 @@ register_configs()
 # A small, fast world: a tiny camera and short episodes; Table 1's settings (what these tests
 # were written for: ε₀ = 0.5, the runs' mean θ), not the default's.
 TINY = [
-    "tuning=paper",
+    "tuning=table1",
     "env.kwargs.camera_width=32",
     "env.kwargs.camera_height=24",
     "env.kwargs.max_episode_steps=40",

@@ -23,7 +23,7 @@ register_configs()
 
 SMALL = ["env.kwargs.camera_width=32", "env.kwargs.camera_height=24"]
 TINY = [
-    "tuning=paper",
+    "tuning=table1",
     *SMALL,
     "env.kwargs.max_episode_steps=40",
     "runs=3",

@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,13 @@ from hydra import compose
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from torch_homing.config import ConfigError, TrainConfig, validate
+from torch_homing.config import (
+    ConfigError,
+    TrainConfig,
+    renamed_choices,
+    upgrade_renamed_keys,
+    validate,
+)
 from torch_homing.trainers import vector
 from torch_homing.trainers.atomic import FolderBusy, RunIOError, check_free
 from torch_homing.trainers.checkpoint import (
@@ -247,6 +254,7 @@ def check_before_run(config: DictConfig, run_dir: str | Path | None = None) -> N
         RunIOError: the run folder cannot be written.
     """
     check_final(config)  # a final comparison's α₀ from its study's table (before validate reads it)
+    upgrade_renamed_keys(config)
     validate(config)
     check_machine(config)
     task_keys = [k for k in config if k != "hydra"]
@@ -328,10 +336,20 @@ class Preflight(Callback):
     and writes nothing."""
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _warn_renamed(config)
         _refuse_or_go(check_before_run, config)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _warn_renamed(config)
         _refuse_or_go(check_sweep, config)
+
+
+def _warn_renamed(config: DictConfig) -> None:
+    """A warning for each config choice named by its 0.2.0 name (it still works)."""
+    choices = OmegaConf.select(config, "hydra.runtime.choices") or {}
+    overrides = OmegaConf.select(config, "hydra.overrides.task") or []
+    for message in renamed_choices(choices, list(overrides)):
+        warnings.warn(message, FutureWarning, stacklevel=2)
 
 
 def _refuse_or_go(check, config: DictConfig) -> None:

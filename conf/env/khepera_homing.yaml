@@ -13,7 +13,7 @@ kwargs:
   n_views: 3             # m stored home views
   nrb_reduce: max        # max over views of the per-view NRB (SPEC §2), or mean (eq. 48)
   # psi_upper, psi_lower (termination, home-at-perspective): set by the tuning, not here
-  # (tuning=paper: the env's own 0.997 / 0.95; default and calibrated: the paper's 0.96 / 0.94)
+  # (tuning=table1: the env's own 0.997 / 0.95; default and calibrated: the paper's 0.96 / 0.94)
   max_episode_steps: 1000  # truncation (not termination): bootstraps
   start: train           # the fixed training start, home not visible
   kidnap_step: null

@@ -23,7 +23,7 @@ env:
   kwargs:
     max_episode_steps: ${study.domains.${env.name}.max_episode_steps}
 progress: false   # parallel jobs: one tqdm bar per job would interleave on the terminal
-# the launcher runs one job per core already, so no worker processes (see experiment/paper.yaml)
+# the launcher runs one job per core already, so no worker processes (see experiment/paper_figures.yaml)
 vector: ${study.domains.${env.name}.vector}
 logger:
   plots: false    # per-run figures of a hundred runs say nothing; the report draws the study

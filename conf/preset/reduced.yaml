@@ -1,7 +1,7 @@
 # @package _global_
-# The paper's comparison (+experiment=paper) on a budget: about 30 minutes for all eight
+# The paper's comparison (+experiment=paper_figures) on a budget: about 30 minutes for all eight
 # algorithms on a 2-core machine, with Table 1's constants (α₀, n₀, ε₀, n₀ε, γ) and the same
-# code path as preset=paper; only the scale is smaller.
+# code path as preset=paper_scale; only the scale is smaller.
 #
 # Why these numbers. A job of a few runs makes about 500 agent-steps/s when two jobs share the
 # two cores (measured: 540/s for 3 runs with two other training jobs on the machine), and an

@@ -1,6 +1,6 @@
 # @package _global_
 # The settings that learn to home in this MuJoCo world (docs/learning.md, "The calibrated
-# preset"), beside tuning=paper. Each line differs from the paper's Table 1 (or the env's
+# preset"), beside tuning=table1. Each line differs from the paper's Table 1 (or the env's
 # default) for a measured reason:
 env:
   kwargs:

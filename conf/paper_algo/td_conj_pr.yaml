@@ -1,4 +1,0 @@
-# @package _global_
-# Fig. 8/9's TD-conj(0) with the pr λ form of eq. 54, clipped (used by +experiment=paper).
-defaults:
-  - override /algo: td_conj_pr
