@@ -58,7 +58,9 @@ _FAR = 1000.0
 #: not wake the layer
 _MARGIN = 0.01
 _PAD = 3  # cells of padding: a step (7.5 mm) moves at most 2 cells of 5 mm
-_FORMAT = 4
+_FORMAT = 5
+#: the value iteration stops when no cost changes by more than this (steps) in a sweep
+_TOL = 1e-3
 
 
 def cache_dir() -> Path:
@@ -182,6 +184,25 @@ class _IRModel:
         out = copy.copy(self)
         out.front, out.diag, out.side = self.front + margin, self.diag + margin, self.side + margin
         return out
+
+    def within_reach(self, xy: np.ndarray) -> np.ndarray:
+        """Whether any target lies within a sensor's offset plus the longest trigger distance of
+        each position, at any heading: elsewhere :meth:`fires` is False (a ray shorter than its
+        trigger ends within that distance of the robot's centre)."""
+        reach = float(np.linalg.norm(self.origins, axis=1).max())
+        reach += max(self.front, self.diag, self.side) + 1e-6
+        near = np.zeros(len(xy), dtype=bool)
+        for kind, c, s in self.targets:
+            q = xy - c
+            if kind == "box":
+                hx, hy, cs, sn = s
+                dx = np.maximum(np.abs(cs * q[:, 0] + sn * q[:, 1]) - hx, 0.0)
+                dy = np.maximum(np.abs(-sn * q[:, 0] + cs * q[:, 1]) - hy, 0.0)
+                dist = np.hypot(dx, dy)
+            else:
+                dist = np.hypot(q[:, 0], q[:, 1]) - s[0]
+            near |= dist <= reach
+        return near
 
     def ranges(self, xy: np.ndarray, yaw: float) -> np.ndarray:
         """``[n, 6]`` IR ranges (m, capped) at positions ``xy`` with heading ``yaw``."""
@@ -389,9 +410,10 @@ def plan_routes(
     ir = _IRModel(env).widened(_MARGIN)
     d_h = 2 * math.pi / n_headings
     allowed = np.zeros((n_headings, *gx.shape), dtype=bool)
+    test = body_free & ir.within_reach(xy)  # elsewhere the IR layer stays silent
     for h in range(n_headings):
         ok = body_free.copy()
-        ok[ok] = ~ir.fires(xy[ok], h * d_h)
+        ok[test] = ~ir.fires(xy[test], h * d_h)
         allowed[h] = ok.reshape(gx.shape)
     try:
         home = _home_set(env, sigma2, xs, ys, d_h, allowed)
@@ -447,17 +469,25 @@ def _home_set(env, sigma2: float, xs, ys, d_h: float, allowed: np.ndarray) -> np
 
 def _value_iteration(allowed, home, motion, cell: float, d_h: float, max_sweeps: int):
     """Bellman sweeps V(s) = 1 + min_a V(move(s, a)), V = 0 at home, from V = _FAR ("no route
-    yet") down, until nothing changes by more than 0.01 steps.
+    yet") down, until nothing changes by more than ``_TOL`` steps.
 
     V at a move's end is bilinear in (x, y) on its heading's layer over the corners that have a
     route (weights renormalised), so a forbidden cell or a dead end (a pose too close to a wall
     to turn away) does not leak its cost into its neighbours; a move that ends closer to such
-    cells than to routed ones (routed weight < 1/2) is no move."""
+    cells than to routed ones (routed weight < 1/2) is no move.
+
+    Gauss-Seidel: each heading layer is updated in place and the layers after it in the same
+    sweep read its new values, heading order alternating up and down, so a chain of turns
+    either way travels within one sweep. Jacobi sweeps (every layer from the last sweep's
+    values) took about 4x as many sweeps and, stopped at 0.01, were still up to 0.2 steps above
+    their own fixed point; these stop within a few thousandths of it."""
     n_h, ny, nx = allowed.shape
     shape = (n_h, ny + 2 * _PAD, nx + 2 * _PAD)
     inner = (slice(_PAD, _PAD + ny), slice(_PAD, _PAD + nx))
     v = np.full(shape, _FAR, dtype=np.float32)
     v[(slice(None), *inner)][home] = 0.0
+    routed = (v < _FAR).astype(np.float32)  # the corners with a route, kept up to date
+    known = v * routed
 
     def corners(layer, ix, iy, weights):
         r0, c0 = _PAD + iy, _PAD + ix
@@ -482,25 +512,38 @@ def _value_iteration(allowed, home, motion, cell: float, d_h: float, max_sweeps:
             per.append(((h + round(turn / d_h)) % n_h, ix, iy, weights))
         moves.append(per)
     blocked = ~allowed | home
+    far = np.float32(_FAR)
+    version = [0] * n_h  # bumped whenever a layer's routed corners change
+    dens = {}  # (h, action) -> (target's version, no move there, the clamped routed weight)
     sweep = 0
     while sweep < max_sweeps:
         sweep += 1
-        routed = (v < _FAR).astype(np.float32)  # this sweep's corners with a route
-        known = v * routed
         change = 0.0
-        for h in range(n_h):
+        for h in range(n_h) if sweep % 2 else range(n_h - 1, -1, -1):
             best = None
-            for target, ix, iy, weights in moves[h]:
-                den = corners(routed[target], ix, iy, weights)
-                num = corners(known[target], ix, iy, weights)
-                q = np.where(den >= 0.5, num / np.maximum(den, 0.5), _FAR)
-                best = q if best is None else np.minimum(best, q)
-            new = np.minimum(1.0 + best, _FAR)
+            for a, (target, ix, iy, weights) in enumerate(moves[h]):
+                cached = dens.get((h, a))
+                if cached is None or cached[0] != version[target]:
+                    den = corners(routed[target], ix, iy, weights)
+                    cached = (version[target], den < 0.5, np.maximum(den, np.float32(0.5)))
+                    dens[h, a] = cached
+                _, no_move, den = cached
+                q = corners(known[target], ix, iy, weights)
+                q /= den
+                np.copyto(q, far, where=no_move)
+                best = q if best is None else np.minimum(best, q, out=best)
+            best += np.float32(1.0)
+            new = np.minimum(best, far, out=best)
             old = v[h][inner]
-            new[blocked[h]] = old[blocked[h]]
+            np.copyto(new, old, where=blocked[h])
             change = max(change, float(np.abs(new - old).max()))
             v[h][inner] = new
-        if change < 1e-2:
+            now = v[h] < _FAR
+            if not np.array_equal(now, routed[h]):
+                routed[h] = now
+                version[h] += 1
+            np.multiply(v[h], routed[h], out=known[h])
+        if change < _TOL:
             break
     cost = v[(slice(None), *inner)].copy()
     cost[~allowed | (cost >= _FAR - 0.5)] = np.inf
