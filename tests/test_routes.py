@@ -95,7 +95,7 @@ def test_shortest_route_from_the_training_start_beats_the_scripted_one(env):
     """The scripted driver takes 162 steps along the designated route (docs/env.md); the
     shortest route (144.6) is no longer, and driving the planner's actions gets home in about
     its count. The whole room at 5 mm (a 1 cm lattice misses the env's small ψ 0.997 home
-    zone): a few minutes on one core, then cached."""
+    zone): under a minute on a quiet core, then cached."""
     table = routes.plan_routes(env)
     planned = table.steps_home(geo.START_POSE)
     assert 120 < planned <= 162
