@@ -57,10 +57,13 @@ class KheperaHomingEnv(gym.Env):
     | Key        | Space                         | Meaning                                  |
     |------------|-------------------------------|------------------------------------------|
     | "image"    | Box(0, 255, (H, W, 3), uint8) | camera view, upright, RGB                |
-    | "features" | Box(0, 1, (n,), float32)      | RBF features, n = 3·B·m (774)            |
+    | "features" | Box(0, 1, (n,), float32)      | RBF features, n = 3·B·m (774), × S strips |
     | "nrb"      | Box(0, 1, (1,), float32)      | NRB similarity to home (SPEC §2)         |
 
-    Features are ordered (view, channel, bin).
+    Features are ordered (view, channel, bin); with ``feature_strips`` S > 1 they are those of
+    each of S vertical strips of the view against the same strip of every stored view, ordered
+    (view, strip, channel, bin), so they say in which direction a colour lies (the reward and
+    the end of an episode still use the whole image's NRB).
 
     ## Rewards (SPEC §2, eq. 49-51)
     :math:`r_t = -1`, plus :math:`(NRB_t - NRB_{t-1}) + NRB_t` only when both :math:`NRB_t` and
@@ -96,6 +99,7 @@ class KheperaHomingEnv(gym.Env):
     |----------------------|--------------|-----------------------------------------------|
     | camera_width/height  | 80, 60       | camera size (offscreen buffer sized to it)    |
     | bin_size             | 3            | histogram bin size b, B = round(256/b) + 1    |
+    | feature_strips       | 1            | S vertical strips per view in "features"      |
     | n_views              | 3            | stored home views m                           |
     | view_angles          | (-20, 0, 20) | stored views' angles (deg) about the TV       |
     | nrb_reduce           | "max"        | "max" of per-view NRB, or "mean" (eq. 48)     |
@@ -126,6 +130,7 @@ class KheperaHomingEnv(gym.Env):
         camera_width: int = 80,
         camera_height: int = 60,
         bin_size: int = 3,
+        feature_strips: int = 1,
         n_views: int = 3,
         view_angles: tuple[float, ...] | None = None,
         nrb_reduce: NrbReduce = "max",
@@ -159,6 +164,12 @@ class KheperaHomingEnv(gym.Env):
         if len(view_angles) != n_views:
             raise ValueError(f"view_angles has {len(view_angles)} entries, n_views is {n_views}")
         self.camera_width, self.camera_height = int(camera_width), int(camera_height)
+        if int(feature_strips) != feature_strips or not 1 <= feature_strips <= self.camera_width:
+            raise ValueError(
+                f"feature_strips={feature_strips!r}: must be an integer from 1 (the whole view, "
+                f"the paper's features) to camera_width={self.camera_width}"
+            )
+        self.feature_strips = int(feature_strips)
         self.n_views = int(n_views)
         self.view_angles = tuple(float(a) for a in view_angles)
         self.psi_upper, self.psi_lower = float(psi_upper), float(psi_lower)
@@ -200,8 +211,9 @@ class KheperaHomingEnv(gym.Env):
         self._route_errors = geo.RouteErrors(geo.optimal_route())
 
         self.action_space = spaces.Discrete(3)
+        self.n_features = self.features.n_features * self.feature_strips
         self.observation_space = world.observation_space(
-            self.camera_height, self.camera_width, self.features.n_features, self.observe_pose
+            self.camera_height, self.camera_width, self.n_features, self.observe_pose
         )
         self._t, self._stepped = 0, False  # steps this episode (for kidnap_step), any at all
         self._nrb_prev, self._prev_xy = 0.0, np.zeros(2)
@@ -434,6 +446,8 @@ class KheperaHomingEnv(gym.Env):
         raw = self.camera.render_raw(self.data)  # bottom-up rows; histograms do not care
         feats, per_view = self.features.step_numpy(raw, accumulate=accumulate)
         nrb = self.features.nrb_from_per_view(per_view, feats)
+        if self.feature_strips > 1:  # φ that carries bearing; NRB stays the whole view's
+            feats = self.features.strip_features_numpy(raw, self.feature_strips)
         image = np.empty_like(raw)
         np.copyto(image, raw[::-1])
         obs = {

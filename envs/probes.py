@@ -104,7 +104,7 @@ def _sample_poses(env: Any, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         env._mujoco_reset_pose(p)
         env._observe(accumulate=True)
     env.features.end_episode()
-    phi = np.empty((n, env.features.n_features))
+    phi = np.empty((n, env.n_features))
     for i, p in enumerate(poses):
         env._mujoco_reset_pose(p)
         obs, _, _ = env._observe(accumulate=False)
@@ -196,6 +196,7 @@ def imitate_route(
     trials: int = 5,
     psi_upper: float | None = None,
     max_steps: int = 600,
+    feature_strips: int = 1,
     emit: Emit = _emit,
 ) -> float:
     """Can a linear function of the homing features represent a homing policy at all?
@@ -205,9 +206,10 @@ def imitate_route(
     too), then drives ε-greedily (ε = 0.05) with that θ from the training start and from random
     starts. If this fails, no linear Sarsa can succeed; if it works, failures of RL are failures
     of learning, not of representation. Returns the share of the driver's actions reproduced.
+    ``feature_strips``: the env's features of that many vertical strips per view (bearing).
     """
-
-    env = _env(sigma2_freeze_after=2, **({} if psi_upper is None else {"psi_upper": psi_upper}))
+    psi = {} if psi_upper is None else {"psi_upper": psi_upper}
+    env = _env(sigma2_freeze_after=2, feature_strips=feature_strips, **psi)
     driver, rng = RouteDriver(env), np.random.default_rng(0)
     views, actions = [], []
     env.reset(seed=0)
@@ -226,7 +228,7 @@ def imitate_route(
     W, *_ = np.linalg.lstsq(X, np.eye(3)[Y], rcond=1e-10)
     agree = float((np.argmax(X @ W, 1) == Y).mean())
     emit(
-        f"{len(X)} views, σ̂² {float(env.features.sigma2):.3g}; "
+        f"{len(X)} views of {X.shape[1]} features, σ̂² {float(env.features.sigma2):.3g}; "
         f"linear fit reproduces the driver's action on {agree:.1%}"
     )
     for kind in ("train", "random"):
@@ -407,7 +409,14 @@ def add_parsers(sub: Any) -> None:
     i.add_argument("--trials", type=int, default=5, help="closed-loop episodes per start kind")
     i.add_argument("--psi-upper", type=float, default=None)
     i.add_argument("--max-steps", type=int, default=600, help="step limit of every episode")
-    i.set_defaults(probe=lambda a: imitate_route(a.episodes, a.trials, a.psi_upper, a.max_steps))
+    i.add_argument(
+        "--feature-strips", type=int, default=1, help="vertical strips per view (1: the paper's)"
+    )
+    i.set_defaults(
+        probe=lambda a: imitate_route(
+            a.episodes, a.trials, a.psi_upper, a.max_steps, a.feature_strips
+        )
+    )
     r = sub.add_parser("random-walk", help="how often a random policy reaches each ψ")
     r.add_argument("--episodes", type=int, default=30)
     r.add_argument("--steps", type=int, default=1000)

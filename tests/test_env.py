@@ -301,3 +301,55 @@ def test_a_restored_env_truncates_where_the_saved_one_would():
     finally:
         for envs in (saved, restored, old):
             envs.close()
+
+
+def test_strip_features_are_each_strips_rbf_against_the_same_strip_of_every_view():
+    """feature_strips=S: the paper's RBF (eq. 41–47) per vertical strip, checked against the
+    torch histogram path on each strip; the strips' histograms average to the whole view's,
+    and the NRB (reward, episode end) is the whole view's, as with S = 1."""
+    import torch
+
+    strips, shape = 4, {"camera_width": 32, "camera_height": 24}
+    e = KheperaHomingEnv(**shape, feature_strips=strips)
+    plain = KheperaHomingEnv(**shape)
+    obs, _ = e.reset(seed=0)
+    ref, _ = plain.reset(seed=0)
+    rbf, m, b = e.features, e.n_views, e.features.n_bins
+    assert obs["features"].shape == (m * strips * 3 * b,) and e.n_features == strips * 774
+    assert obs["nrb"] == ref["nrb"]
+    image = obs["image"]
+    phi = obs["features"].reshape(m, strips, 3, b)
+    for s in range(strips):
+        cols = slice(8 * s, 8 * (s + 1))
+        hist = rbf.histograms(torch.from_numpy(image[:, cols].copy()))
+        stored = rbf.histograms(torch.from_numpy(e.stored_views[:, :, cols].copy()))
+        want = torch.exp(-((hist - stored) ** 2) / (2 * rbf.sigma2)).numpy()
+        np.testing.assert_allclose(phi[:, s], want, rtol=1e-6, atol=1e-30)
+    whole = rbf.histogram_numpy(image)
+    np.testing.assert_allclose(rbf.strip_histograms_numpy(image, strips).mean(0), whole)
+    for _ in range(5):  # the same episode: reward and its end come from the whole view
+        a, b_ = e.step(2), plain.step(2)
+        assert a[1:3] == b_[1:3] and a[0]["nrb"] == b_[0]["nrb"]
+    e.close()
+    plain.close()
+
+
+def test_strip_features_pass_both_env_checkers():
+    from gymnasium.utils.env_checker import check_env
+    from torchrl.envs.utils import check_env_specs
+
+    from torch_homing.envs.torchrl_env import make_torchrl_env
+
+    e = KheperaHomingEnv(**SMALL, feature_strips=3)
+    check_env(e)
+    e.close()
+    env = make_torchrl_env(**SMALL, feature_strips=3)
+    check_env_specs(env)
+    assert env.rollout(3)["next", "features"].shape == (3, 3 * 774)
+    env.close()
+
+
+@pytest.mark.parametrize("strips", [0, 33, 2.5])
+def test_a_bad_number_of_strips_is_named(strips):
+    with pytest.raises(ValueError, match=f"feature_strips={strips!r}: must be an integer from 1"):
+        KheperaHomingEnv(**SMALL, feature_strips=strips)

@@ -95,6 +95,8 @@ class HistogramRBF(torch.nn.Module):
         self.sigma2_floor = float(sigma2_floor)
         self.out_dtype = out_dtype
 
+        self._stored_views = views.numpy()  # for the strips' histograms (strip_features_numpy)
+        self._stored_strips: dict[int, np.ndarray] = {}
         stored = self.histograms(views)  # [m, 3, B] float64
         self.register_buffer("stored_hist", stored)
         init = self.initial_sigma2(stored, self.sigma2_floor)
@@ -274,6 +276,38 @@ class HistogramRBF(torch.nn.Module):
         per_view = phi.reshape(self.n_views, -1).sum(1) / (phi.size // self.n_views)
         phi[phi < _FLOAT32_TINY] = 0.0  # see _flush_subnormal
         return phi.astype(np.float32).ravel(), per_view
+
+    def strip_histograms_numpy(self, image: np.ndarray, strips: int) -> np.ndarray:
+        """One uint8 ``[H, W, 3]`` image -> float64 ``[strips, 3, B]``: the histogram of each of
+        ``strips`` vertical strips of about equal width, left to right, each divided by its
+        own pixel count (so a strip's bins sum to 1 per channel, as the whole image's do)."""
+        edges = np.linspace(0, image.shape[1], strips + 1).round().astype(int)
+        offsets = np.arange(3) * self.n_bins
+        out = np.empty((strips, 3, self.n_bins))
+        for s in range(strips):
+            block = image[:, edges[s] : edges[s + 1]].reshape(-1, 3)
+            index = (block // self.bin_size).astype(np.int64) + offsets
+            counts = np.bincount(index.ravel(), minlength=3 * self.n_bins)
+            out[s] = counts.reshape(3, self.n_bins) / len(block)
+        return out
+
+    def strip_features_numpy(self, image: np.ndarray, strips: int) -> np.ndarray:
+        """Features that carry bearing: the RBF of each vertical strip's histogram against the
+        same strip of every stored view, at the current σ̂² (which the whole image's
+        :meth:`step_numpy` adapts), float32 ``[m · strips · 3 · B]`` ordered (view, strip,
+        channel, bin). Where the whole image's histogram says only how much of each colour is
+        in view, the strips say where it is: which way the TV and the furniture lie."""
+        stored = self._stored_strips.get(strips)
+        if stored is None:
+            views = self._stored_views
+            stored = np.stack([self.strip_histograms_numpy(v, strips) for v in views])
+            self._stored_strips[strips] = stored
+        d = self.strip_histograms_numpy(image, strips)[None] - stored  # [m, strips, 3, B]
+        d *= d
+        d *= self._numpy_cache()["neg_inv_2s2"]
+        phi = np.exp(d, out=d)
+        phi[phi < _FLOAT32_TINY] = 0.0  # see _flush_subnormal
+        return phi.astype(np.float32).ravel()
 
     def nrb_from_per_view(self, per_view: np.ndarray, features: np.ndarray) -> float:
         """NRB from :meth:`step_numpy`'s outputs, with this module's reduction."""

@@ -10,6 +10,7 @@ kwargs:
   camera_width: 80
   camera_height: 60
   bin_size: 3            # b: B = round(256/b) + 1 = 86 bins per channel
+  feature_strips: 1      # 1: the paper's whole-view histograms; S > 1: S vertical strips (bearing)
   n_views: 3             # m stored home views
   nrb_reduce: max        # max over views of the per-view NRB (SPEC §2), or mean (eq. 48)
   # psi_upper, psi_lower (termination, home-at-perspective): set by the tuning, not here
