@@ -228,7 +228,8 @@ def test_feature_centering_trains_evaluates_and_checkpoints_its_mean(tmp_path):
     results = train(config("feature_centering=true", "episodes=2"), tmp_path)
     assert results["status"] == "finished" and results["evaluation"]["train_start"]["episodes"]
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert (ckpt["q"]["feature_count"] > 0).all() and (ckpt["q"]["bias_input"] > 1).all()
+    q = ckpt["q"]
+    assert (q["centering.count"] > 0).all() and (q["centering.bias_input"] > 1).all()
     assert ckpt["fingerprint"]["feature_centering"] is True
 
 
