@@ -62,7 +62,10 @@ def test_imitate_route_command_fits_and_drives(capsys):
     argv = ["imitate-route", "--episodes", "1", "--trials", "2", "--max-steps", "20"]
     assert dg.main(argv) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("20 views of 774 features, σ̂² ") and "reproduces the driver's action on" in out[0]
+    assert (
+        out[0].startswith("20 views of 774 features, σ̂² ")
+        and "reproduces the driver's action on" in out[0]
+    )
     for line, kind in zip(out[1:], ("train", "random"), strict=True):
         assert line.startswith(f"greedy linear policy from {kind} starts")
         assert len(line.split(": ")[1].split()) == 2  # one episode length per trial
