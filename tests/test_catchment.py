@@ -12,6 +12,7 @@ import pytest
 import torch_homing.envs  # noqa: F401  (headless GL)
 from torch_homing.config import ConfigError, validate
 from torch_homing.envs import routes
+from torch_homing.envs.imitation import fit_oracle_imitation
 from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
 from torch_homing.envs.snapshot_homing import RunAndTumble, image_difference
 from torch_homing.trainers import catchment as cm
@@ -31,9 +32,17 @@ def env():  # the trainer's default world (tuning=default: the paper's ψ 0.96 /
     e.close()
 
 
-def test_tiny_grid_end_to_end(env, tmp_path):
-    settings = cm.CatchmentSettings(spacing=0.1, headings=2, max_steps=250, region=REGION)
-    table = routes.plan_routes(env, bounds=settings.bounds)
+@pytest.fixture(scope="module")
+def settings():
+    return cm.CatchmentSettings(spacing=0.1, headings=2, max_steps=250, region=REGION)
+
+
+@pytest.fixture(scope="module")
+def table(env, settings):  # planned once for this module's tests
+    return routes.plan_routes(env, bounds=settings.bounds)
+
+
+def test_tiny_grid_end_to_end(env, settings, table, tmp_path):
     starts = cm.grid_starts(env, table, settings)
     assert 3 <= len(starts) <= 40
     rows = cm.run_catchment(env, routes.PlannerPolicy(table), starts, table, settings)
@@ -53,6 +62,32 @@ def test_tiny_grid_end_to_end(env, tmp_path):
     assert saved["starts"] == len(starts) and saved["policy"] == "shortest route"
     png = (tmp_path / "catchment.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(png) < 150_000
+
+
+@pytest.mark.parametrize("target", ["actions", "values"])
+def test_the_oracle_imitation_fits_the_oracle_and_drives_by_its_fit(env, settings, table, target):
+    starts = cm.grid_starts(env, table, settings)
+    policy = fit_oracle_imitation(
+        env, table, target, episodes=len(starts), epsilon=0.0, starts=starts
+    )
+    # 775 coefficients per action fitted to a few hundred views: far above chance (1/3)
+    assert policy.views > 100 and policy.agreement > 0.8
+    obs, info = env.reset(options={"pose": starts[0]})
+    policy.reset(obs, info)
+    phi = obs["features"].astype(np.float64)
+    assert policy(obs, info) == int(np.argmax(phi @ policy.weights + policy.bias))
+    if target == "values":  # −steps home: about the oracle's own cost where it was fitted
+        pose = info["pose"]
+        assert policy.values(phi).max() == pytest.approx(-table.steps_home(pose) - 1, abs=15)
+    rows = cm.run_catchment(env, policy, starts[:4], table, settings)
+    assert len(rows) == 4 and {"home", "steps", "efficiency"} <= set(rows[0])
+
+
+def test_the_imitation_names_its_bad_arguments(env, table):
+    with pytest.raises(ValueError, match="random_share"):
+        fit_oracle_imitation(env, table, random_share=1.0)
+    with pytest.raises(ValueError, match="target must be 'actions' or 'values'"):
+        fit_oracle_imitation(env, table, "policy")
 
 
 def test_failures_count_against_every_measure():
@@ -142,6 +177,9 @@ def test_trainer_and_command_write_the_catchment(tmp_path):
     ]
     assert cm.main([*args, "--policy", "snapshot"]) == 0
     assert json.loads((tmp_path / "catchment-snapshot" / "catchment.json").read_text())["starts"]
+    assert cm.main([*args, "--policy", "imitate-values", "--fit-episodes", "2"]) == 0
+    saved = json.loads((tmp_path / "catchment-imitate-values" / "catchment.json").read_text())
+    assert saved["fit_views"] >= 1 and 0 <= saved["fit_agreement"] <= 1
     assert cm.main([*args, "--theta", "run", "--run", "1"]) == 0
     assert (tmp_path / "catchment-run1" / "catchment.csv").is_file()
     assert cm.main([*args, "--theta", "run", "--run", "7"]) == 2  # a clear error, no files

@@ -2,9 +2,10 @@
 
 The visual-homing field's measures (docs/benchmark.md), for any policy (a trained run's agent,
 the classical snapshot homing of :mod:`torch_homing.envs.snapshot_homing`, the shortest-route
-oracle): one episode from every start of a grid over the free floor (every ``spacing`` m ×
-``headings`` headings, clear of walls and furniture by the robot radius + 3 cm, the IR layer
-silent, and not already home-at-perspective, as the env's random starts), and per start the
+oracle, its linear imitations of :mod:`torch_homing.envs.imitation`): one episode from every
+start of a grid over the free floor (every ``spacing`` m × ``headings`` headings, clear of walls
+and furniture by the robot radius + 3 cm, the IR layer silent, and not already
+home-at-perspective, as the env's random starts), and per start the
 outcome, steps, path length, the shortest route's steps (:mod:`torch_homing.envs.routes`) and
 the angle between the first ``first_move_steps`` steps' displacement and the shortest route's.
 
@@ -501,7 +502,7 @@ def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
     return cfg, policy, env
 
 
-POLICIES = ("agent", "shortest", "snapshot")
+POLICIES = ("agent", "shortest", "snapshot", "imitate-actions", "imitate-values")
 
 
 def evaluate_run_folder(
@@ -511,11 +512,15 @@ def evaluate_run_folder(
     run: int = 0,
     out: Path | None = None,
     policy: str = "agent",
+    fit_episodes: int = 200,
 ) -> dict[str, Any]:
-    """Evaluate a finished run folder's agent (or, ``policy``, the shortest-route oracle or
-    classical snapshot homing in the same world: its env settings, σ̂² and snapshots); files in
-    ``out`` (default ``run_dir/catchment``, ``catchment-<what>`` otherwise), numbers in
-    ``eval.json`` and TensorBoard (the agent's mean θ)."""
+    """Evaluate a finished run folder's agent (or, ``policy``, in the same world, with its env
+    settings, σ̂² and snapshots: the shortest-route oracle, classical snapshot homing, or the
+    oracle's linear imitation, a probe of the features: :mod:`~torch_homing.envs.imitation`);
+    files in ``out`` (default ``run_dir/catchment``, ``catchment-<what>`` otherwise), numbers
+    in ``eval.json`` and TensorBoard (the agent's mean θ); ``fit_episodes``: the oracle's episodes
+    an ``imitate-*`` policy is fitted to."""
+    from torch_homing.envs.imitation import fit_oracle_imitation
     from torch_homing.envs.routes import PlannerPolicy, plan_routes
     from torch_homing.envs.snapshot_homing import RunAndTumble
 
@@ -528,7 +533,16 @@ def evaluate_run_folder(
             agent = PlannerPolicy(plan_routes(env, settings.route_sigma2, bounds=_region(settings)))
         elif policy == "snapshot":
             agent = RunAndTumble(env.stored_views, seed=settings.seed)
+        elif policy.startswith("imitate-"):  # in a region (quick checks) from the grid's starts
+            table = plan_routes(env, settings.route_sigma2, bounds=_region(settings))
+            starts = None if settings.region is None else grid_starts(env, table, settings)
+            target = policy.removeprefix("imitate-")
+            agent = fit_oracle_imitation(
+                env, table, target, fit_episodes, seed=settings.seed, starts=starts
+            )
         rows, summary = _evaluate(env, agent, settings)
+        if policy.startswith("imitate-"):
+            summary.update(fit_views=agent.views, fit_agreement=round(agent.agreement, 4))
         run = getattr(agent, "run", None)
         own = "catchment" if run is None else f"catchment-run{run}"
         folder = out or run_dir / (own if policy == "agent" else f"catchment-{policy}")
@@ -579,14 +593,22 @@ def main(argv: list[str] | None = None) -> int:
         "--policy",
         choices=POLICIES,
         default="agent",
-        help="the run's agent, or in its world the shortest-route oracle or "
-        "classical snapshot homing (image-difference run-and-tumble)",
+        help="the run's agent, or in its world the shortest-route oracle, "
+        "classical snapshot homing (image-difference run-and-tumble), or a linear Q over the "
+        "run's features fitted by least squares to the oracle's actions or action values "
+        "(a probe of what the features allow)",
     )
     p.add_argument(
         "--route-sigma2",
         type=float,
         default=None,
         help="σ̂² of the shortest routes' home set (default: the evaluated agent's)",
+    )
+    p.add_argument(
+        "--fit-episodes",
+        type=int,
+        default=200,
+        help="the oracle's episodes that the imitate-* policies are fitted to",
     )
     p.add_argument("--out", type=Path, default=None, help="folder for the files")
     args = p.parse_args(argv)
@@ -599,7 +621,15 @@ def main(argv: list[str] | None = None) -> int:
             region=region,
             route_sigma2=args.route_sigma2,
         )
-        evaluate_run_folder(args.run_folder, settings, args.theta, args.run, args.out, args.policy)
+        evaluate_run_folder(
+            args.run_folder,
+            settings,
+            args.theta,
+            args.run,
+            args.out,
+            args.policy,
+            args.fit_episodes,
+        )
     except (ValueError, FileNotFoundError) as err:
         print(f"homing-catchment: {err}")
         return 2
