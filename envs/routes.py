@@ -308,7 +308,7 @@ class RouteTable:
 
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")  # one per writer
         np.savez_compressed(
             tmp,
             cost=self.cost.astype(np.float32),
