@@ -39,8 +39,10 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def final_runs(domain: str, label: str, key: str = "steps") -> np.ndarray:
-    rows = read_csv(EVIDENCE / f"{DOMAINS[domain]}_final.csv")
+def final_runs(domain: str, label: str, key: str = "steps", tables: str = "") -> np.ndarray:
+    """One measure of every run labelled ``label`` in the domain's final table (``tables``: the
+    suffix of another set of tables, e.g. ``_recipe``)."""
+    rows = read_csv(EVIDENCE / f"{DOMAINS[domain]}_final{tables}.csv")
     x = np.array([float(r[key]) for r in rows if r["algorithm"] == label])
     if len(x) == 0:
         labels = sorted({r["algorithm"] for r in rows})
@@ -55,11 +57,11 @@ def study_label(row: dict[str, str]) -> tuple[str, str]:
     return f"TD-conj {row['form']} [{row['reading']}]", row["trace"]
 
 
-def study_best(domain: str) -> dict[tuple[str, str], float]:
+def study_best(domain: str, tables: str = "") -> dict[tuple[str, str], float]:
     """Per (algorithm, trace): the study measure (mean return over episodes 1..N, higher is
     better) at its best α₀, α₀ where a run diverged excluded, as the study report picks."""
     best: dict[tuple[str, str], float] = {}
-    for r in read_csv(EVIDENCE / f"{DOMAINS[domain]}_study.csv"):
+    for r in read_csv(EVIDENCE / f"{DOMAINS[domain]}_study{tables}.csv"):
         if r["measure"] != "return" or int(r["diverged"]) or not r["mean"]:
             continue
         key = (r["algorithm"], r["trace"])
@@ -67,13 +69,12 @@ def study_best(domain: str) -> dict[tuple[str, str], float]:
     return best
 
 
-def best_label(domain: str, conj: bool, trace: str | None) -> str:
+def best_label(domain: str, conj: bool, trace: str | None, tables: str = "") -> str:
     """The final's label of the best TD-conj (``conj``) or TD(λ) on the study data, among the
     pairs the final ran (and of one trace kind if ``trace``)."""
-    finals = {
-        study_label(r): r["algorithm"] for r in read_csv(EVIDENCE / f"{DOMAINS[domain]}_final.csv")
-    }
-    scores = study_best(domain)
+    rows = read_csv(EVIDENCE / f"{DOMAINS[domain]}_final{tables}.csv")
+    finals = {study_label(r): r["algorithm"] for r in rows}
+    scores = study_best(domain, tables)
     family = [k for k in finals if k[0].startswith("TD-conj") == conj and trace in (None, k[1])]
     return finals[max(family, key=lambda k: scores[k])]
 
@@ -118,10 +119,10 @@ def plain(cell: str) -> str:
 # -- recomputing a row -----------------------------------------------------------------------------
 
 
-def recompute(row: dict[str, str]) -> dict[str, float | str]:
+def recompute(row: dict[str, str], tables: str = "") -> dict[str, float | str]:
     domain = plain(row["domain"])
     a_label, b_label = plain(row["TD-conj (A)"]), plain(row["TD(λ) (B)"])
-    x, y = final_runs(domain, a_label), final_runs(domain, b_label)
+    x, y = final_runs(domain, a_label, tables=tables), final_runs(domain, b_label, tables=tables)
     ca, cb = stats.mean_ci(x), stats.mean_ci(y)
     welch, mwu = stats.welch_t_test(x, y), stats.mann_whitney_u(x, y)
     diff = ca.mean - cb.mean
@@ -137,23 +138,23 @@ def recompute(row: dict[str, str]) -> dict[str, float | str]:
     }
 
 
-def expected_pair(row: dict[str, str]) -> tuple[str, str]:
+def expected_pair(row: dict[str, str], tables: str = "") -> tuple[str, str]:
     """What the row's comparison says A and B must be: the best of each family on the study data,
     or the paper's hs and its control."""
     domain, what = plain(row["domain"]), plain(row["comparison"])
     trace = "accumulating" if "accumulating" in what else None
     if what.startswith("best of each"):
-        return best_label(domain, True, trace), best_label(domain, False, trace)
+        return best_label(domain, True, trace, tables), best_label(domain, False, trace, tables)
     hs = "TD-conj hs [paper]"  # the paper's own: hs, accumulating traces, reading=paper
     if what.startswith("the paper's hs"):
-        return hs, best_label(domain, False, None)
+        return hs, best_label(domain, False, None, tables)
     if what.startswith("hs vs its TD(0.5) control"):
         return hs, "TD(0.5)"  # the same (accumulating) traces, the gradient reading
     raise AssertionError(f"{domain}: a comparison the test does not know: {what!r}")
 
 
-def mismatches(row: dict[str, str]) -> list[str]:
-    got = recompute(row)
+def mismatches(row: dict[str, str], tables: str = "") -> list[str]:
+    got = recompute(row, tables)
     out = []
 
     def check(column: str, text: str, value: float) -> None:
@@ -176,7 +177,7 @@ def mismatches(row: dict[str, str]) -> list[str]:
     verdict = plain(row[VERDICT])
     if verdict != got["verdict"]:
         out.append(f"verdict: the page says {verdict!r}, SPEC §6 gives {got['verdict']!r}")
-    want_a, want_b = expected_pair(row)
+    want_a, want_b = expected_pair(row, tables)
     for column, want in (("TD-conj (A)", want_a), ("TD(λ) (B)", want_b)):
         if plain(row[column]) != want:
             out.append(f"{column}: the page names {plain(row[column])!r}, the study picks {want!r}")
@@ -188,6 +189,8 @@ def answer_rows(page: Path, heading: str) -> list[dict[str, str]]:
 
 
 PAGES = [(ROOT / "docs" / "results.md", "## The answer"), (ROOT / "README.md", "## The answer")]
+#: the MountainCar recipe run from scratch on another CPU: its rows and its own tables
+RECIPE = (ROOT / "docs" / "results.md", "**The MountainCar recipe run from scratch**", "_recipe")
 
 
 @pytest.mark.parametrize("page,heading", PAGES, ids=["results.md", "README.md"])
@@ -197,6 +200,15 @@ def test_every_answer_cell_is_recomputed_from_the_committed_tables(page, heading
     problems = [
         f"{plain(r['domain'])}, {plain(r['comparison'])}: {m}" for r in rows for m in mismatches(r)
     ]
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.skipif("TORCH_HOMING_EVIDENCE" in os.environ, reason="the committed tables only")
+def test_the_recipe_rows_are_recomputed_from_the_recipes_tables():
+    page, heading, tables = RECIPE
+    rows = answer_rows(page, heading)
+    assert [plain(r["domain"]) for r in rows] == ["MountainCar"] * 4
+    problems = [f"{plain(r['comparison'])}: {m}" for r in rows for m in mismatches(r, tables)]
     assert not problems, "\n".join(problems)
 
 
