@@ -14,7 +14,9 @@ of two targets:
   *policy* over these features can do;
 * ``"values"``: the true action values, Q*(s, a) = −(steps home after a), which is what a linear
   value learner (γ = 1, −1 per step) at best converges to: its greedy policy shows whether the
-  value fit's errors are small against the action gaps (a turn costs a step or two).
+  value fit's errors are small against the action gaps (a turn costs a step or two). With
+  ``gamma`` < 1 the discounted values −(1 − γ^c)/(1 − γ) of c steps home, which a learner
+  with that γ would fit.
 
 :class:`LinearImitation` then drives ε-greedily from the features alone, a catchment ``Policy``
 like any other (``homing-catchment RUN --policy imitation``).
@@ -78,6 +80,7 @@ def fit_oracle_imitation(
     epsilon: float = 0.05,
     seed: int = 0,
     starts: list | None = None,
+    gamma: float = 1.0,
 ) -> LinearImitation:
     """Fit a :class:`LinearImitation` to ``table``'s oracle in ``env`` (moved around).
 
@@ -92,11 +95,14 @@ def fit_oracle_imitation(
         random_share: the share of steps that take a uniform random action instead.
         epsilon: the fitted policy's exploration when it drives.
         seed: the starts' and the random actions' stream.
+        gamma: the discount of the ``"values"`` target (1: undiscounted steps home).
     """
     if target not in ("actions", "values"):
         raise ValueError(f"target must be 'actions' or 'values', got {target!r}")
     if episodes < 1 or max_steps < 1:
         raise ValueError(f"episodes and max_steps must be ≥ 1, got {episodes} and {max_steps}")
+    if not 0.0 < gamma <= 1.0:
+        raise ValueError(f"gamma must be in (0, 1], got {gamma}")
     if not 0.0 <= random_share < 1.0:
         raise ValueError(f"random_share must be in [0, 1), got {random_share}")
     rng = np.random.default_rng(seed)
@@ -119,7 +125,10 @@ def fit_oracle_imitation(
         raise ValueError("the oracle has a route from none of the visited views: plan the room")
     x, c = np.asarray(views), np.asarray(costs)
     best = np.argmin(c, axis=1)
-    y = np.eye(3)[best] if target == "actions" else -c
+    if target == "actions":
+        y = np.eye(3)[best]
+    else:  # −Σ_{k<c} γ^k: −c at γ = 1
+        y = -c if gamma == 1.0 else -(1.0 - gamma**c) / (1.0 - gamma)
     x1 = np.hstack([x, np.ones((len(x), 1))])
     w, *_ = np.linalg.lstsq(x1, y, rcond=1e-10)
     agreement = float((np.argmax(x1 @ w, axis=1) == best).mean())

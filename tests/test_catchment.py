@@ -64,11 +64,13 @@ def test_tiny_grid_end_to_end(env, settings, table, tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(png) < 150_000
 
 
-@pytest.mark.parametrize("target", ["actions", "values"])
-def test_the_oracle_imitation_fits_the_oracle_and_drives_by_its_fit(env, settings, table, target):
+@pytest.mark.parametrize("target,gamma", [("actions", 1.0), ("values", 1.0), ("values", 0.95)])
+def test_the_oracle_imitation_fits_the_oracle_and_drives_by_its_fit(
+    env, settings, table, target, gamma
+):
     starts = cm.grid_starts(env, table, settings)
     policy = fit_oracle_imitation(
-        env, table, target, episodes=len(starts), epsilon=0.0, starts=starts
+        env, table, target, episodes=len(starts), epsilon=0.0, starts=starts, gamma=gamma
     )
     # 775 coefficients per action fitted to a few hundred views: far above chance (1/3)
     assert policy.views > 100 and policy.agreement > 0.8
@@ -76,9 +78,10 @@ def test_the_oracle_imitation_fits_the_oracle_and_drives_by_its_fit(env, setting
     policy.reset(obs, info)
     phi = obs["features"].astype(np.float64)
     assert policy(obs, info) == int(np.argmax(phi @ policy.weights + policy.bias))
-    if target == "values":  # −steps home: about the oracle's own cost where it was fitted
-        pose = info["pose"]
-        assert policy.values(phi).max() == pytest.approx(-table.steps_home(pose) - 1, abs=15)
+    if target == "values":  # −Σ γ^k over the steps home: about the oracle's own cost
+        c = table.steps_home(info["pose"]) + 1
+        want = -c if gamma == 1.0 else -(1 - gamma**c) / (1 - gamma)
+        assert policy.values(phi).max() == pytest.approx(want, abs=15 if gamma == 1.0 else 3)
     rows = cm.run_catchment(env, policy, starts[:4], table, settings)
     assert len(rows) == 4 and {"home", "steps", "efficiency"} <= set(rows[0])
 
@@ -88,6 +91,8 @@ def test_the_imitation_names_its_bad_arguments(env, table):
         fit_oracle_imitation(env, table, random_share=1.0)
     with pytest.raises(ValueError, match="target must be 'actions' or 'values'"):
         fit_oracle_imitation(env, table, "policy")
+    with pytest.raises(ValueError, match="gamma must be in"):
+        fit_oracle_imitation(env, table, "values", gamma=0.0)
 
 
 def test_failures_count_against_every_measure():

@@ -254,3 +254,72 @@ if __name__ == "__main__":  # the rows in the page's format, to write or check t
             f"{g['a']:.0f} ± {g['a_half']:.1f} | {g['b']:.0f} ± {g['b_half']:.1f} | "
             f"{g['diff']:+.3g} | {fmt_p(g['welch'])} | {fmt_p(g['mwu'])} | {g['verdict']}",
         )
+
+
+# -- the benchmark's catchment rows (docs/benchmark.md, results.md's homing section) --------------
+
+#: a page row's policy (the start of its first cell) → its rows in evidence/catchment_starts.csv
+CATCHMENT_POLICIES = {
+    "TD-conj hs [gradient, dutch, ours]": "td_conj_hs_dutch",
+    "TD(0.95) [dutch]": "sarsa_lambda_0.95_dutch",
+    "*probe*: linear Q fitted to the oracle's **actions**, whole view": "imitate_actions_s1",
+    "*probe*: the same, 4 strips (3,096 features)": "imitate_actions_s4",
+    "*probe*: linear Q fitted to the oracle's **action values**": "imitate_values_s1",
+    "*probe*: the same, 4 strips": "imitate_values_s4",
+    "linear Q fitted to the shortest route's actions": "imitate_actions_s1",
+    "linear Q fitted to the shortest route's action values": "imitate_values_s1",
+}
+#: rows measured before per-start tables were kept: quoted from their runs' catchment.json
+CATCHMENT_NOT_KEPT = ("shortest route (oracle", "image-difference run-and-tumble", "flagship")
+CATCHMENT_PAGES = [
+    (ROOT / "docs" / "benchmark.md", "## The answer"),
+    (ROOT / "docs" / "results.md", "**On the benchmark's catchment grid**"),
+]
+
+
+def catchment_cells(policy: str) -> dict[str, str]:
+    """The page's cells of ``policy``, recomputed from its per-start rows."""
+    from torch_homing.trainers.catchment import summarise
+
+    rows = [
+        {k: float(v) for k, v in r.items() if k != "policy"}
+        for r in read_csv(ROOT / "docs" / "evidence" / "catchment_starts.csv")
+        if r["policy"] == policy
+    ]
+    s = summarise(rows)
+
+    def iv(key: str, digits: int) -> str:
+        lo, hi = s[f"{key}_ci"]
+        return f"{s[key]:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+    return {
+        "return ratio": iv("return_ratio", 2),
+        "home within 1.25 × shortest": iv("within_125", 2),
+        "median route efficiency": iv("median_efficiency", 2),
+        "first-move angular error (°)": iv("angular_error_deg", 0),
+        "median steps home": f"{s['median_steps_home']:.0f}",
+    }
+
+
+@pytest.mark.parametrize("page,heading", CATCHMENT_PAGES, ids=["benchmark.md", "results.md"])
+def test_every_catchment_cell_is_recomputed_from_its_starts(page, heading):
+    problems, checked = [], 0
+    for row in table(page.read_text(), heading):
+        name = row["policy"]
+        policy = next((v for k, v in CATCHMENT_POLICIES.items() if name.startswith(k)), None)
+        if policy is None:
+            assert any(k in name for k in CATCHMENT_NOT_KEPT), f"a row with no data: {name!r}"
+            continue
+        checked += 1
+        for column, want in catchment_cells(policy).items():
+            if column in row and row[column] != want:
+                problems.append(f"{name[:40]}… {column}: the page says {row[column]}, data {want}")
+    assert checked >= 4 and not problems, "\n".join(problems)
+
+
+def test_the_discounted_probes_quoted_are_their_data():
+    text = (ROOT / "docs" / "benchmark.md").read_text()
+    for policy in ("imitate_values_s1_gamma0.98", "imitate_values_s1_gamma0.9"):
+        cells = catchment_cells(policy)
+        for column in ("return ratio", "median route efficiency"):
+            assert cells[column] in text, f"{policy}: {column} {cells[column]} is not on the page"

@@ -513,13 +513,14 @@ def evaluate_run_folder(
     out: Path | None = None,
     policy: str = "agent",
     fit_episodes: int = 200,
+    fit_gamma: float = 1.0,
 ) -> dict[str, Any]:
     """Evaluate a finished run folder's agent (or, ``policy``, in the same world, with its env
     settings, σ̂² and snapshots: the shortest-route oracle, classical snapshot homing, or the
     oracle's linear imitation, a probe of the features: :mod:`~torch_homing.envs.imitation`);
     files in ``out`` (default ``run_dir/catchment``, ``catchment-<what>`` otherwise), numbers
     in ``eval.json`` and TensorBoard (the agent's mean θ); ``fit_episodes``: the oracle's episodes
-    an ``imitate-*`` policy is fitted to."""
+    an ``imitate-*`` policy is fitted to, ``fit_gamma`` the discount of ``imitate-values``."""
     from torch_homing.envs.imitation import fit_oracle_imitation
     from torch_homing.envs.routes import PlannerPolicy, plan_routes
     from torch_homing.envs.snapshot_homing import RunAndTumble
@@ -538,11 +539,13 @@ def evaluate_run_folder(
             starts = None if settings.region is None else grid_starts(env, table, settings)
             target = policy.removeprefix("imitate-")
             agent = fit_oracle_imitation(
-                env, table, target, fit_episodes, seed=settings.seed, starts=starts
+                env, table, target, fit_episodes, seed=settings.seed, starts=starts, gamma=fit_gamma
             )
         rows, summary = _evaluate(env, agent, settings)
         if policy.startswith("imitate-"):
-            summary.update(fit_views=agent.views, fit_agreement=round(agent.agreement, 4))
+            summary.update(
+                fit_views=agent.views, fit_agreement=round(agent.agreement, 4), fit_gamma=fit_gamma
+            )
         run = getattr(agent, "run", None)
         own = "catchment" if run is None else f"catchment-run{run}"
         folder = out or run_dir / (own if policy == "agent" else f"catchment-{policy}")
@@ -610,6 +613,12 @@ def main(argv: list[str] | None = None) -> int:
         default=200,
         help="the oracle's episodes that the imitate-* policies are fitted to",
     )
+    p.add_argument(
+        "--fit-gamma",
+        type=float,
+        default=1.0,
+        help="the discount of imitate-values' target (1: minus the steps home)",
+    )
     p.add_argument("--out", type=Path, default=None, help="folder for the files")
     args = p.parse_args(argv)
     try:
@@ -629,6 +638,7 @@ def main(argv: list[str] | None = None) -> int:
             args.out,
             args.policy,
             args.fit_episodes,
+            args.fit_gamma,
         )
     except (ValueError, FileNotFoundError) as err:
         print(f"homing-catchment: {err}")
