@@ -268,9 +268,17 @@ CATCHMENT_POLICIES = {
     "*probe*: the same, 4 strips": "imitate_values_s4",
     "linear Q fitted to the shortest route's actions": "imitate_actions_s1",
     "linear Q fitted to the shortest route's action values": "imitate_values_s1",
+    "flagship Sarsa(0.98), whole view (the default), 2 × 150 episodes: run 0": "flagship_run0",
+    "flagship Sarsa(0.98), whole view: run 1": "flagship_run1",
+    "flagship Sarsa(0.98), whole view: the mean θ": "flagship_mean_theta",
+    "flagship Sarsa(0.98), whole view, **2 × 300 episodes**": "flagship_300_episodes_run0",
 }
 #: rows measured before per-start tables were kept: quoted from their runs' catchment.json
-CATCHMENT_NOT_KEPT = ("shortest route (oracle", "image-difference run-and-tumble", "flagship")
+CATCHMENT_NOT_KEPT = (
+    "shortest route (oracle",
+    "image-difference run-and-tumble",
+    "flagship Sarsa(0.98) **with 4-strip features**",
+)
 CATCHMENT_PAGES = [
     (ROOT / "docs" / "benchmark.md", "## The answer"),
     (ROOT / "docs" / "results.md", "**On the benchmark's catchment grid**"),
