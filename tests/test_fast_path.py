@@ -50,10 +50,38 @@ def episode_stream(seed: int, dtype=torch.float64):
         action = torch.where(done, torch.randint(ACTIONS, (RUNS,), generator=g), next_action)
 
 
-def make(form: str, trace: str, reading: str, bias: bool, center: bool = False):
-    q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, center=center, dtype=torch.float64)
-    loss = TDConjLoss(q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, reading=reading)
+def make(
+    form: str,
+    trace: str,
+    reading: str,
+    bias: bool,
+    center: bool = False,
+    features: int = N,
+    dtype: torch.dtype = torch.float64,
+    **options,
+):
+    """A linear Q and its loss, as every test here builds them (λ 0.7, γ 0.9, α 1)."""
+    q = LinearQNetwork(features, ACTIONS, RUNS, bias=bias, center=center, dtype=dtype)
+    loss = TDConjLoss(
+        q, form=form, lam=0.7, gamma=0.9, trace=trace, alpha=1.0, reading=reading, **options
+    )
     return q, loss
+
+
+def feed(q, loss, transition, weight_scale: float = 1.0) -> None:
+    """One in-place step of ``loss`` on a stream's transition, in q's dtype."""
+    feats, action, reward, terminated, done, next_feats, next_action, weight = transition
+    dtype = q.theta.dtype
+    loss.step_(
+        q.net_input(feats),
+        action,
+        reward.to(dtype),
+        terminated,
+        done,
+        q.values(q.net_input(next_feats)),
+        next_action,
+        (weight_scale * weight).to(dtype),
+    )
 
 
 def transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight):
@@ -190,35 +218,12 @@ def binary_stream(seed: int, features: int = 40, ones: int = 5):
 def test_binary_inputs_match_the_dense_products(form, trace, reading, bias):
     """binary_inputs=True (tile coding: products over the ones of u only) follows the dense
     kernel to rounding over 200 steps with episode ends: every form, trace kind, reading, bias."""
-    nets = []
-    for binary in (False, True):
-        q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
+    nets = [make(form, trace, reading, bias, features=40, binary_inputs=b) for b in (False, True)]
+    for q, _ in nets:
         nn.init.normal_(q.theta, std=0.05, generator=torch.Generator().manual_seed(3))
-        loss = TDConjLoss(
-            q,
-            form=form,
-            lam=0.7,
-            gamma=0.9,
-            trace=trace,
-            alpha=1.0,
-            reading=reading,
-            binary_inputs=binary,
-        )
-        nets.append((q, loss))
-    for feats, action, reward, terminated, done, next_feats, next_action, weight in binary_stream(
-        7
-    ):
+    for transition in binary_stream(7):
         for q, loss in nets:
-            loss.step_(
-                q.net_input(feats),
-                action,
-                reward,
-                terminated,
-                done,
-                q.values(q.net_input(next_feats)),
-                next_action,
-                weight,
-            )
+            feed(q, loss, transition)
     (dense_q, dense), (sparse_q, sparse) = nets
     torch.testing.assert_close(sparse_q.theta, dense_q.theta, rtol=1e-10, atol=1e-12)
     torch.testing.assert_close(sparse.trace, dense.trace, rtol=1e-10, atol=1e-12)
@@ -230,21 +235,9 @@ def test_binary_inputs_match_the_dense_products(form, trace, reading, bias):
 def test_binary_inputs_forward_and_sgd_follow_the_fast_step(form, trace, reading, bias):
     """With binary_inputs the trainer's step moves θ by one fused multiply-add, so the public
     path (forward + SGD at lr = 1) gives its numbers to rounding, not to the bit."""
-    pair = []
-    for _ in range(2):
-        q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
-        loss = TDConjLoss(
-            q,
-            form=form,
-            lam=0.7,
-            gamma=0.9,
-            trace=trace,
-            alpha=1.0,
-            reading=reading,
-            binary_inputs=True,
-        )
-        pair.append((q, loss))
-    (q_fast, fast), (q_sgd, slow) = pair
+    (q_fast, fast), (q_sgd, slow) = (
+        make(form, trace, reading, bias, features=40, binary_inputs=True) for _ in range(2)
+    )
     opt = torch.optim.SGD(q_sgd.parameters(), lr=1.0)
     for feats, action, reward, terminated, done, next_feats, next_action, weight in binary_stream(
         11
@@ -367,29 +360,10 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
     ends: the trainer's divergence check relies on it to skip reading θ."""
     streams = ((False, episode_stream(5)), (True, binary_stream(5, features=N, ones=2)))
     for binary, stream in streams:
-        q = LinearQNetwork(N, ACTIONS, RUNS, bias=bias, dtype=torch.float64)
-        loss = TDConjLoss(
-            q,
-            form=form,
-            lam=0.7,
-            gamma=0.9,
-            trace=trace,
-            alpha=1.0,
-            reading=reading,
-            binary_inputs=binary,
-        )
-        for feats, action, reward, terminated, done, next_feats, next_action, weight in stream:
+        q, loss = make(form, trace, reading, bias, binary_inputs=binary)
+        for transition in stream:
             before = q.theta.clone()
-            loss.step_(
-                q.net_input(feats),
-                action,
-                reward,
-                terminated,
-                done,
-                q.values(q.net_input(next_feats)),
-                next_action,
-                4 * weight,
-            )
+            feed(q, loss, transition, weight_scale=4.0)
             change = (q.theta - before).abs().flatten(1).amax(1)
             bound = loss.theta_change_bound(loss.applied_trace_l1())
             assert bound is not None and torch.isfinite(bound).all()
@@ -397,9 +371,7 @@ def test_the_theta_change_bound_holds_at_every_step(form, trace, reading, bias):
             if trace != "dutch":  # then the bound is ‖Δθ‖₁ itself, not an inflated one
                 total = (q.theta - before).abs().flatten(1).sum(1)
                 torch.testing.assert_close(bound, total, rtol=1e-9, atol=1e-300)
-        loss(
-            transition_td(feats, action, reward, terminated, done, next_feats, next_action, weight)
-        )
+        loss(transition_td(*transition))
         assert loss.theta_change_bound(loss.applied_trace_l1()) is None  # θ moves by SGD now
 
 
@@ -412,49 +384,18 @@ def test_binary_inputs_keep_the_trace_norm_the_trainer_reads(form, trace, readin
     (a float32 trace's own: its entries round at each decay), and is found again after any
     other write to the trace (a frozen run, a load)."""
     rtol = 1e-12 if dtype == torch.float64 else 1e-5
-    q = LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype)
     bounds = "none" if form == "hs" else "clip"  # raw λ: negative decays too
-    loss = TDConjLoss(
-        q,
-        form=form,
-        lam=0.7,
-        gamma=0.9,
-        trace=trace,
-        alpha=1.0,
-        bounds=bounds,
-        reading=reading,
-        binary_inputs=True,
-    )
-    for i, (feats, action, reward, terminated, done, next_feats, next_action, weight) in enumerate(
-        binary_stream(11)
-    ):
-        loss.step_(
-            q.net_input(feats),
-            action,
-            reward.to(dtype),
-            terminated,
-            done,
-            q.values(q.net_input(next_feats)),
-            next_action,
-            weight.to(dtype),
-        )
+    options = dict(features=40, dtype=dtype, bounds=bounds, binary_inputs=True)
+    q, loss = make(form, trace, reading, bias, **options)
+    for i, transition in enumerate(binary_stream(11)):
+        feed(q, loss, transition)
         exact = loss.applied_trace().double().abs().sum(-1).to(dtype)
         torch.testing.assert_close(loss.applied_trace_l1(), exact, rtol=rtol, atol=1e-12)
         if i == 100:  # as study.freeze_runs does: the kept norms are found again
             loss.zero_runs_(torch.tensor([False, True, False]))
             assert loss.applied_trace_l1()[1] == 0.0 and not loss.trace[1].any()
     assert loss.applied_trace_l1().sum() > 0
-    other = TDConjLoss(
-        LinearQNetwork(40, ACTIONS, RUNS, bias=bias, dtype=dtype),
-        form=form,
-        lam=0.7,
-        gamma=0.9,
-        trace=trace,
-        alpha=1.0,
-        bounds=bounds,
-        reading=reading,
-        binary_inputs=True,
-    )
+    _, other = make(form, trace, reading, bias, **options)
     other.applied_trace_l1()  # (norms of its zero trace, kept)
     other.load_state_dict(loss.state_dict())
     exact = loss.applied_trace().double().abs().sum(-1).to(dtype)
