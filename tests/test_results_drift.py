@@ -272,6 +272,8 @@ CATCHMENT_POLICIES = {
     "flagship Sarsa(0.98), whole view: run 1": "flagship_run1",
     "flagship Sarsa(0.98), whole view: the mean θ": "flagship_mean_theta",
     "flagship Sarsa(0.98), whole view, **2 × 300 episodes**": "flagship_300_episodes_run0",
+    "flagship with **λ = 0.9**": "flagship_lambda0.9_run1",
+    "flagship with **λ = 0.8**": "flagship_lambda0.8_run1",
 }
 #: rows measured before per-start tables were kept: quoted from their runs' catchment.json
 CATCHMENT_NOT_KEPT = (
