@@ -19,7 +19,7 @@ of two targets:
   with that γ would fit.
 
 :class:`LinearImitation` then drives ε-greedily from the features alone, a catchment ``Policy``
-like any other (``homing-catchment RUN --policy imitation``).
+like any other (``homing-catchment RUN --policy imitate-actions`` or ``imitate-values``).
 """
 
 from __future__ import annotations
