@@ -47,7 +47,11 @@ def greedy(values: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     return torch.multinomial(best, 1, generator=gen).squeeze(-1)
 
 
-def run(form: str, trace: str, runs: int, episodes: int, cap: int, seed: int) -> dict:
+def run(
+    form: str, trace: str, runs: int, episodes: int, cap: int, seed: int, in_place: bool = False
+) -> dict:
+    """The public TorchRL path on MountainCar: ``loss(td)`` + ``backward`` + SGD, or with
+    ``in_place`` the loss's own ``loss.step(td)`` (θ moved in place, no autograd)."""
     alpha = 0.5 / 8
     envs = SyncVectorEnv(
         [lambda: gym.make("MountainCar-v0", max_episode_steps=cap)] * runs,
@@ -94,13 +98,14 @@ def run(form: str, trace: str, runs: int, episodes: int, cap: int, seed: int) ->
             batch_size=[runs],
         )
         try:
-            out = loss(td)
+            out = loss.step(td) if in_place else loss(td)
         except DivergenceError:
             diverged = True
             break
-        opt.zero_grad(set_to_none=False)
-        out["loss_td"].backward()
-        opt.step()
+        if not in_place:
+            opt.zero_grad(set_to_none=False)
+            out["loss_td"].backward()
+            opt.step()
         learner_s += time.perf_counter() - t1
         n_steps += 1
         steps += active

@@ -10,6 +10,15 @@ truncation bootstraps), 8 tilings of 8x8 tiles over the observation box, α = 0.
 | MushroomRL `SARSALambdaContinuous` | the same, accumulating traces |
 | ours, `homing-train` loop | `train()`, `env=mountaincar algo=sarsa_lambda`, either trace |
 | ours, public TorchRL path | a plain loop: `TileCoding`, `TDConjLoss(td)`, `backward`, `SGD.step` |
+| ours, public in-place step | the same loop with `loss.step(td)` (θ moved in place, no autograd) |
+| ours, the loop's floor | the `homing-train` loop at runs = 1, the learner's step replayed |
+
+The floor is what the loop costs besides the learner's step (`TDConjLoss.step_` returns its
+first step's result again, θ never moves, every episode runs to the 200-step limit): the
+env, the tiles, Q(s', ·), the policy and the episode sums. Beside the loop's own row it says
+how much of the gap to MushroomRL a faster learner step could close. With ``--compile``, one
+more row: the loop with the row kernel (`conj.linear_conj_step_`) under `torch.compile`
+(its compilation outside the timing), the fused-kernel route to a faster step.
 
 CPU time of this process (one torch thread), not wall time: on a shared machine the wall time
 measures the other jobs. Each repeat runs every contender once, in turns, and the table keeps
@@ -25,6 +34,7 @@ its pins (it runs on the current ones):
     python benchmarks/bench_peers.py              # ~3 min on 2 cores
     python benchmarks/bench_peers.py --quick      # seconds: a smoke run
     python benchmarks/bench_peers.py --ops        # torch ops dispatched per agent-step
+    python benchmarks/bench_peers.py --compile    # also the row kernel under torch.compile
 """
 
 from __future__ import annotations
@@ -35,6 +45,7 @@ import importlib.util
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import gymnasium as gym
@@ -46,6 +57,8 @@ import bench_mountaincar  # noqa: E402
 
 ALPHA, LAM, CAP, N_TILINGS, N_TILES = 0.5 / 8, 0.9, 200, 8, 8
 MUSHROOM = {"TrueOnlineSARSALambda": "dutch", "SARSALambdaContinuous": "accumulating"}
+FLOOR = "ours: the loop's floor (learner's step replayed)"
+COMPILED = "ours: homing-train loop, row kernel torch.compile'd"
 
 
 def mushroom_available() -> bool:
@@ -154,13 +167,48 @@ def _trainer_overrides(trace: str) -> list[str]:
     return ["algo=sarsa_lambda", f"algo.lam={LAM}", f"algo.trace={trace}"]
 
 
-def public_run(trace: str, episodes: int, seed: int) -> dict:
-    """The public TorchRL path (``loss(td)`` + ``backward`` + SGD), one run, in CPU µs."""
+def public_run(trace: str, episodes: int, seed: int, in_place: bool = False) -> dict:
+    """The public TorchRL path (``loss(td)`` + ``backward`` + SGD, or ``loss.step(td)``), one
+    run, in CPU µs."""
     start = time.process_time()
-    r = bench_mountaincar.run("fixed", trace, 1, episodes, CAP, seed)
+    r = bench_mountaincar.run("fixed", trace, 1, episodes, CAP, seed, in_place)
     cpu = time.process_time() - start
     steps = r["mean"] * episodes
     return {"steps_per_episode": r["mean"], "us": 1e6 * cpu / steps}
+
+
+@contextmanager
+def learner_replayed():
+    """``TDConjLoss.step_`` replays its first result: the loop runs without the learner's step."""
+    from torch_homing.loss import TDConjLoss
+
+    real, first = TDConjLoss.step_, []
+
+    def replay(self, *args, **kwargs):
+        if not first:
+            first.append(real(self, *args, **kwargs))
+        return first[0]
+
+    TDConjLoss.step_ = replay
+    try:
+        yield
+    finally:
+        TDConjLoss.step_ = real
+
+
+@contextmanager
+def kernel_compiled():
+    """The loss calls a ``torch.compile``'d row kernel, compiled here by a short warm-up run."""
+    from torch_homing import loss
+
+    real = loss.linear_conj_step_
+    loss.linear_conj_step_ = torch.compile(real, dynamic=False)
+    try:
+        bench_mountaincar.trainer_loop(1, 200, "native", *_trainer_overrides("dutch"))
+        bench_mountaincar.trainer_loop(1, 200, "native", *_trainer_overrides("accumulating"))
+        yield
+    finally:
+        loss.linear_conj_step_ = real
 
 
 def op_counts(trace: str, steps: int = 600) -> dict[str, float]:
@@ -199,7 +247,14 @@ def op_counts(trace: str, steps: int = 600) -> dict[str, float]:
     return {"trace": trace, "ops_per_step": sum(counter.ops.values()) / n, "top": top}
 
 
-def measure(episodes: int, repeats: int, runs: tuple[int, ...], steps: int, seed: int) -> list:
+def measure(
+    episodes: int,
+    repeats: int,
+    runs: tuple[int, ...],
+    steps: int,
+    seed: int,
+    compiled: bool = False,
+) -> list:
     """Every contender ``repeats`` times, in turns; the fastest repeat of each (CPU µs per
     agent-step), and its steps per episode over the first ``episodes`` episodes (one run)."""
     torch.set_num_threads(1)
@@ -224,8 +279,21 @@ def measure(episodes: int, repeats: int, runs: tuple[int, ...], steps: int, seed
                 )
                 spe = trainer_run(trace, episodes, seed) if n == 1 else None
                 keep("ours: homing-train loop", trace, n, us, spe)
+            with learner_replayed():
+                us = bench_mountaincar.per_agent_step(
+                    1, steps, "native", 1, *_trainer_overrides(trace)
+                )
+            keep(FLOOR, trace, 1, us, None)
+            if compiled:
+                with kernel_compiled():
+                    us = bench_mountaincar.per_agent_step(
+                        1, steps, "native", 1, *_trainer_overrides(trace)
+                    )
+                keep(COMPILED, trace, 1, us, None)
             r = public_run(trace, episodes, seed)
             keep("ours: loss(td) + backward + SGD", trace, 1, r["us"], r["steps_per_episode"])
+            r = public_run(trace, episodes, seed, in_place=True)
+            keep("ours: loss.step(td), in place", trace, 1, r["us"], r["steps_per_episode"])
     return list(best.values())
 
 
@@ -264,6 +332,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="seconds: 3 episodes, runs 1 and 8")
     parser.add_argument("--ops", action="store_true", help="only the torch ops per agent-step")
+    parser.add_argument("--compile", action="store_true", help="also the compiled row kernel")
     args = parser.parse_args()
     if args.ops:
         for trace in MUSHROOM.values():
@@ -275,7 +344,9 @@ def main() -> None:
         args.episodes, args.repeats, args.runs, args.steps = 3, 1, [1, 8], 200
     if not mushroom_available():
         print("MushroomRL is not installed: only our rows are measured (see the docstring).")
-    rows = measure(args.episodes, args.repeats, tuple(args.runs), args.steps, args.seed)
+    rows = measure(
+        args.episodes, args.repeats, tuple(args.runs), args.steps, args.seed, args.compile
+    )
     print(
         f"MountainCar-v0, {N_TILINGS}x{N_TILES}x{N_TILES} tiles, α = {ALPHA}, λ = {LAM}, "
         f"greedy; steps per episode over the first {args.episodes} episodes (seed {args.seed}); "
