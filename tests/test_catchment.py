@@ -16,6 +16,7 @@ from torch_homing.envs.imitation import fit_oracle_imitation
 from torch_homing.envs.khepera_homing_v0 import KheperaHomingEnv
 from torch_homing.envs.snapshot_homing import RunAndTumble, image_difference
 from torch_homing.trainers import catchment as cm
+from torch_homing.trainers.report import catchment_versus as cv
 from torch_homing.trainers.summary import summary_lines
 from torch_homing.trainers.train import train
 
@@ -123,6 +124,55 @@ def test_failures_count_against_every_measure():
     assert s["angular_error_deg"] == pytest.approx(27.5)
     med, lo, hi = cm.median_ci(np.arange(1, 101))
     assert med == 50.5 and lo < med < hi and (lo, hi) == (40.0, 61.0)  # the order statistics
+
+
+def _start(home: int, steps: int, angle: float) -> dict[str, float]:
+    eff = min(1.0, 90.0 / steps) if home else 0.0
+    return {
+        "home": home,
+        "steps": steps,
+        "shortest": 90.0,
+        "efficiency": eff,
+        "within_125": float(bool(home) and steps <= 1.25 * 90),
+        "angle_error_deg": angle,
+        "reactive_share": 0.0,
+    }
+
+
+def test_two_learners_are_compared_run_by_run(tmp_path):
+    good = [[_start(1, 100 + r, 5.0)] * 8 + [_start(0, 400, 60.0)] * 2 for r in range(4)]
+    bad = [
+        [_start(1, 300 + r, 30.0)] * (4 + r % 2) + [_start(0, 400, 60.0)] * (6 - r % 2)
+        for r in range(4)
+    ]
+    result = {r["measure"]: r for r in cv.versus(good, bad)}
+    rr = result["return ratio"]
+    assert rr["a_runs"] == [0.8] * 4 and rr["b_runs"] == [0.4, 0.5, 0.4, 0.5]
+    assert rr["a"].mean == pytest.approx(0.8) and rr["a"].n == 40  # Wilson over pooled starts
+    assert 0.0 <= rr["b"].low < 0.45 < rr["b"].high <= 1.0
+    assert rr["verdict"] == "holds" and rr["mwu"].p_value < 0.05
+    eff = result["median route efficiency"]
+    assert eff["a"].n == 4 and eff["verdict"] == "holds"  # Student t over the 4 runs
+    angle = result["first-move angular error (°)"]
+    assert angle["difference"] < 0 and angle["verdict"] == "holds"  # lower is better
+    backwards = {r["measure"]: r["verdict"] for r in cv.versus(bad, good)}
+    assert backwards["return ratio"] == backwards["median route efficiency"] == "reversed"
+    assert result["home within 1.25 × shortest"]["verdict"] == "not significant"  # no variance
+    same = cv.versus(good, good)
+    assert all(r["verdict"] == "not significant" for r in same)
+    assert "| return ratio | 0.80 [" in cv.markdown(list(result.values()), "good", "bad")
+
+    with pytest.raises(ValueError, match=">= 2 runs per learner"):
+        cv.versus(good[:1], bad)
+    with pytest.raises(FileNotFoundError, match="run homing-catchment on it"):
+        cv.read_starts(tmp_path)
+    folder = tmp_path / "run" / "catchment"
+    folder.mkdir(parents=True)
+    with open(folder / "catchment.csv", "w") as f:
+        f.write("policy," + ",".join(good[0][0]) + "\n")
+        f.writelines("agent," + ",".join(str(v) for v in row.values()) + "\n" for row in good[0])
+    assert cv.read_starts(tmp_path / "run") == good[0]
+    assert cv.main(["--a", str(tmp_path / "run")] * 1 + ["--b", str(folder)]) == 2
 
 
 def test_snapshot_homing_homes_from_next_to_home(env):
