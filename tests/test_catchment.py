@@ -172,7 +172,13 @@ def test_two_learners_are_compared_run_by_run(tmp_path):
         f.write("policy," + ",".join(good[0][0]) + "\n")
         f.writelines("agent," + ",".join(str(v) for v in row.values()) + "\n" for row in good[0])
     assert cv.read_starts(tmp_path / "run") == good[0]
-    assert cv.main(["--a", str(tmp_path / "run")] * 1 + ["--b", str(folder)]) == 2
+    assert cv.main(["--a", str(tmp_path / "run"), "--b", str(folder)]) == 2  # one run each
+    import matplotlib.pyplot as plt
+
+    plt.imsave(folder / "catchment.png", np.zeros((30, 40, 3)))
+    out, runs = tmp_path / "maps.png", [str(tmp_path / "run"), str(folder)]
+    assert cv.main(["--a", *runs, "--b", *runs, "--montage", str(out)]) == 0
+    assert plt.imread(out).shape[0] > 2 * 30  # two rows of maps
 
 
 def test_snapshot_homing_homes_from_next_to_home(env):

@@ -10,7 +10,10 @@ per-run values, and SPEC §6's verdict on "A is better than B" (``holds`` only a
 
 Command (the runs' catchment folders, or run folders holding a ``catchment/``)::
 
-    python -m torch_homing.trainers.report.catchment_versus --a A1 A2 ... --b B1 B2 ...
+    python -m torch_homing.trainers.report.catchment_versus --a A1 A2 ... --b B1 B2 ... \
+        [--names A B] [--montage maps.png]
+
+``--montage`` tiles the runs' maps (``catchment.png``): A's runs in the top row, B's below.
 """
 
 from __future__ import annotations
@@ -91,16 +94,19 @@ def versus(a: list[Starts], b: list[Starts], confidence: float = 0.95) -> list[d
     return out
 
 
+def catchment_file(folder: Path, name: str) -> Path:
+    """``folder``'s catchment file ``name`` (in a catchment folder, or a run folder's one)."""
+    for path in (Path(folder) / name, Path(folder) / "catchment" / name):
+        if path.exists():
+            return path
+    raise FileNotFoundError(
+        f"no {name} in {folder} nor in {folder}/catchment: run homing-catchment on it"
+    )
+
+
 def read_starts(folder: Path) -> Starts:
     """A run's per-start rows from ``folder`` (a catchment folder, or a run folder with one)."""
-    path = Path(folder) / FILES[1]
-    if not path.exists():
-        path = Path(folder) / "catchment" / FILES[1]
-    if not path.exists():
-        raise FileNotFoundError(
-            f"no {FILES[1]} in {folder} nor in {folder}/catchment: run homing-catchment on it"
-        )
-    with open(path, newline="") as f:
+    with open(catchment_file(folder, FILES[1]), newline="") as f:
         return [{k: float(v) for k, v in row.items() if k != "policy"} for row in csv.DictReader(f)]
 
 
@@ -124,14 +130,38 @@ def markdown(result: list[dict[str, Any]], name_a: str = "A", name_b: str = "B")
     return "\n".join(lines)
 
 
+def montage(a: list[Path], b: list[Path], path: Path, names: tuple[str, str]) -> Path:
+    """The runs' maps in one figure: A's runs in the top row, B's in the bottom one."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = max(len(a), len(b))
+    fig, axes = plt.subplots(2, cols, figsize=(4.4 * cols, 3.9 * 2), squeeze=False)
+    for row, (folders, name) in enumerate(((a, names[0]), (b, names[1]))):
+        for col, ax in enumerate(axes[row]):
+            ax.axis("off")
+            if col < len(folders):
+                ax.imshow(plt.imread(catchment_file(folders[col], FILES[2])))
+                ax.set_title(f"{name}, run {col + 1} of {len(folders)}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--a", type=Path, nargs="+", required=True, help="learner A's runs")
     p.add_argument("--b", type=Path, nargs="+", required=True, help="learner B's runs")
     p.add_argument("--names", nargs=2, default=("A", "B"), help="the two learners' names")
+    p.add_argument("--montage", type=Path, default=None, help="a PNG of the runs' maps")
     args = p.parse_args(argv)
     try:
         result = versus([read_starts(f) for f in args.a], [read_starts(f) for f in args.b])
+        if args.montage is not None:
+            print(f"maps: {montage(args.a, args.b, args.montage, tuple(args.names))}")
     except (ValueError, FileNotFoundError) as err:
         print(f"catchment_versus: {err}")
         return 2
