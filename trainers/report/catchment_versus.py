@@ -127,6 +127,13 @@ def markdown(result: list[dict[str, Any]], name_a: str = "A", name_b: str = "B")
             f"{r['difference']:+.{digits}f} | {r['welch'].p_value:.2g} | "
             f"{r['mwu'].p_value:.2g} | {r['verdict']} |"
         )
+    runs = f"{len(result[0]['a_runs'])} and {len(result[0]['b_runs'])} runs"
+    lines += [
+        "",
+        f"Means over {runs}; 95 % intervals: for the shares Wilson over the starts pooled across "
+        "a learner's runs, for the others Student t over the runs. The tests compare the "
+        "per-run values.",
+    ]
     return "\n".join(lines)
 
 
