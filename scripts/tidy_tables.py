@@ -8,7 +8,9 @@ mean of every during-learning measure over episodes 1..N (N: the episodes the jo
 and, where the job was evaluated after learning, each run's share of its evaluation episodes
 home within each step limit, per start. A sidecar ``<table>.json`` names the command, the
 commits, the seeds and the columns. The per-episode tables, logs and Hydra copies it reads are
-not committed: the recipes in scripts/reproduce/ regenerate them.
+not committed: the recipes in scripts/reproduce/ regenerate them. With ``--catchment`` the
+folders are ``homing-catchment`` folders and the table has a row per policy and start
+(``docs/evidence/catchment_starts.csv``).
 """
 
 from __future__ import annotations
@@ -174,6 +176,19 @@ def eval_columns(job: Job, run: int) -> dict[str, Any]:
     return out
 
 
+def catchment_rows(folder: Path) -> list[dict[str, str]]:
+    """A ``homing-catchment`` folder's starts as rows of ``catchment_starts.csv``: the folder's
+    name is the policy, every number has 6 significant digits."""
+    path = Path(folder) / "catchment.csv"
+    if not path.exists():
+        raise SystemExit(f"tidy_tables: no catchment.csv in {folder} (a homing-catchment --out?)")
+    with open(path, newline="") as f:
+        return [
+            {"policy": Path(folder).name, **{k: f"{float(v):.6g}" for k, v in r.items()}}
+            for r in csv.DictReader(f)
+        ]
+
+
 def write_table(rows: list[dict[str, Any]], out: Path) -> None:
     columns = list(dict.fromkeys(k for row in rows for k in row))
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -243,7 +258,17 @@ def main(argv: Sequence[str] | None = None) -> None:
         default=0,
         help="the folders hold bare episodes CSVs: their curves in blocks of this many episodes",
     )
+    p.add_argument(
+        "--catchment",
+        action="store_true",
+        help="the folders are homing-catchment folders: a row per policy (folder) and start",
+    )
     args = p.parse_args(argv)
+    if args.catchment:
+        rows = [row for f in args.folders for row in catchment_rows(Path(f))]
+        write_table(rows, args.out)
+        print(f"{args.out}: {len(rows)} starts of {len(args.folders)} policies")
+        return
     if args.blocks:
         tables = sorted(t for f in args.folders for t in Path(f).glob("*.csv"))
         write_table([r for t in tables for r in block_rows(t, args.blocks)], args.out)

@@ -103,3 +103,19 @@ def test_bare_episode_tables_become_curves_in_blocks(tmp_path):
         (1, 3, 3),
     ]
     assert rows[0]["steps"] == pytest.approx(200)
+
+
+def test_catchment_folders_become_the_per_start_table(tmp_path):
+    (tmp_path / "grid" / "oracle").mkdir(parents=True)
+    (tmp_path / "grid" / "oracle" / "catchment.csv").write_text(
+        "x,y,yaw_deg,home,steps\n-0.44999999999999996,0.1,90.0,1,71\n0.2,0.30000000000000004,0,0,400\n"
+    )
+    out = tmp_path / "catchment_starts.csv"
+    tidy.main([str(tmp_path / "grid" / "oracle"), "--out", str(out), "--catchment"])
+    assert out.read_text().splitlines() == [
+        "policy,x,y,yaw_deg,home,steps",
+        "oracle,-0.45,0.1,90,1,71",
+        "oracle,0.2,0.3,0,0,400",
+    ]
+    with pytest.raises(SystemExit, match="no catchment.csv"):
+        tidy.main([str(tmp_path / "grid"), "--out", str(out), "--catchment"])
