@@ -274,6 +274,8 @@ CATCHMENT_POLICIES = {
     "flagship Sarsa(0.98), whole view, **2 × 300 episodes**": "flagship_300_episodes_run0",
     "flagship with **λ = 0.9**": "flagship_lambda0.9_run1",
     "flagship with **λ = 0.8**": "flagship_lambda0.8_run1",
+    "flagship with **ε₀ = 0**": "flagship_greedy_run0",
+    "flagship with **α nearly constant**": "flagship_alpha_flat_run1",
 }
 #: rows measured before per-start tables were kept: quoted from their runs' catchment.json
 CATCHMENT_NOT_KEPT = (
@@ -325,6 +327,37 @@ def test_every_catchment_cell_is_recomputed_from_its_starts(page, heading):
             if column in row and row[column] != want:
                 problems.append(f"{name[:40]}… {column}: the page says {row[column]}, data {want}")
     assert checked >= 4 and not problems, "\n".join(problems)
+
+
+#: the grid's SPEC §6 comparison: each learner's name on the pages → its runs' policies in
+#: evidence/catchment_starts.csv (the seed-1000 run, then one policy per further seed)
+CATCHMENT_LEARNERS = {
+    "TD-conj hs [gradient, dutch, ours]": r"td_conj_hs_dutch(_s\d+)?",
+    "TD(0.95) [dutch]": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
+}
+
+
+def catchment_runs(pattern: str) -> list[list[dict[str, float]]]:
+    """Every run of the policies matching ``pattern``: its per-start rows, in table order."""
+    runs: dict[str, list[dict[str, float]]] = {}
+    for r in read_csv(ROOT / "docs" / "evidence" / "catchment_starts.csv"):
+        if re.fullmatch(pattern, r["policy"]):
+            runs.setdefault(r["policy"], []).append(
+                {k: float(v) for k, v in r.items() if k != "policy"}
+            )
+    return list(runs.values())
+
+
+@pytest.mark.parametrize("page", ["results.md", "benchmark.md"])
+def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(page):
+    from torch_homing.trainers.report import catchment_versus as cv
+
+    (a, pa), (b, pb) = CATCHMENT_LEARNERS.items()
+    runs_a, runs_b = catchment_runs(pa), catchment_runs(pb)
+    assert len(runs_a) >= 4 and len(runs_b) >= 4, "SPEC §6 on the grid needs several runs each"
+    want = cv.markdown(cv.versus(runs_a, runs_b), a, b)
+    text = (ROOT / "docs" / page).read_text()
+    assert want in text, f"docs/{page} lacks the recomputed comparison:\n{want}"
 
 
 def test_the_discounted_probes_quoted_are_their_data():
