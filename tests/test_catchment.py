@@ -65,6 +65,17 @@ def test_tiny_grid_end_to_end(env, settings, table, tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(png) < 150_000
 
 
+def test_every_agent_meets_the_same_starts(env, settings, table):
+    """ "Already home" is the route table's, not the agent's σ̂²: one grid for every policy."""
+    starts, own = cm.grid_starts(env, table, settings), env.feature_state
+    env.feature_state = {**own, "sigma2": 4 * SIGMA2}  # an agent that sees home far wider
+    try:
+        assert cm.grid_starts(env, table, settings) == starts
+        assert env.feature_state["sigma2"] == 4 * SIGMA2  # its own σ̂² is put back
+    finally:
+        env.feature_state = own
+
+
 @pytest.mark.parametrize("target,gamma", [("actions", 1.0), ("values", 1.0), ("values", 0.95)])
 def test_the_oracle_imitation_fits_the_oracle_and_drives_by_its_fit(
     env, settings, table, target, gamma

@@ -5,7 +5,7 @@ the classical snapshot homing of :mod:`torch_homing.envs.snapshot_homing`, the s
 oracle, its linear imitations of :mod:`torch_homing.envs.imitation`): one episode from every
 start of a grid over the free floor (every ``spacing`` m × ``headings`` headings, clear of walls
 and furniture by the robot radius + 3 cm, the IR layer silent, and not already
-home-at-perspective, as the env's random starts), and per start the
+home-at-perspective at the route table's σ̂², as the env's random starts), and per start the
 outcome, steps, path length, the shortest route's steps (:mod:`torch_homing.envs.routes`) and
 the angle between the first ``first_move_steps`` steps' displacement and the shortest route's.
 
@@ -104,7 +104,9 @@ class CatchmentSettings:
 
 def grid_starts(env, table, settings: CatchmentSettings) -> list[tuple[float, float, float]]:
     """The start poses: a grid over the free floor (see the module docstring), centred in the
-    room, ``settings.headings`` headings from east, each with a finite shortest route."""
+    room, ``settings.headings`` headings from east, each with a finite shortest route. "Not
+    already home" is judged at the route table's σ̂², not the evaluated agent's, so that every
+    policy evaluated against one table meets the same starts."""
     from torch_homing.envs.routes import ir_fires
 
     (x0, x1), (y0, y1) = settings.bounds
@@ -119,14 +121,15 @@ def grid_starts(env, table, settings: CatchmentSettings) -> list[tuple[float, fl
     if len(poses) == 0:
         return []
     poses = poses[~ir_fires(env, poses)]
-    out = []
-    for p in poses:
-        pose = tuple(float(v) for v in p)
-        if not math.isfinite(table.steps_home(pose)):
-            continue
-        nrb, _ = env.nrb_at(pose)
-        if nrb < env.psi_lower:
-            out.append(pose)
+    out, own = [], env.feature_state
+    env.feature_state = {**own, "sigma2": table.info["sigma2"]}
+    try:
+        for p in poses:
+            pose = tuple(float(v) for v in p)
+            if math.isfinite(table.steps_home(pose)) and env.nrb_at(pose)[0] < env.psi_lower:
+                out.append(pose)
+    finally:
+        env.feature_state = own
     return out
 
 
