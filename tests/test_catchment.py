@@ -164,6 +164,7 @@ def test_two_learners_are_compared_run_by_run(tmp_path):
     assert rr["verdict"] == "holds" and rr["mwu"].p_value < 0.05
     eff = result["median route efficiency"]
     assert eff["a"].n == 4 and eff["verdict"] == "holds"  # Student t over the 4 runs
+    assert eff["b_runs"][::2] == [0.0, 0.0] and eff["b"].low == 0.0  # clipped at 0
     angle = result["first-move angular error (°)"]
     assert angle["difference"] < 0 and angle["verdict"] == "holds"  # lower is better
     backwards = {r["measure"]: r["verdict"] for r in cv.versus(bad, good)}

@@ -260,8 +260,10 @@ if __name__ == "__main__":  # the rows in the page's format, to write or check t
 
 #: a page row's policy (the start of its first cell) → its rows in evidence/catchment_starts.csv
 CATCHMENT_POLICIES = {
+    "TD-conj hs [gradient, dutch, ours], 6 runs": r"td_conj_hs_dutch(_s\d+)?",
+    "TD(0.95) [dutch], 6 runs": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
     "TD-conj hs [gradient, dutch, ours]": "td_conj_hs_dutch",
-    "TD(0.95) [dutch]": "sarsa_lambda_0.95_dutch",
+    "TD(0.95) [dutch]": "sarsa_lambda_0\\.95_dutch",
     "*probe*: linear Q fitted to the oracle's **actions**, whole view": "imitate_actions_s1",
     "*probe*: the same, 4 strips (3,096 features)": "imitate_actions_s4",
     "*probe*: linear Q fitted to the oracle's **action values**": "imitate_values_s1",
@@ -290,13 +292,14 @@ CATCHMENT_PAGES = [
 
 
 def catchment_cells(policy: str) -> dict[str, str]:
-    """The page's cells of ``policy``, recomputed from its per-start rows."""
+    """The page's cells of ``policy`` (a name, or a pattern whose runs' starts are pooled),
+    recomputed from its per-start rows."""
     from torch_homing.trainers.catchment import summarise
 
     rows = [
         {k: float(v) for k, v in r.items() if k != "policy"}
         for r in read_csv(ROOT / "docs" / "evidence" / "catchment_starts.csv")
-        if r["policy"] == policy
+        if re.fullmatch(policy, r["policy"])
     ]
     s = summarise(rows)
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,13 +38,14 @@ class GridMeasure:
     title: str
     higher: bool  # whether higher is better
     share: bool  # a share of starts: Wilson over the pooled starts
+    bounds: tuple[float, float]  # the measure's range: a t interval is clipped to it
 
 
 MEASURES = (
-    GridMeasure("return_ratio", "return ratio", True, True),
-    GridMeasure("within_125", "home within 1.25 × shortest", True, True),
-    GridMeasure("median_efficiency", "median route efficiency", True, False),
-    GridMeasure("angular_error_deg", "first-move angular error (°)", False, False),
+    GridMeasure("return_ratio", "return ratio", True, True, (0.0, 1.0)),
+    GridMeasure("within_125", "home within 1.25 × shortest", True, True, (0.0, 1.0)),
+    GridMeasure("median_efficiency", "median route efficiency", True, False, (0.0, 1.0)),
+    GridMeasure("angular_error_deg", "first-move angular error (°)", False, False, (0.0, 180.0)),
 )
 
 
@@ -55,12 +56,15 @@ def per_run(runs: list[Starts], key: str) -> np.ndarray:
 
 def interval(runs: list[Starts], m: GridMeasure, confidence: float = 0.95) -> stats.MeanCI:
     """The learner's mean over its runs: Wilson over the pooled starts for a share (the same
-    mean, as every run has the same grid), Student t over the runs otherwise."""
+    mean, as every run has the same grid), Student t over the runs otherwise, clipped to the
+    measure's range (a few runs near a bound would reach past it)."""
     if m.share:
         column = "home" if m.key == "return_ratio" else m.key
         pooled = [row[column] for starts in runs for row in starts]
         return stats.wilson(float(sum(pooled)), len(pooled), confidence)
-    return stats.mean_ci(per_run(runs, m.key), confidence)
+    ci = stats.mean_ci(per_run(runs, m.key), confidence)
+    low, high = m.bounds
+    return replace(ci, low=max(ci.low, low), high=min(ci.high, high))
 
 
 def versus(a: list[Starts], b: list[Starts], confidence: float = 0.95) -> list[dict[str, Any]]:
@@ -131,8 +135,8 @@ def markdown(result: list[dict[str, Any]], name_a: str = "A", name_b: str = "B")
     lines += [
         "",
         f"Means over {runs}; 95 % intervals: for the shares Wilson over the starts pooled across "
-        "a learner's runs, for the others Student t over the runs. The tests compare the "
-        "per-run values.",
+        "a learner's runs, for the others Student t over the runs (clipped to the measure's "
+        "range). The tests compare the per-run values.",
     ]
     return "\n".join(lines)
 
