@@ -261,6 +261,7 @@ if __name__ == "__main__":  # the rows in the page's format, to write or check t
 #: a page row's policy (the start of its first cell) → its rows in evidence/catchment_starts.csv
 CATCHMENT_POLICIES = {
     "TD-conj hs [gradient, dutch, ours], 6 runs": r"td_conj_hs_dutch(_s\d+)?",
+    "TD-conj hs [paper], 4 runs": r"td_conj_hs_paper(_s\d+)?",
     "TD(0.95) [dutch], 6 runs": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
     "TD-conj hs [gradient, dutch, ours]": "td_conj_hs_dutch",
     "TD(0.95) [dutch]": "sarsa_lambda_0\\.95_dutch",
@@ -332,12 +333,17 @@ def test_every_catchment_cell_is_recomputed_from_its_starts(page, heading):
     assert checked >= 4 and not problems, "\n".join(problems)
 
 
-#: the grid's SPEC §6 comparison: each learner's name on the pages → its runs' policies in
-#: evidence/catchment_starts.csv (the seed-1000 run, then one policy per further seed)
+#: the grid's SPEC §6 comparisons (A against B): each learner's name on the pages → its runs'
+#: policies in evidence/catchment_starts.csv (the seed-1000 run, then one policy per seed)
 CATCHMENT_LEARNERS = {
     "TD-conj hs [gradient, dutch, ours]": r"td_conj_hs_dutch(_s\d+)?",
+    "TD-conj hs [paper]": r"td_conj_hs_paper(_s\d+)?",
     "TD(0.95) [dutch]": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
 }
+CATCHMENT_VERSUS = [
+    ("TD-conj hs [gradient, dutch, ours]", "TD(0.95) [dutch]"),  # the best TD-conj, best TD(λ)
+    ("TD-conj hs [paper]", "TD(0.95) [dutch]"),  # the paper's algorithm, the best TD(λ)
+]
 
 
 def catchment_runs(pattern: str) -> list[list[dict[str, float]]]:
@@ -352,11 +358,11 @@ def catchment_runs(pattern: str) -> list[list[dict[str, float]]]:
 
 
 @pytest.mark.parametrize("page", ["results.md", "benchmark.md"])
-def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(page):
+@pytest.mark.parametrize("a,b", CATCHMENT_VERSUS, ids=["best conj", "paper's hs"])
+def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(page, a, b):
     from torch_homing.trainers.report import catchment_versus as cv
 
-    (a, pa), (b, pb) = CATCHMENT_LEARNERS.items()
-    runs_a, runs_b = catchment_runs(pa), catchment_runs(pb)
+    runs_a, runs_b = catchment_runs(CATCHMENT_LEARNERS[a]), catchment_runs(CATCHMENT_LEARNERS[b])
     assert len(runs_a) >= 4 and len(runs_b) >= 4, "SPEC §6 on the grid needs several runs each"
     want = cv.markdown(cv.versus(runs_a, runs_b), a, b)
     text = (ROOT / "docs" / page).read_text()

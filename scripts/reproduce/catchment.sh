@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The homing world as a benchmark (docs/benchmark.md): every row of the catchment grid. It trains
 # the homing final's TD-conj hs [gradient, dutch] and TD(0.95) [dutch], one run per seed
-# 1000-1005 at the final's settings, then the flagship (bare homing-train) and its levers, then
-# the feature probes. Each policy is evaluated on the 100-start grid. The two learners are
+# 1000-1005 at the final's settings, and the paper's hs [paper] with accumulating traces (seeds
+# 1000-1003), then the flagship (bare homing-train) and its levers, then the feature probes. Each policy is evaluated on the 100-start grid. The two learners are
 # compared by SPEC §6 (their maps in one figure), and the per-start table is collected.
 # Resumable: a finished training is skipped, an interrupted one continues (resume=auto).
-# About 6 h on one core for the twelve learners, 2 h more for the rest.
+# About 7 h on one core for the sixteen learners, 2 h more for the rest.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 OUT=${OUT:-outputs/reproduce/catchment}
@@ -40,11 +40,22 @@ for seed in 1000 1001 1002 1003 1004 1005; do
     alpha0=0.005
   grid td095_s$seed "sarsa_lambda_0.95_dutch$tag" --theta run --run 0
 done
+for seed in 1000 1001 1002 1003; do # the paper's hs: accumulating traces, reading=paper
+  tag=$([ $seed = 1000 ] && echo "" || echo "_s$seed")
+  # shellcheck disable=SC2086
+  train hs_paper_s$seed $FINAL seed=$seed algo=td_conj_hs_paper algo.trace=accumulating \
+    alpha0=0.005
+  grid hs_paper_s$seed "td_conj_hs_paper$tag" --theta run --run 0
+done
 $BIN/python -m torch_homing.trainers.report.catchment_versus \
   --a "$OUT"/grid/td_conj_hs_dutch "$OUT"/grid/td_conj_hs_dutch_s* \
   --b "$OUT"/grid/sarsa_lambda_0.95_dutch "$OUT"/grid/sarsa_lambda_0.95_dutch_s* \
   --names "TD-conj hs [gradient, dutch, ours]" "TD(0.95) [dutch]" \
   --montage "$OUT/final_learners.png" | tee "$OUT/versus.md"
+$BIN/python -m torch_homing.trainers.report.catchment_versus \
+  --a "$OUT"/grid/td_conj_hs_paper "$OUT"/grid/td_conj_hs_paper_s* \
+  --b "$OUT"/grid/sarsa_lambda_0.95_dutch "$OUT"/grid/sarsa_lambda_0.95_dutch_s* \
+  --names "TD-conj hs [paper]" "TD(0.95) [dutch]" | tee -a "$OUT/versus.md"
 
 train flagship # the default: Sarsa(0.98), dutch, 2 runs x 150 episodes, seed 0
 grid flagship flagship_run0 --theta run --run 0
