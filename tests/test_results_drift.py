@@ -262,6 +262,7 @@ if __name__ == "__main__":  # the rows in the page's format, to write or check t
 CATCHMENT_POLICIES = {
     "TD-conj hs [gradient, dutch, ours], 6 runs": r"td_conj_hs_dutch(_s\d+)?",
     "TD-conj hs [paper], 4 runs": r"td_conj_hs_paper(_s\d+)?",
+    "TD-conj fr [gradient], 4 runs": r"td_conj_fr(_s\d+)?",
     "TD(0.95) [dutch], 6 runs": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
     "TD-conj hs [gradient, dutch, ours]": "td_conj_hs_dutch",
     "TD(0.95) [dutch]": "sarsa_lambda_0\\.95_dutch",
@@ -336,12 +337,14 @@ def test_every_catchment_cell_is_recomputed_from_its_starts(page, heading):
 #: the grid's SPEC §6 comparisons (A against B): each learner's name on the pages → its runs'
 #: policies in evidence/catchment_starts.csv (the seed-1000 run, then one policy per seed)
 CATCHMENT_LEARNERS = {
+    "TD-conj fr [gradient]": r"td_conj_fr(_s\d+)?",
     "TD-conj hs [gradient, dutch, ours]": r"td_conj_hs_dutch(_s\d+)?",
     "TD-conj hs [paper]": r"td_conj_hs_paper(_s\d+)?",
     "TD(0.95) [dutch]": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
 }
 CATCHMENT_VERSUS = [
-    ("TD-conj hs [gradient, dutch, ours]", "TD(0.95) [dutch]"),  # the best TD-conj, best TD(λ)
+    ("TD-conj fr [gradient]", "TD(0.95) [dutch]"),  # the best of each, as the study ranks them
+    ("TD-conj hs [gradient, dutch, ours]", "TD(0.95) [dutch]"),  # the issue's hs, our traces
     ("TD-conj hs [paper]", "TD(0.95) [dutch]"),  # the paper's algorithm, the best TD(λ)
 ]
 
@@ -358,7 +361,7 @@ def catchment_runs(pattern: str) -> list[list[dict[str, float]]]:
 
 
 @pytest.mark.parametrize("page", ["results.md", "benchmark.md"])
-@pytest.mark.parametrize("a,b", CATCHMENT_VERSUS, ids=["best conj", "paper's hs"])
+@pytest.mark.parametrize("a,b", CATCHMENT_VERSUS, ids=["best of each", "dutch hs", "paper's hs"])
 def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(page, a, b):
     from torch_homing.trainers.report import catchment_versus as cv
 

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The homing world as a benchmark (docs/benchmark.md): every row of the catchment grid. It trains
 # the homing final's TD-conj hs [gradient, dutch] and TD(0.95) [dutch], one run per seed
-# 1000-1005 at the final's settings, and the paper's hs [paper] with accumulating traces (seeds
-# 1000-1003), then the flagship (bare homing-train) and its levers, then the feature probes. Each policy is evaluated on the 100-start grid. The two learners are
+# 1000-1005 at the final's settings, the study's best TD-conj fr [gradient] and the paper's
+# hs [paper], both with accumulating traces (seeds 1000-1003), then the flagship (bare homing-train) and its levers, then the feature probes. Each policy is evaluated on the 100-start grid. The two learners are
 # compared by SPEC §6 (their maps in one figure), and the per-start table is collected.
 # Resumable: a finished training is skipped, an interrupted one continues (resume=auto).
-# About 7 h on one core for the sixteen learners, 2 h more for the rest.
+# About 8 h on one core for the twenty learners, 2 h more for the rest.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 OUT=${OUT:-outputs/reproduce/catchment}
@@ -40,6 +40,12 @@ for seed in 1000 1001 1002 1003 1004 1005; do
     alpha0=0.005
   grid td095_s$seed "sarsa_lambda_0.95_dutch$tag" --theta run --run 0
 done
+for seed in 1000 1001 1002 1003; do # the study's best TD-conj here: fr, accumulating traces
+  tag=$([ $seed = 1000 ] && echo "" || echo "_s$seed")
+  # shellcheck disable=SC2086
+  train fr_s$seed $FINAL seed=$seed algo=td_conj_fr algo.trace=accumulating alpha0=0.02
+  grid fr_s$seed "td_conj_fr$tag" --theta run --run 0
+done
 for seed in 1000 1001 1002 1003; do # the paper's hs: accumulating traces, reading=paper
   tag=$([ $seed = 1000 ] && echo "" || echo "_s$seed")
   # shellcheck disable=SC2086
@@ -48,10 +54,14 @@ for seed in 1000 1001 1002 1003; do # the paper's hs: accumulating traces, readi
   grid hs_paper_s$seed "td_conj_hs_paper$tag" --theta run --run 0
 done
 $BIN/python -m torch_homing.trainers.report.catchment_versus \
+  --a "$OUT"/grid/td_conj_fr "$OUT"/grid/td_conj_fr_s* \
+  --b "$OUT"/grid/sarsa_lambda_0.95_dutch "$OUT"/grid/sarsa_lambda_0.95_dutch_s* \
+  --names "TD-conj fr [gradient]" "TD(0.95) [dutch]" | tee "$OUT/versus.md"
+$BIN/python -m torch_homing.trainers.report.catchment_versus \
   --a "$OUT"/grid/td_conj_hs_dutch "$OUT"/grid/td_conj_hs_dutch_s* \
   --b "$OUT"/grid/sarsa_lambda_0.95_dutch "$OUT"/grid/sarsa_lambda_0.95_dutch_s* \
   --names "TD-conj hs [gradient, dutch, ours]" "TD(0.95) [dutch]" \
-  --montage "$OUT/final_learners.png" | tee "$OUT/versus.md"
+  --montage "$OUT/final_learners.png" | tee -a "$OUT/versus.md"
 $BIN/python -m torch_homing.trainers.report.catchment_versus \
   --a "$OUT"/grid/td_conj_hs_paper "$OUT"/grid/td_conj_hs_paper_s* \
   --b "$OUT"/grid/sarsa_lambda_0.95_dutch "$OUT"/grid/sarsa_lambda_0.95_dutch_s* \
