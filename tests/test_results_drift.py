@@ -298,12 +298,7 @@ def catchment_cells(policy: str) -> dict[str, str]:
     recomputed from its per-start rows."""
     from torch_homing.trainers.catchment import summarise
 
-    rows = [
-        {k: float(v) for k, v in r.items() if k != "policy"}
-        for r in read_csv(ROOT / "docs" / "evidence" / "catchment_starts.csv")
-        if re.fullmatch(policy, r["policy"])
-    ]
-    s = summarise(rows)
+    s = summarise([row for run in catchment_runs(policy) for row in run])
 
     def iv(key: str, digits: int) -> str:
         lo, hi = s[f"{key}_ci"]
