@@ -19,7 +19,7 @@ mujoco = import_mujoco()
 
 __all__ = ["KheperaHomingEnv", "DEFAULT_PSI_UPPER", "DEFAULT_PSI_LOWER", "PAPER_PSI"]
 
-Start = Literal["train", "random"]
+Start = Literal["train", "random", "mix", "curriculum"]
 RenderMode = Literal["rgb_array"]
 RenderCamera = Literal["top", "eye"]
 
@@ -29,6 +29,9 @@ DEFAULT_PSI_UPPER = 0.997
 DEFAULT_PSI_LOWER = 0.95
 #: The paper's thresholds (section 5.1), one keyword away.
 PAPER_PSI = (0.96, 0.94)
+#: σ̂² of the shortest routes a curriculum measures its start distance by: the catchment grid's
+#: ground truth (docs/benchmark.md), so both use one cached route table
+CURRICULUM_SIGMA2 = 0.0045
 
 
 class KheperaHomingEnv(gym.Env):
@@ -71,9 +74,19 @@ class KheperaHomingEnv(gym.Env):
     is the NRB of the reset view.
 
     ## Starting State
-    ``start="train"``: always the training pose ``(-0.35, -0.30, 180 deg)``, facing the west wall
-    with the TV behind (home not visible).  ``start="random"``: a uniformly drawn free pose not
-    already at home.  ``reset(options={"pose": (x, y, yaw)})`` places the robot exactly.
+    | ``start``        | where each episode starts                                            |
+    |------------------|----------------------------------------------------------------------|
+    | ``"train"``      | the training pose ``(-0.35, -0.30, 180 deg)``, facing the west wall   |
+    |                  | with the TV behind (home not visible): the paper's one route          |
+    | ``"random"``     | a uniformly drawn free pose not already at home (the whole room)      |
+    | ``"mix"``        | ``"random"`` with probability ``start_mix``, else ``"train"``          |
+    | ``"curriculum"`` | a uniformly drawn free pose at most ``curriculum_steps`` shortest-    |
+    |                  | route steps from home; every episode that homes adds                 |
+    |                  | ``curriculum_growth`` steps, so the starts spread over the room as the |
+    |                  | agent succeeds (:attr:`curriculum_limit`; the routes of               |
+    |                  | :mod:`.routes` at σ̂² = ``CURRICULUM_SIGMA2``, planned once, cached)  |
+
+    ``reset(options={"pose": (x, y, yaw)})`` places the robot exactly.
 
     ## Seeding
     σ̂² (the RBF width) adapts at each *unseeded* reset that ends an episode.  A *seeded* reset
@@ -105,7 +118,10 @@ class KheperaHomingEnv(gym.Env):
     | nrb_reduce           | "max"        | "max" of per-view NRB, or "mean" (eq. 48)     |
     | psi_upper            | 0.997        | termination threshold (paper: 0.96)           |
     | psi_lower            | 0.95         | home-at-perspective threshold (paper: 0.94)   |
-    | start                | "train"      | "train" (fixed pose) or "random"              |
+    | start                | "train"      | "train", "random", "mix" or "curriculum"      |
+    | start_mix            | 0.5          | "mix": the share of random starts              |
+    | curriculum_steps     | 30.0         | "curriculum": the first limit (route steps)   |
+    | curriculum_growth    | 10.0         | "curriculum": steps added per homed episode   |
     | kidnap_step          | None         | at this step, move to a random free pose      |
     | reactive             | True         | IR obstacle avoidance overrides the policy    |
     | ir_front             | 0.04         | IR trigger (m) ahead, sensors at ±10°         |
@@ -137,6 +153,9 @@ class KheperaHomingEnv(gym.Env):
         psi_upper: float = DEFAULT_PSI_UPPER,
         psi_lower: float = DEFAULT_PSI_LOWER,
         start: Start = "train",
+        start_mix: float = 0.5,
+        curriculum_steps: float = 30.0,
+        curriculum_growth: float = 10.0,
         kidnap_step: int | None = None,
         reactive: bool = True,
         ir_front: float = 0.04,
@@ -155,6 +174,13 @@ class KheperaHomingEnv(gym.Env):
         observe_pose: bool = False,
     ) -> None:
         check_choice("start", start, Start)
+        if not 0.0 <= start_mix <= 1.0:
+            raise ValueError(f"start_mix={start_mix!r}: the share of random starts lies in [0, 1]")
+        if not (curriculum_steps > 0 and curriculum_growth >= 0):
+            raise ValueError(
+                f"curriculum_steps={curriculum_steps!r} must be > 0 and curriculum_growth="
+                f"{curriculum_growth!r} >= 0 (route steps)"
+            )
         if render_mode is not None:
             check_choice("render_mode", render_mode, RenderMode)
         check_choice("render_camera", render_camera, RenderCamera)
@@ -174,6 +200,11 @@ class KheperaHomingEnv(gym.Env):
         self.view_angles = tuple(float(a) for a in view_angles)
         self.psi_upper, self.psi_lower = float(psi_upper), float(psi_lower)
         self.start, self.kidnap_step = start, kidnap_step
+        self.start_mix = float(start_mix)
+        self.curriculum_growth = float(curriculum_growth)
+        self.curriculum_limit = float(curriculum_steps)  # grows as episodes home
+        self._homed = False  # the last episode ended at home (what the curriculum counts)
+        self.curriculum_routes = None  # the curriculum's RouteTable; None: planned at first use
         self.reactive = bool(reactive)
         self.ir_front, self.ir_diag, self.ir_side = float(ir_front), float(ir_diag), float(ir_side)
         self.control_period, self.frame_skip = float(control_period), int(frame_skip)
@@ -232,15 +263,15 @@ class KheperaHomingEnv(gym.Env):
             self.features.load_feature_state(self._seed_features)
         elif self._stepped:
             self.features.end_episode()
-        self._stepped = False
+            if self._homed:
+                self.curriculum_limit += self.curriculum_growth
+        self._stepped, self._homed = False, False
         self._t = 0
         options = options or {}
         if "pose" in options:
             pose = tuple(float(v) for v in options["pose"])
-        elif self.start == "random":
-            pose = self.random_free_pose()
         else:
-            pose = geo.START_POSE
+            pose = self._start_pose()
         self._mujoco_reset_pose(pose)
         obs, per_view, nrb = self._observe(accumulate=True)
         self._nrb_prev = nrb
@@ -282,6 +313,7 @@ class KheperaHomingEnv(gym.Env):
         if nrb >= self.psi_lower and nrb_prev >= self.psi_lower:
             reward += (nrb - nrb_prev) + nrb
         terminated = bool(nrb >= self.psi_upper)
+        self._homed = terminated
         info = self._info(per_view, nrb, reactive=reactive, action=executed, terminated=terminated)
         info["kidnapped"] = np.bool_(kidnapped)
         self._nrb_prev = nrb
@@ -344,6 +376,8 @@ class KheperaHomingEnv(gym.Env):
             "rng": self.np_random.bit_generator.state,
             "features": self.feature_state,
             "seed_features": dict(self._seed_features),
+            "curriculum_limit": self.curriculum_limit,
+            "homed": self._homed,
         }
 
     @sim_state.setter
@@ -364,6 +398,9 @@ class KheperaHomingEnv(gym.Env):
         self.feature_state = state["features"]
         if "seed_features" in state:  # (absent from checkpoints made before it existed)
             self._seed_features = dict(state["seed_features"])
+        if "curriculum_limit" in state:  # (absent before training starts were a choice)
+            self.curriculum_limit = float(state["curriculum_limit"])
+            self._homed = bool(state["homed"])
 
     def route(self) -> np.ndarray:
         """The designated optimal route, a ``[k, 2]`` polyline from the training start to home."""
@@ -430,6 +467,46 @@ class KheperaHomingEnv(gym.Env):
                 mujoco.mj_forward(self.model, self.data)
                 return (x, y, yaw)
         raise RuntimeError("no free random pose found")
+
+    def _start_pose(self) -> tuple[float, float, float]:
+        """The next episode's start under ``start`` (the table in the class docstring)."""
+        if self.start == "mix":  # one draw per episode, whichever start it picks
+            random_start = self.np_random.random() < self.start_mix
+            return self.random_free_pose() if random_start else geo.START_POSE
+        if self.start == "random":
+            return self.random_free_pose()
+        if self.start == "curriculum":
+            return self.curriculum_pose(self.curriculum_limit)
+        return geo.START_POSE
+
+    def curriculum_pose(self, max_steps: float, max_tries: int = 200) -> tuple[float, float, float]:
+        """A uniformly drawn free pose at most ``max_steps`` shortest-route steps from home and
+        not already at home: a lattice pose of the route table, moved within its cell."""
+        from torch_homing.envs.routes import plan_routes
+
+        if self.curriculum_routes is None:
+            self.curriculum_routes = plan_routes(self, CURRICULUM_SIGMA2)
+        table = self.curriculum_routes
+        near = np.flatnonzero(table.cost <= max_steps)  # finite: allowed and with a route
+        if near.size == 0:
+            raise RuntimeError(f"no pose within {max_steps} route steps of home")
+        clear = geo.ROBOT_RADIUS + 0.03  # as random_free_pose
+        d_h = 2 * math.pi / table.n_headings
+        saved = self.data.qpos.copy(), self.data.qvel.copy()
+        for _ in range(max_tries):
+            h, j, i = np.unravel_index(near[self.np_random.integers(near.size)], table.cost.shape)
+            dx, dy, dh = self.np_random.uniform(-0.5, 0.5, size=3)
+            x = table.origin[0] + (i + dx) * table.cell
+            y = table.origin[1] + (j + dy) * table.cell
+            yaw = float(geo.wrap_angle((h + dh) * d_h))
+            if not geo.is_free(self.obstacles, x, y, clear):
+                continue
+            nrb, _ = self.nrb_at((x, y, yaw))
+            if nrb < self.psi_lower:
+                self.data.qpos[:], self.data.qvel[:] = saved
+                mujoco.mj_forward(self.model, self.data)
+                return (float(x), float(y), yaw)
+        raise RuntimeError(f"no free pose within {max_steps} route steps of home, not at home")
 
     # ----------------------------------------------------------------------------- internals
     def _mujoco_reset_pose(self, pose: tuple[float, float, float]) -> None:

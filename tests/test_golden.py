@@ -207,8 +207,8 @@ KERNEL_GOLDEN: dict[str, str] = {
     "fixed/dutch/paper/binary": "e11fa7b005223194",
 }
 TRAINER_GOLDEN: dict[str, str] = {
-    "acrobot_hs_accumulating": "5f3bc3b091752237",
-    "mountaincar_dutch": "ba6b2349cdb1ceb3",
+    "acrobot_hs_accumulating": "7ec6da277672a3f3",
+    "mountaincar_dutch": "bded039086770fec",
 }
 
 same_kernels = pytest.mark.skipif(

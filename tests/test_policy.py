@@ -82,3 +82,22 @@ def test_sampling_draws_what_torch_multinomial_draws(runs, dtype):
             assert torch.equal(action, expected)
             assert torch.equal(explored, expected != q.argmax(-1))
         assert torch.equal(policy.get_rng_state(), reference.get_state())
+
+
+@pytest.mark.parametrize("gibbs_weight", [0.0, 0.5])
+def test_ties_are_broken_at_random_from_the_policy_generator(gibbs_weight):
+    """Tied greedy actions share the ε-greedy part's 1 − ε equally, so with θ = 0 every action
+    is as likely; a tied action counts as greedy, not explored."""
+    policy = GibbsEpsilonGreedy(gibbs_weight=gibbs_weight, seed=4)
+    q = torch.tensor([[2.0, 2.0, 0.0]]).expand(30_000, 3)
+    p = policy.probabilities(q, torch.zeros(30_000))
+    assert p[0, 0] == pytest.approx(p[0, 1]) and p[0].sum().item() == pytest.approx(1.0)
+    action, explored = policy(q, torch.zeros(30_000))
+    share = torch.bincount(action, minlength=3).double() / 30_000
+    assert share[0].item() == pytest.approx(p[0, 0].item(), abs=0.01)
+    assert share[1].item() == pytest.approx(p[0, 1].item(), abs=0.01)
+    assert not explored[action < 2].any() and explored[action == 2].all()
+    flat = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=5)(torch.zeros(30_000, 3), torch.zeros(30_000))
+    share = torch.bincount(flat[0], minlength=3).double() / 30_000
+    torch.testing.assert_close(share, torch.full((3,), 1 / 3, dtype=torch.float64), atol=0.01, rtol=0)
+    assert not flat[1].any()

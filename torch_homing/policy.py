@@ -24,7 +24,11 @@ class GibbsEpsilonGreedy(nn.Module):
     is a softmax of Q/τ, computed stably; ``gibbs_weight=0`` is plain ε-greedy (the after-learning
     policy). Runs are batched: ``action_value`` is ``[runs, A]``, ``epsilon`` ``[runs]``.
 
-    Returns ``(action [runs], explored [runs])``; ``explored`` marks actions that are not the
+    Ties are broken at random: the ε-greedy part gives its 1 − ε to every tied maximum in equal
+    shares, and one draw from the policy's own ``generator`` picks the action (each run its own
+    draw), so with θ = 0 no action is favoured.
+
+    Returns ``(action [runs], explored [runs])``; ``explored`` marks actions that are not a
     greedy one (the paper's exploration share, Fig. 6c).
 
     Example:
@@ -61,16 +65,18 @@ class GibbsEpsilonGreedy(nn.Module):
         return self._probabilities(action_value, epsilon)[0]
 
     def _probabilities(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
-        """π(·|s) ``[runs, A]`` and the greedy action ``[runs]``."""
+        """π(·|s) ``[runs, A]`` and which actions are greedy ``[runs, A]`` (every tied maximum)."""
         low, high = self._epsilon_greedy_levels(epsilon, action_value)
-        best = action_value.argmax(-1)
-        # ε/A everywhere, ε/A + (1 − ε) on the greedy action: ε-greedy as a distribution
-        eps_greedy = low.expand_as(action_value).scatter(-1, best.unsqueeze(-1), high)
+        greedy = action_value == action_value.amax(-1, keepdim=True)
+        # ε/A everywhere, plus (1 − ε) shared by the tied greedy actions: ties at random, drawn
+        # by the same race as every action, so a tie costs no extra draw
+        share = (high - low) / greedy.sum(-1, keepdim=True).clamp_min(1)
+        eps_greedy = torch.addcmul(low, greedy.to(action_value.dtype), share)
         if self.gibbs_weight == 0.0:
-            return eps_greedy, best
+            return eps_greedy, greedy
         logits = action_value if self.tau == 1.0 else action_value / self.tau  # x/1 is x
         gibbs = torch.softmax(logits, dim=-1)
-        return self.gibbs_weight * gibbs + (1.0 - self.gibbs_weight) * eps_greedy, best
+        return self.gibbs_weight * gibbs + (1.0 - self.gibbs_weight) * eps_greedy, greedy
 
     def _epsilon_greedy_levels(
         self, epsilon: Tensor, action_value: Tensor
@@ -96,9 +102,9 @@ class GibbsEpsilonGreedy(nn.Module):
         return self._levels
 
     def forward(self, action_value: Tensor, epsilon: Tensor) -> tuple[Tensor, Tensor]:
-        probs, best = self._probabilities(action_value, epsilon)
+        probs, greedy = self._probabilities(action_value, epsilon)
         action = self._sample(probs)
-        return action, action != best
+        return action, ~greedy.gather(-1, action.unsqueeze(-1)).squeeze(-1)
 
     def _sample(self, probs: Tensor) -> Tensor:
         """One action per row of ``probs``: argmax p / q with q ~ Exp(1), the exponential race

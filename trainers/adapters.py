@@ -283,7 +283,8 @@ class HomingAdapter:
         return {"sigma2": sigma2(envs)}
 
     def eval_starts(self, eval_cfg: DictConfig) -> dict[str, dict[str, Any]]:
-        frozen = {"sigma2_freeze_after": 0}  # no learning: σ̂² stays fixed too
+        # no learning: σ̂² stays fixed too; the training start whatever start training drew
+        frozen = {"sigma2_freeze_after": 0, "start": "train"}
         starts: dict[str, dict[str, Any]] = {"train_start": frozen}
         if eval_cfg.random_starts and self.env_cfg.eval_kwargs:
             eval_kwargs = OmegaConf.to_container(self.env_cfg.eval_kwargs, resolve=True)
