@@ -149,11 +149,14 @@ class CatchmentConfig:
     one episode from every start of a grid over the free floor, with the field's measures."""
 
     enabled: bool = False
-    spacing: Annotated[float, POSITIVE] = 0.10  # m between grid points
-    headings: Annotated[int, AT_LEAST_ONE] = 8  # per grid point
-    max_steps: Annotated[int, AT_LEAST_ONE] = 500  # a start that is not home by then fails
+    # the defaults are the published grid (docs/benchmark.md): 100 starts, 400 steps each
+    spacing: Annotated[float, POSITIVE] = 0.15  # m between grid points
+    headings: Annotated[int, AT_LEAST_ONE] = 4  # per grid point
+    max_steps: Annotated[int, AT_LEAST_ONE] = 400  # a start that is not home by then fails
     first_move_steps: Annotated[int, AT_LEAST_ONE] = 13  # the first move: ~10 cm of travel
     region: list[float] | None = None  # [x0, x1, y0, y1]: only this part of the room (tests)
+    # σ̂² of the shortest routes (one ground truth for every policy); null: the agent's own
+    route_sigma2: Annotated[float | None, POSITIVE] = 0.0045
 
 
 @dataclass

@@ -50,6 +50,8 @@ __all__ = [
 ]
 
 FILES = ("catchment.json", "catchment.csv", "catchment.png")
+#: the published grid's ground truth: shortest routes at this σ̂² for every policy
+ROUTE_SIGMA2 = 0.0045
 
 
 class Policy(Protocol):
@@ -69,16 +71,17 @@ class Policy(Protocol):
 class CatchmentSettings:
     """The grid and the episode limit (``eval.catchment`` in the trainer's config)."""
 
-    spacing: float = 0.10
-    headings: int = 8
-    max_steps: int = 500
+    spacing: float = 0.15
+    headings: int = 4
+    max_steps: int = 400
     first_move_steps: int = 13  # ~10 cm of travel
     seed: int = 0
     #: ``(x0, x1, y0, y1)``: grid and planner in this part of the room only (quick checks)
     region: tuple[float, float, float, float] | None = None
     #: σ̂² of the shortest routes' home set (None: the evaluated env's own), so that policies
-    #: evaluated with different σ̂² share one ground truth; episodes end by the env's own test
-    route_sigma2: float | None = None
+    #: evaluated with different σ̂² share one ground truth; episodes end by the env's own test.
+    #: The default is the published grid's (docs/benchmark.md): 100 starts with these defaults
+    route_sigma2: float | None = ROUTE_SIGMA2
 
     def __post_init__(self) -> None:
         if not self.spacing > 0:
@@ -424,7 +427,13 @@ def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> dict[s
     c = cfg.eval.catchment
     region = None if c.region is None else tuple(c.region)
     settings = CatchmentSettings(
-        c.spacing, c.headings, c.max_steps, c.first_move_steps, cfg.seed + 77_777, region
+        c.spacing,
+        c.headings,
+        c.max_steps,
+        c.first_move_steps,
+        cfg.seed + 77_777,
+        region,
+        c.route_sigma2,
     )
     env = make_env(cfg, adapter.eval_feature_state(train_envs, "mean"))
     try:
@@ -584,9 +593,10 @@ def main(argv: list[str] | None = None) -> int:
         "eval.theta=best picks",
     )
     p.add_argument("--run", type=int, default=0, help="which run, with --theta run")
-    p.add_argument("--spacing", type=float, default=0.10, help="grid spacing (m)")
-    p.add_argument("--headings", type=int, default=8, help="headings per grid point")
-    p.add_argument("--max-steps", type=int, default=500, help="steps before a start fails")
+    # the defaults are the published 100-start grid (docs/benchmark.md)
+    p.add_argument("--spacing", type=float, default=0.15, help="grid spacing (m)")
+    p.add_argument("--headings", type=int, default=4, help="headings per grid point")
+    p.add_argument("--max-steps", type=int, default=400, help="steps before a start fails")
     p.add_argument(
         "--region",
         type=float,
@@ -607,8 +617,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--route-sigma2",
         type=float,
-        default=None,
-        help="σ̂² of the shortest routes' home set (default: the evaluated agent's)",
+        default=ROUTE_SIGMA2,
+        help=f"σ̂² of the shortest routes' home set (default: the published grid's "
+        f"{ROUTE_SIGMA2}; 0: the evaluated agent's own)",
     )
     p.add_argument(
         "--fit-episodes",
@@ -631,7 +642,7 @@ def main(argv: list[str] | None = None) -> int:
             args.headings,
             args.max_steps,
             region=region,
-            route_sigma2=args.route_sigma2,
+            route_sigma2=args.route_sigma2 or None,
         )
         evaluate_run_folder(
             args.run_folder,
