@@ -220,23 +220,36 @@ def test_settings_and_config_are_checked():
         validate(compose_config("env=mountaincar", "eval.catchment.enabled=true"))
 
 
-@pytest.mark.slow
-def test_trainer_and_command_write_the_catchment(tmp_path):
-    from tests.test_train import config
-
-    region = "[" + ",".join(str(v) for v in REGION) + "]"
-    cfg = config(
+def cfg_overrides(region: str) -> list[str]:
+    """A few starts near home, 20 steps each: the trainer's hook, quickly."""
+    return [
         "eval.catchment.enabled=true",
         "eval.catchment.spacing=0.1",
         "eval.catchment.headings=1",
         "eval.catchment.max_steps=20",
         f"eval.catchment.region={region}",
-    )
+    ]
+
+
+@pytest.mark.slow
+def test_trainer_and_command_write_the_catchment(tmp_path):
+    from tests.test_train import config
+
+    region = "[" + ",".join(str(v) for v in REGION) + "]"
+    cfg = config(*cfg_overrides(region), "eval.theta=best")
     results = train(cfg, tmp_path)
-    assert results["catchment"]["starts"] >= 1
-    assert json.loads((tmp_path / "eval.json").read_text())["catchment"]["starts"] >= 1
+    (summary,) = results["catchment"]  # eval.theta=best: the chosen run's agent
+    assert summary["starts"] >= 1 and summary["run"] in (0, 1)
+    (saved,) = json.loads((tmp_path / "eval.json").read_text())["catchment"]
+    assert saved["return_ratio"] == summary["return_ratio"]
     assert (tmp_path / "catchment" / "catchment.png").is_file()
-    assert any(line.startswith("Catchment") for line in summary_lines(results, tmp_path))
+    assert (tmp_path / "plots" / "catchment.png").is_file()  # beside the learning curves
+    lines = [line for line in summary_lines(results, tmp_path) if line.startswith("Catchment")]
+    assert len(lines) == 1 and "return ratio" in lines[0] and "catchment.png" in lines[0]
+    per_run = train(config(*cfg_overrides(region), "eval.theta=per_run"), tmp_path / "per_run")
+    assert [s["run"] for s in per_run["catchment"]] == [0, 1]
+    assert (tmp_path / "per_run" / "catchment" / "run1" / "catchment.csv").is_file()
+    assert (tmp_path / "per_run" / "plots" / "catchment_run1.png").is_file()
     args = [
         str(tmp_path),
         "--spacing",

@@ -134,7 +134,7 @@ def recompute(row: dict[str, str], tables: str = "") -> dict[str, float | str]:
         "diff": diff,
         "welch": welch.p_value,
         "mwu": mwu.p_value,
-        "verdict": stats.verdict(welch.p_value, better=diff < 0),  # fewer steps is better
+        "verdict": stats.verdict(welch.p_value, mwu.p_value, better=diff < 0),  # fewer steps
     }
 
 

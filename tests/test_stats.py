@@ -109,9 +109,20 @@ def test_wilson_edge_cases_and_shares_stay_inside_zero_one():
         stats.proportion_ci([0.5, 1.5])
 
 
-def test_verdict_holds_only_below_005():
-    assert stats.verdict(0.049, better=True) == "holds"
-    assert stats.verdict(0.049, better=False) == "reversed"
-    assert stats.verdict(0.05, better=True) == "not significant"
-    assert stats.verdict(0.34, better=True) == "not significant"
-    assert stats.verdict(math.nan, better=True) == "not significant"
+def test_verdict_holds_only_where_both_tests_are_below_005():
+    assert stats.verdict(0.049, 0.03, better=True) == "holds"
+    assert stats.verdict(0.049, 0.03, better=False) == "reversed"
+    assert stats.verdict(0.039, 0.065, better=True) == "Welch only"
+    assert stats.verdict(0.2, 0.03, better=True) == "Mann–Whitney only"
+    assert stats.verdict(0.05, 0.05, better=True) == "not significant"
+    assert stats.verdict(0.34, 0.5, better=True) == "not significant"
+    assert stats.verdict(math.nan, math.nan, better=True) == "not significant"
+    assert stats.verdict(0.01, math.nan, better=True) == "Welch only"
+
+
+def test_holm_steps_down_and_keeps_the_order():
+    # sorted 0.01, 0.02, 0.04 (m = 3): 0.03, max(0.03, 0.04), max(0.04, 0.04)
+    assert stats.holm([0.04, 0.01, 0.02]) == pytest.approx([0.04, 0.03, 0.04])
+    assert stats.holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
+    adjusted = stats.holm([0.01, math.nan])
+    assert adjusted[0] == pytest.approx(0.01) and math.isnan(adjusted[1])

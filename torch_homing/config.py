@@ -92,6 +92,9 @@ class AlgoConfig:
     lambda_from: Annotated[str | None, LambdaFrom] = None
     # all: θ ← θ + αδe | taken: only θ(a_t), eq. 53/56
     update_rows: Annotated[str | None, UpdateRows] = None
+    # advantage learning's κ (Baird 1999): δ − κ(max_b Q(s,b) − Q(s,a)) widens the action gap;
+    # with every λ form and trace kind (0: plain TD)
+    action_gap: Annotated[float, Range(0, 1, high_open=True)] = 0.0
 
 
 @dataclass

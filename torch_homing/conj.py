@@ -454,6 +454,18 @@ def td_error(reward: Tensor, terminated: Tensor, q_next: Tensor, q: Tensor, gamm
     return reward + (bootstrap if gamma == 1.0 else gamma * bootstrap) - q
 
 
+def advantage_td_error(delta: Tensor, q: Tensor, q_max: Tensor, kappa: float) -> Tensor:
+    """Advantage learning's δ_t − κ (max_b Q(s_t, b) − Q(s_t, a_t)) (Baird 1999; Bellemare et
+    al. 2016's operator): a non-greedy action's value is pulled down by κ times its gap to the
+    greedy one, which widens the action gap; the greedy action's δ_t is unchanged.
+
+    Args:
+        delta: δ_t ``[runs]``; q: Q(s_t, a_t) ``[runs]``; q_max: max_b Q(s_t, b) ``[runs]``;
+        kappa: κ in [0, 1) (0: plain TD).
+    """
+    return delta - kappa * (q_max - q)
+
+
 def linear_theta_step_(
     theta: Tensor,
     trace: Tensor,

@@ -26,6 +26,7 @@ from torch_homing.conj import (
     Reading,
     TraceKind,
     UpdateRows,
+    advantage_td_error,
     check_choice,
     check_trace_kind,
     conj_trace_step,
@@ -169,6 +170,10 @@ class TDConjLoss(LossModule):
             ones' entries of θ and the trace in each product with u, several times faster at
             thousands of features (a :class:`~torch_homing.qnet.LinearQNetwork` only). The sums
             run in another order, so the last bits differ from the default dense path's.
+        action_gap: advantage learning's κ in [0, 1) (Baird 1999; Bellemare et al. 2016): δ_t
+            becomes δ_t − κ (max_b Q(s_t, b) − Q(s_t, a_t)) before any λ form or trace reads
+            it, which widens the gap between the greedy action and the others (0: plain TD,
+            the same bits as without it).
 
     Keys read (set with :meth:`set_keys`): ``features``, ``action``, ``("next", features)``,
     ``("next", reward)``, ``("next", done)``, ``("next", terminated)``, ``("next", action)`` (a'),
@@ -234,10 +239,16 @@ class TDConjLoss(LossModule):
         lambda_from: LambdaFrom | None = None,
         update_rows: UpdateRows | None = None,
         binary_inputs: bool = False,
+        action_gap: float = 0.0,
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
         _check_arguments(net, mode, form, lam, trace, alpha)
+        if not 0.0 <= action_gap < 1.0:
+            raise ValueError(
+                f"action_gap={action_gap!r}: advantage learning's κ lies in [0, 1) (0: plain TD)"
+            )
+        self.action_gap = float(action_gap)
         self.spec = LambdaSpec(form=form, lam=lam, gamma=gamma, bounds=bounds, xi=xi)
         self.trace_kind = check_trace_kind(trace)
         self._trace_rule = trace_rule(self.trace_kind)
@@ -609,6 +620,10 @@ class TDConjLoss(LossModule):
         q = torch.linalg.vecdot(theta[rows, action], u) if at is None else at.row_dot(theta, u)
         q_next = next_values.gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
         delta = td_error(reward, terminated, q_next, q, spec.gamma)  # δ_t
+        if self.action_gap:
+            with torch.no_grad():
+                q_max = self._modules["value_network"].values(u, ones).amax(-1)
+            delta = advantage_td_error(delta, q, q_max, self.action_gap)
         _check_finite(delta)
         first, trace = ~b["has_prev"], b["trace"].view(theta.shape)
         alpha = self._step_size(weight) if step_size is None else step_size
@@ -673,6 +688,9 @@ class TDConjLoss(LossModule):
             next_action = net._check_action(next_action)
             q_next = net(next_features).gather(-1, next_action.unsqueeze(-1)).squeeze(-1)
             delta = td_error(reward, terminated, q_next, q, self.spec.gamma)
+            if self.action_gap:
+                q_max = net(features).amax(-1)
+                delta = advantage_td_error(delta, q, q_max, self.action_gap)
         _check_finite(delta)
         first = ~self.has_prev
         alpha = self._step_size(weight)

@@ -81,6 +81,7 @@ class Agent:
             lambda_from=parts[0],
             update_rows=parts[1],
             binary_inputs=binary,
+            action_gap=cfg.algo.get("action_gap", 0.0),
         )
         policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
         return cls(q, loss, policy, phi, n_features, n_actions, device, dtype)

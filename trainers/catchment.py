@@ -257,6 +257,30 @@ def summary_line(summary: dict[str, Any], name: str = "") -> str:
 
 
 def draw_map(rows, env, path: Path, title: str) -> Path:
+    """:func:`map_figure` saved to ``path``."""
+    figure = map_figure(rows, env, title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    _close(figure)
+    return path
+
+
+def _close(figure) -> None:
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
+
+
+def _map_title(name: str, summary: dict[str, Any]) -> str:
+    rr, eff = summary["return_ratio"], summary["median_efficiency"]
+    return (
+        f"{name}\nreturn ratio {rr:.2f}, median route efficiency {eff:.2f}, "
+        f"angular error {summary['angular_error_deg']:.0f}°"
+    )
+
+
+def map_figure(rows, env, title: str):
     """The room from above: furniture, each start an arrow coloured by route efficiency (a red
     cross where it did not get home), home and the stored views marked."""
     import matplotlib
@@ -318,11 +342,7 @@ def draw_map(rows, env, path: Path, title: str) -> Path:
     ax.set_xticks([])
     ax.set_yticks([])
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | None = None) -> None:
@@ -337,14 +357,7 @@ def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | N
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    rr, eff = summary["return_ratio"], summary["median_efficiency"]
-    draw_map(
-        rows,
-        env,
-        folder / FILES[2],
-        f"{name}\nreturn ratio {rr:.2f}, median route efficiency {eff:.2f}, "
-        f"angular error {summary['angular_error_deg']:.0f}°",
-    )
+    draw_map(rows, env, folder / FILES[2], _map_title(name, summary))
 
 
 # ------------------------------------------------------------------------------- agents
@@ -418,11 +431,14 @@ def _region(settings: CatchmentSettings) -> np.ndarray | None:
     return None if settings.region is None else settings.bounds
 
 
-def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> dict[str, Any]:
-    """The trainer's hook (``eval.catchment.enabled``): the runs' mean θ with the mean σ̂², as
-    the after-learning evaluation; files in ``run_dir/catchment``, numbers in ``eval.json``."""
+def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> list[dict[str, Any]]:
+    """The trainer's hook (``eval.catchment.enabled``): the agents the evaluation evaluates
+    (``eval.theta``: the runs' mean θ with the mean σ̂², the best run's or each run's own θ and
+    σ̂²) on the grid. Files in ``run_dir/catchment`` (``catchment/run<k>`` per run), the map
+    beside the learning curves (``plots/catchment*.png``) and in the logger, the numbers in
+    ``eval.json``; returns one summary per agent."""
     from torch_homing import transforms
-    from torch_homing.trainers.evaluate import epsilon_for, mean_network
+    from torch_homing.trainers.evaluate import epsilon_for
 
     c = cfg.eval.catchment
     region = None if c.region is None else tuple(c.region)
@@ -435,24 +451,50 @@ def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> dict[s
         region,
         c.route_sigma2,
     )
-    env = make_env(cfg, adapter.eval_feature_state(train_envs, "mean"))
-    try:
-        transform = transforms.from_config(cfg.env, train_envs.single_observation_space)
+    transform = transforms.from_config(cfg.env, train_envs.single_observation_space)
+    summaries = []
+    for label, network, feature_state, run in _evaluated_agents(cfg, q, train_envs, adapter, logger):
         policy = AgentPolicy(
-            mean_network(q, 1),
-            transform,
-            cfg.env.features_key,
-            epsilon_for(cfg),
-            settings.seed,
-            f"{cfg.algo.name} (mean θ)",
+            network, transform, cfg.env.features_key, epsilon_for(cfg), settings.seed, label
         )
-        rows, summary = _evaluate(env, policy, settings)
-        write(Path(run_dir) / "catchment", policy.name, rows, summary, env)
-    finally:
-        env.close()
-    logger.log_scalars("eval/catchment", _scalars(summary))
-    _add_to_eval_json(Path(run_dir), summary)
-    return summary
+        policy.run = run
+        suffix = "" if run is None or cfg.eval.theta == "best" else f"_run{run}"
+        env = make_env(cfg, feature_state)
+        try:
+            rows, summary = _evaluate(env, policy, settings)
+            summary["run"] = run
+            folder = Path(run_dir) / "catchment" / suffix.lstrip("_")
+            write(folder, policy.name, rows, summary, env)
+            figure = map_figure(rows, env, _map_title(policy.name, summary))
+        finally:
+            env.close()
+        plots = Path(run_dir) / "plots"
+        plots.mkdir(exist_ok=True)
+        figure.savefig(plots / f"catchment{suffix}.png")
+        logger.add_figure(f"plots/catchment{suffix}", figure)
+        _close(figure)
+        logger.log_scalars(f"eval/catchment{suffix}", _scalars(summary))
+        summaries.append({"policy": policy.name, **summary})
+    _add_to_eval_json(Path(run_dir), summaries)
+    return summaries
+
+
+def _evaluated_agents(cfg, q, train_envs, adapter, logger):
+    """(name, one-run network, feature state, run or None) of each agent ``eval.theta``
+    evaluates, as :func:`~torch_homing.trainers.evaluate.evaluate` chooses them."""
+    from torch_homing.trainers.evaluate import best_run, mean_network, run_network
+
+    name = cfg.algo.name
+    if cfg.eval.theta == "mean":
+        mean_state = adapter.eval_feature_state(train_envs, "mean")
+        return [(f"{name} (mean θ)", mean_network(q, 1), mean_state, None)]
+    own = adapter.eval_feature_state(train_envs, "per_run")
+    if cfg.eval.theta == "best":
+        chosen = best_run(logger.rows, cfg.runs, int(cfg.eval.best_window))
+        runs = [chosen]
+    else:
+        runs = list(range(cfg.runs))
+    return [(f"{name} (run {r})", run_network(q, r, 1), own[r], r) for r in runs]
 
 
 def _scalars(summary: dict[str, Any]) -> dict[str, float]:
@@ -460,11 +502,14 @@ def _scalars(summary: dict[str, Any]) -> dict[str, float]:
     return {k: float(summary[k]) for k in keys}
 
 
-def _add_to_eval_json(run_dir: Path, summary: dict[str, Any]) -> None:
+def _add_to_eval_json(run_dir: Path, summaries: list[dict[str, Any]]) -> None:
+    """``eval.json``'s ``catchment``: one summary per evaluated agent (its policy and run)."""
+    from torch_homing.trainers.atomic import write_atomic
+
     path = run_dir / "eval.json"
     data = json.loads(path.read_text()) if path.is_file() else {}
-    data["catchment"] = summary
-    path.write_text(json.dumps(data, indent=2))
+    data["catchment"] = summaries
+    write_atomic(path, json.dumps(data, indent=2))
 
 
 def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
@@ -565,7 +610,7 @@ def evaluate_run_folder(
     finally:
         env.close()
     if policy == "agent" and theta == "mean" and out is None:
-        _add_to_eval_json(run_dir, summary)
+        _add_to_eval_json(run_dir, [{"policy": agent.name, **summary, "run": None}])
         _log_tensorboard(run_dir, summary)
     return summary
 

@@ -137,12 +137,30 @@ def mann_whitney_u(a, b) -> TestResult:
     return TestResult("Mann–Whitney U", float(res.statistic), float(res.pvalue), len(x), len(y))
 
 
-def verdict(p_value: float, better: bool, alpha: float = 0.05) -> str:
-    """SPEC §6's wording of a claim "A is better than B": ``holds`` only at p < ``alpha``.
+def verdict(welch_p: float, mwu_p: float, better: bool, alpha: float = 0.05) -> str:
+    """SPEC §6's wording of a claim "A is better than B" from both tests' p values.
 
-    ``better``: whether A's mean lies on the better side. A significant difference the other way
-    is ``reversed``; anything else ``not significant`` (never "holds softly").
+    ``holds`` (or ``reversed``, where A's mean lies on the worse side) only where **both** Welch
+    and Mann–Whitney give p < ``alpha``; ``not significant`` where both give p ≥ ``alpha`` (or
+    none is finite); ``Welch only`` / ``Mann–Whitney only`` where they disagree. Never "holds
+    softly". ``better``: whether A's mean lies on the better side.
     """
-    if not math.isfinite(p_value) or p_value >= alpha:
-        return "not significant"
-    return "holds" if better else "reversed"
+    welch, mwu = (math.isfinite(p) and p < alpha for p in (welch_p, mwu_p))
+    if welch and mwu:
+        return "holds" if better else "reversed"
+    if welch or mwu:
+        return "Welch only" if welch else "Mann–Whitney only"
+    return "not significant"
+
+
+def holm(p_values) -> list[float]:
+    """Holm's step-down adjusted p values (the same order as given; NaN stays NaN): SPEC §6's
+    correction for the further comparisons made on the same data."""
+    p = np.asarray(p_values, dtype=float)
+    finite = np.flatnonzero(np.isfinite(p))
+    out = np.full(p.shape, math.nan)
+    m, running = len(finite), 0.0
+    for rank, i in enumerate(finite[np.argsort(p[finite], kind="stable")]):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        out[i] = running
+    return out.tolist()

@@ -106,10 +106,13 @@ def summary_lines(results: dict[str, Any], run_dir: Path, goal: str = "home") ->
         lines.append(line)
     elif status == "finished":
         lines.append("No after-learning evaluation (eval.episodes=0).")
-    if results.get("catchment"):  # eval.catchment.enabled
+    for summary in results.get("catchment") or []:  # eval.catchment.enabled: one per agent
         from torch_homing.trainers.catchment import summary_line
 
-        lines.append(summary_line(results["catchment"]) + f" ({_shown(run_dir / 'catchment')})")
+        run = summary.get("run")
+        folder = run_dir / "catchment" / ("" if len(results["catchment"]) == 1 else f"run{run}")
+        who = "" if run is None else f"run {run}"
+        lines.append(summary_line(summary, who) + f" (map: {_shown(folder / 'catchment.png')})")
     curve = _curve(run_dir)
     plots = run_dir / "plots"
     if (plots / "learning_curves.png").is_file():

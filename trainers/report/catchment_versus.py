@@ -6,7 +6,8 @@ measures (:func:`~torch_homing.trainers.catchment.summarise`): return ratio, sha
 the mean over its runs, with a Student-t interval for the two continuous measures and, for the
 two shares, a Wilson interval over the starts pooled across its runs (labelled so: SPEC §6
 allows it, and it stays inside [0, 1]). Between the learners: Welch and Mann–Whitney on the
-per-run values, and SPEC §6's verdict on "A is better than B" (``holds`` only at p < 0.05).
+per-run values, and SPEC §6's verdict on "A is better than B" (``holds`` only where both give
+p < 0.05).
 
 Command (the runs' catchment folders, or run folders holding a ``catchment/``)::
 
@@ -69,7 +70,7 @@ def interval(runs: list[Starts], m: GridMeasure, confidence: float = 0.95) -> st
 
 def versus(a: list[Starts], b: list[Starts], confidence: float = 0.95) -> list[dict[str, Any]]:
     """Per measure: both learners' intervals and per-run values, A − B, Welch, Mann–Whitney and
-    the verdict on "A is better" (from Welch's p)."""
+    the verdict on "A is better" (SPEC §6: from both p values)."""
     if len(a) < 2 or len(b) < 2:
         raise ValueError(
             f"a comparison needs >= 2 runs per learner (got {len(a)} and {len(b)}): "
@@ -92,7 +93,7 @@ def versus(a: list[Starts], b: list[Starts], confidence: float = 0.95) -> list[d
                 "difference": diff,
                 "welch": welch,
                 "mwu": mwu,
-                "verdict": stats.verdict(welch.p_value, better),
+                "verdict": stats.verdict(welch.p_value, mwu.p_value, better),
             }
         )
     return out

@@ -264,7 +264,7 @@ def _test(
         "difference": diff,
         "welch": welch,
         "mwu": mwu,
-        "verdict": stats.verdict(welch.p_value, better),
+        "verdict": stats.verdict(welch.p_value, mwu.p_value, better),
     }
 
 

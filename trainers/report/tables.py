@@ -35,19 +35,19 @@ def comparison_table(jobs: list[Job], first: int, confidence: float) -> list[dic
 
 def significance(a: Job, b: Job, first: int) -> list[dict[str, Any]]:
     """Welch and Mann–Whitney of a against b per measure, and SPEC §6's verdict on "a is better"
-    (from Welch's p)."""
+    (from both p values)."""
     out = []
     for m in (*MEASURES, *(m for m in OTHER_STARTS if has_start([a, b], m.start))):
         x, y = samples_of(a, m, first), samples_of(b, m, first)
-        welch = stats.welch_t_test(x, y)
+        welch, mwu = stats.welch_t_test(x, y), stats.mann_whitney_u(x, y)
         mean_a, mean_b = (float(np.mean(v)) if len(v) else math.nan for v in (x, y))
         better = mean_a > mean_b if m.better == "higher" else mean_a < mean_b
         out.append(
             {
                 "measure": m,
                 "welch": welch,
-                "mwu": stats.mann_whitney_u(x, y),
-                "verdict": stats.verdict(welch.p_value, better),
+                "mwu": mwu,
+                "verdict": stats.verdict(welch.p_value, mwu.p_value, better),
             }
         )
     return out
