@@ -99,5 +99,7 @@ def test_ties_are_broken_at_random_from_the_policy_generator(gibbs_weight):
     assert not explored[action < 2].any() and explored[action == 2].all()
     flat = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=5)(torch.zeros(30_000, 3), torch.zeros(30_000))
     share = torch.bincount(flat[0], minlength=3).double() / 30_000
-    torch.testing.assert_close(share, torch.full((3,), 1 / 3, dtype=torch.float64), atol=0.01, rtol=0)
+    torch.testing.assert_close(
+        share, torch.full((3,), 1 / 3, dtype=torch.float64), atol=0.01, rtol=0
+    )
     assert not flat[1].any()

@@ -453,7 +453,9 @@ def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> list[d
     )
     transform = transforms.from_config(cfg.env, train_envs.single_observation_space)
     summaries = []
-    for label, network, feature_state, run in _evaluated_agents(cfg, q, train_envs, adapter, logger):
+    for label, network, feature_state, run in _evaluated_agents(
+        cfg, q, train_envs, adapter, logger
+    ):
         policy = AgentPolicy(
             network, transform, cfg.env.features_key, epsilon_for(cfg), settings.seed, label
         )
