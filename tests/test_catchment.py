@@ -270,3 +270,12 @@ def test_trainer_and_command_write_the_catchment(tmp_path):
     assert (tmp_path / "catchment-run1" / "catchment.csv").is_file()
     assert cm.main([*args, "--theta", "run", "--run", "7"]) == 2  # a clear error, no files
     assert not (tmp_path / "catchment-run7").exists()
+
+
+@pytest.mark.slow
+def test_the_default_grid_is_the_published_100_starts(env):
+    """``homing-catchment``'s and ``eval.catchment``'s defaults lay out the grid docs/benchmark.md
+    quotes: 100 starts, with the whole room planned at σ̂² 0.0045 (about 25 s once, cached)."""
+    settings = cm.CatchmentSettings()
+    table = routes.plan_routes(env, settings.route_sigma2)
+    assert len(cm.grid_starts(env, table, settings)) == 100

@@ -58,6 +58,14 @@ def test_the_default_is_the_configuration_that_homes():
     # the better of the two agents by its last 50 training episodes is the one evaluated
     assert (cfg.eval.episodes, cfg.eval.theta, cfg.eval.best_window) == (10, "best", 50)
     assert cfg.eval.random_starts and cfg.eval.kidnap_step == 60
+    # and the field's measure on the published grid (docs/benchmark.md: 100 starts)
+    c = cfg.eval.catchment
+    assert c.enabled and (c.spacing, c.headings, c.max_steps, c.route_sigma2) == (
+        0.15,
+        4,
+        400,
+        0.0045,
+    )
     assert cfg.seed == 0
     # an algorithm chosen on the command line runs with the same settings
     hs = make(["algo=td_conj_hs"])

@@ -16,3 +16,7 @@ eval:
   # Each agent's own evaluation: eval.theta=per_run.
   theta: best
   best_window: 50
+  # the field's measure after learning: the evaluated agent on the published 100-start grid
+  # (docs/benchmark.md; about a minute), its map in plots/catchment.png and TensorBoard
+  catchment:
+    enabled: true
