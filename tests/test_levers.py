@@ -71,8 +71,19 @@ def test_each_arm_against_the_baseline_with_holm(tmp_path):
     assert goal[0]["verdict"] == "holds" and goal[0]["arm_ci"].mean == pytest.approx(0.94)
     md = levers.markdown(result, [base, good, same])
     assert "| return ratio | random | 0.96 [" in md and "Holm" in md and "Further comparisons" in md
-    rows = levers.run_rows([base, good])
+    rows = levers.run_rows([base, good], [[f"a{r}" for r in range(5)], [f"b{r}" for r in range(5)]])
     assert len(rows) == 10 and rows[5]["arm"] == "random" and rows[5]["train_goal"] == "0.9"
+    assert (rows[5]["policy"], rows[5]["goal_homed"], rows[5]["goal_episodes"]) == ("b0", 9, 10)
+    grids = base.grids + good.grids  # the per-start table: each run's rows under its policy
+    starts = [
+        {"policy": row["policy"], **{k: str(v) for k, v in start.items()}}
+        for row, grid in zip(rows, grids, strict=True)
+        for start in grid
+    ]
+    again = levers.arms_from_tables([{k: str(v) for k, v in r.items()} for r in rows], starts)
+    assert levers.markdown(levers.compare(again), again) == levers.markdown(
+        levers.compare([base, good]), [base, good]
+    )
 
 
 def test_command_names_a_missing_evaluation(tmp_path, capsys):

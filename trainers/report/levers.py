@@ -152,16 +152,42 @@ def markdown(result: list[dict[str, Any]], arms: list[Arm]) -> str:
     return "\n".join(lines)
 
 
-def run_rows(arms: list[Arm]) -> list[dict[str, Any]]:
-    """The tidy per-run table: a row per (arm, run) with each measure."""
+def run_rows(arms: list[Arm], policies: list[list[str]] | None = None) -> list[dict[str, Any]]:
+    """The tidy per-run table: a row per (arm, run) with each measure, the training-start
+    episodes counted (``goal_homed`` of ``goal_episodes``) and, given, the run's grid policy
+    name (its rows in the per-start table)."""
     rows = []
-    for arm in arms:
+    for i, arm in enumerate(arms):
         values = {m.key: arm.values(m) for m in (*cv.MEASURES, GOAL)}
-        for run in range(len(arm.grids)):
+        for run, episodes in enumerate(arm.episodes):
             rows.append(
-                {"arm": arm.name, "run": run, **{k: f"{v[run]:.6g}" for k, v in values.items()}}
+                {
+                    "arm": arm.name,
+                    "run": run,
+                    "policy": "" if policies is None else policies[i][run],
+                    **{k: f"{v[run]:.6g}" for k, v in values.items()},
+                    "goal_homed": int(sum(episodes)),
+                    "goal_episodes": len(episodes),
+                }
             )
     return rows
+
+
+def arms_from_tables(runs: list[dict[str, str]], starts: list[dict[str, str]]) -> list[Arm]:
+    """The arms again from the two tidy tables (:func:`run_rows`'s, and the per-start one of
+    ``scripts/tidy_tables.py --catchment``), in the runs table's order."""
+    by_policy: dict[str, cv.Starts] = {}
+    for row in starts:
+        by_policy.setdefault(row["policy"], []).append(
+            {k: float(v) for k, v in row.items() if k != "policy"}
+        )
+    arms: dict[str, Arm] = {}
+    for row in runs:
+        arm = arms.setdefault(row["arm"], Arm(row["arm"], [], []))
+        arm.grids.append(by_policy[row["policy"]])
+        homed, n = int(row["goal_homed"]), int(row["goal_episodes"])
+        arm.episodes.append([True] * homed + [False] * (n - homed))
+    return list(arms.values())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -186,8 +212,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"levers: {err}")
         return 2
     print(markdown(result, arms))
-    if args.runs_csv is not None:
-        rows = run_rows(arms)
+    if args.runs_csv is not None:  # each run's grid folder's name is its policy name
+        names = [
+            [Path(f).name for f in a[1:] if (Path(f) / cv.FILES[1]).is_file()] for a in args.arm
+        ]
+        rows = run_rows(arms, names)
         with open(args.runs_csv, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
             writer.writeheader()
