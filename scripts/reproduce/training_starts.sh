@@ -25,7 +25,8 @@ for arm in $ARMS; do
   for seed in $SEEDS; do
     dir=$OUT/starts_${arm}_s$seed
     [ -f "$dir/results.json" ] || $BIN/homing-train env.kwargs.start="$arm" runs=$RUNS \
-      seed="$seed" eval.theta=per_run checkpoint_every=5 progress=false logger=csv \
+      seed="$seed" eval.theta=per_run eval.catchment.enabled=false checkpoint_every=5 \
+      progress=false logger=csv \
       resume=auto hydra.run.dir="$dir"
     for run in $(seq 0 $((RUNS - 1))); do
       grid=$OUT/grid/starts_${arm}_s${seed}_run$run
