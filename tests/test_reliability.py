@@ -377,3 +377,40 @@ def test_non_finite_features_are_named_by_the_loss():
     )
     with pytest.raises(ValueError, match=r"non-finite 'features' for runs \[1\]"):
         loss(td)
+
+
+# -- Reliability III: typos, non-finite values, file modes -----------------------------------
+
+TYPOS = {
+    "+epsilon=0.5": "epsilon: no such setting (did you mean epsilon0?)",
+    "+foo=1": "foo: no such setting",
+    "+algo.lamda=0.5": "algo.lamda: no such setting (did you mean algo.lam?)",
+    "alpha0=inf": "alpha0=inf: must be a finite number",
+    "env.kwargs.max_episode_steps=0": "env.kwargs.max_episode_steps=0: must be a whole number >= 1",
+}
+
+
+@pytest.mark.parametrize("override", list(TYPOS))
+def test_a_key_the_schema_lacks_or_a_non_finite_value_is_refused(tmp_path, override):
+    with pytest.raises(ConfigError, match=re.escape(TYPOS[override])):
+        check_before_run(compose_config("algo=sarsa_lambda", override), tmp_path / "run")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_typos_on_the_command_line_exit_2_before_any_folder(tmp_path):
+    code, out = run_cli("env=mountaincar", "algo=sarsa_lambda", "+algo.lamda=0.5", cwd=tmp_path)
+    assert code == ExitCode.BAD_INPUT, out
+    assert TYPOS["+algo.lamda=0.5"] in out
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_files_written_whole_honour_the_umask(tmp_path, umask, mode):
+    from torch_homing.trainers.atomic import write_atomic
+
+    old = os.umask(umask)
+    try:
+        path = write_atomic(tmp_path / "results.json", "{}")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == mode

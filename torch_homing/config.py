@@ -264,6 +264,7 @@ ENV_SIZES = (
     "bin_size",
     "n_views",
     "frame_skip",
+    "max_episode_steps",
 )
 
 
@@ -351,7 +352,7 @@ def validate(cfg: DictConfig | TrainConfig) -> None:
     Raises:
         ConfigError: naming each bad key, its value and what it must be.
     """
-    problems = _check_fields(TrainConfig, cfg, "")
+    problems = _check_fields(TrainConfig, cfg, "") + _unknown_keys(cfg)
     device = str(OmegaConf.select(cfg, "device") if isinstance(cfg, DictConfig) else cfg.device)
     if not _is_device(device):
         problems.append(f"device={device!r}: must be cpu, cuda or cuda:N")
@@ -389,13 +390,60 @@ def _check_fields(schema: type, cfg: Any, prefix: str) -> list[str]:
             continue
         for rule in getattr(hint, "__metadata__", ()):
             if isinstance(rule, Range):
-                if value is not None and value not in rule:
+                if isinstance(value, float) and not math.isfinite(value):
+                    problems.append(f"{key}={value!r}: must be a finite number ({rule})")
+                elif value is not None and value not in rule:
                     problems.append(f"{key}={value!r}: must be {rule}")
             elif value is not None or f.default is not None:  # None: an optional choice unset
                 try:
                     check_choice(key, value, rule)
                 except ValueError as err:
                     problems.append(str(err))
+    return problems
+
+
+#: config groups whose keys are free (an env's own arguments) or not the trainer's (Hydra's)
+FREE_KEYS = ("env.kwargs", "env.eval_kwargs", "hydra")
+
+
+def _schema_keys(schema: type = None, prefix: str = "") -> list[str]:
+    """Every dotted key of the schema (``TrainConfig``), dataclass fields expanded."""
+    keys = []
+    hints = typing.get_type_hints(schema or TrainConfig, include_extras=True)
+    for f in fields(schema or TrainConfig):
+        hint = hints[f.name]
+        base = typing.get_args(hint)[0] if typing.get_origin(hint) is Annotated else hint
+        keys.append(prefix + f.name)
+        if is_dataclass(base):
+            keys += _schema_keys(base, prefix + f.name + ".")
+    return keys
+
+
+def _unknown_keys(cfg: Any) -> list[str]:
+    """Keys of ``cfg`` the schema does not have (a ``+key=value`` typo), each with the closest
+    key it does have: a misspelt ``+algo.lamda`` would otherwise train with the yaml's λ."""
+    if not isinstance(cfg, DictConfig):
+        return []
+    import difflib
+
+    known = set(_schema_keys())
+    problems = []
+
+    def walk(node: DictConfig, prefix: str) -> None:
+        for name in node.keys():
+            key = f"{prefix}{name}"
+            if key.startswith(FREE_KEYS):
+                continue
+            if key not in known:
+                close = difflib.get_close_matches(key, sorted(known), n=1, cutoff=0.6)
+                hint = f"did you mean {close[0]}?" if close else "see homing-train --cfg job"
+                problems.append(f"{key}: no such setting ({hint})")
+                continue
+            child = node._get_node(name)
+            if isinstance(child, DictConfig) and not child._is_none():
+                walk(child, key + ".")
+
+    walk(cfg, "")
     return problems
 
 

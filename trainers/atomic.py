@@ -85,6 +85,7 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
         raise named(err, path) from err
     try:
         with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), _file_mode())  # mkstemp's 0600 would hide a run from others
             f.write(payload)
             f.flush()
             os.fsync(f.fileno())
@@ -95,6 +96,13 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
             raise named(err, path) from err
         raise
     return path
+
+
+def _file_mode() -> int:
+    """0666 less the process's umask: the mode ``open()`` gives a new file (0644 under 022)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def write_csv_atomic(path: str | Path, columns: Sequence[str], rows: Iterable[dict]) -> Path:
