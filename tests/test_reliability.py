@@ -184,10 +184,23 @@ def test_a_damaged_checkpoint_with_its_crcs_rewritten_fails_its_digest(run):
         train(compose_config(*MC, f"resume={run}"), run)
 
 
-def test_a_checkpoint_without_a_digest_still_loads(run):
-    plain = run / "plain.pt"
-    torch.save(torch.load(run / CHECKPOINT_NAME, weights_only=True), plain)  # no digest record
-    assert load_checkpoint(plain)["completed"] == [2, 2]
+def test_a_checkpoint_whose_digest_was_removed_is_refused_but_an_old_format_loads(run):
+    payload = torch.load(run / CHECKPOINT_NAME, weights_only=True)
+    torch.save(payload, run / CHECKPOINT_NAME)  # the same records, the digest record dropped
+    with pytest.raises(CheckpointError, match="writes a digest record and it has none") as err:
+        load_checkpoint(run)
+    assert f"The previous checkpoint, {run / PREVIOUS_NAME}, verifies" in str(err.value)
+    old = run / "old.pt"
+    torch.save({**payload, "format_version": 1}, old)  # written before digests: CRCs only
+    assert load_checkpoint(old)["completed"] == [2, 2]
+
+
+def test_a_truncated_checkpoint_names_the_previous_copy(run):
+    data = (run / CHECKPOINT_NAME).read_bytes()
+    (run / CHECKPOINT_NAME).write_bytes(data[: len(data) // 3])
+    with pytest.raises(CheckpointError, match="cut short") as err:
+        load_checkpoint(run)
+    assert f"resume={run / PREVIOUS_NAME}" in str(err.value)
 
 
 # -- 4. a sweep is checked whole before its first job ----------------------------------------

@@ -31,7 +31,10 @@ from torch_homing.trainers.atomic import named, write_atomic
 if TYPE_CHECKING:
     from gymnasium.vector import VectorEnv
 
-FORMAT_VERSION = 1
+#: 2: every checkpoint carries its digest record (a file of format 2 without one is refused);
+#: 1: written before digests or beside them (loads, checked by its CRCs where it has none)
+FORMAT_VERSION = 2
+FORMATS_READ = (1, 2)
 CHECKPOINT_NAME = "checkpoint.pt"
 PREVIOUS_NAME = "checkpoint.previous.pt"  # the one before, kept by each save
 DIGEST_RECORD = ".data/torch_homing_sha256"  # inside torch's archive folder of the zip
@@ -214,24 +217,25 @@ def check_fingerprint(
     )
 
 
-def verify(path: str | Path) -> None:
+def verify(path: str | Path) -> bool:
     """A :class:`CheckpointError` unless every record of the checkpoint at ``path`` has its
-    CRC-32 and their SHA-256 is the one saved with them (a file written before checkpoints
-    held a digest is checked by its CRCs only). A file that is not a zip (cut short, foreign)
-    is left to ``torch.load``'s own error."""
+    CRC-32 and their SHA-256 is the one saved with them; returns whether it holds a digest
+    record (a format-1 file written before digests is checked by its CRCs only; a format-2
+    file without one is refused by :func:`load_checkpoint`). A file that is not a zip (cut
+    short, foreign) is left to ``torch.load``'s own error."""
     path = resolve_checkpoint(path)
     try:
         with zipfile.ZipFile(path) as archive:
             saved, digest = _records_digest(archive)
     except zipfile.BadZipFile as err:
         if "not a zip file" in str(err):
-            return  # cut short or foreign: torch.load says so
+            return False  # cut short or foreign: torch.load says so
         why = f"a record fails its check ({err})"
     except (OSError, EOFError, ValueError) as err:
         why = f"its records cannot be read ({type(err).__name__}: {err})"
     else:
         if saved is None or saved == digest:
-            return
+            return saved is not None
         why = f"its SHA-256 is {digest[:16]}…, not the {saved[:16]}… it was saved with"
     raise CheckpointError(
         f"checkpoint {path} is damaged: {why}; a byte changed after it was "
@@ -272,19 +276,24 @@ def load_checkpoint(
         defaults: the schema defaults, for keys the saved run did not have yet.
     """
     path = resolve_checkpoint(path)
-    verify(path)
+    has_digest = verify(path)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for truncated or foreign files
         raise CheckpointError(
-            f"checkpoint {path} is corrupt or not a torch-homing checkpoint ({type(err).__name__}: "
-            f"{err}); resume from an older copy or start afresh without resume="
+            f"checkpoint {path} is corrupt, cut short or not a torch-homing checkpoint "
+            f"({type(err).__name__}: {err}). {_last_good(path)}"
         ) from err
     version = payload.get("format_version") if isinstance(payload, dict) else None
-    if version != FORMAT_VERSION:
+    if version not in FORMATS_READ:
         raise CheckpointError(
-            f"checkpoint {path} has format version {version!r}, expected {FORMAT_VERSION}: "
-            "it was not written by this version of torch-homing"
+            f"checkpoint {path} has format version {version!r}, expected one of "
+            f"{FORMATS_READ}: it was not written by this version of torch-homing"
+        )
+    if version >= 2 and not has_digest:
+        raise CheckpointError(
+            f"checkpoint {path} is damaged: its format ({version}) writes a digest record and "
+            f"it has none, so a record was removed after it was written. {_last_good(path)}"
         )
     if fingerprint is not None:
         check_fingerprint(path, payload, fingerprint, defaults)
