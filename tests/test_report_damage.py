@@ -76,13 +76,17 @@ def duplicate_row(job: Path) -> None:  # as two writers left it
     (job / "episodes.csv").write_text("".join(lines(job)) + lines(job)[2])
 
 
+def set_cell(job: Path, value: str, table: str = "episodes.csv", column: str = "return") -> None:
+    rows = (job / table).read_text().splitlines(keepends=True)
+    index = rows[0].rstrip("\n").split(",").index(column)
+    cells = rows[2].rstrip("\n").split(",")
+    cells[index] = value
+    rows[2] = ",".join(cells) + "\n"
+    (job / table).write_text("".join(rows))
+
+
 def non_numeric(job: Path) -> None:
-    rows = lines(job)
-    column = rows[0].split(",").index("return")
-    cells = rows[2].split(",")
-    cells[column] = "abc"
-    rows[2] = ",".join(cells)
-    (job / "episodes.csv").write_text("".join(rows))
+    set_cell(job, "abc")
 
 
 DAMAGES = {
@@ -103,6 +107,14 @@ DAMAGES = {
         non_numeric,
         r"episodes.csv, line 3, column 'return': 'abc' is not a "
         r"number",
+    ),
+    "nan cell": (
+        lambda job: set_cell(job, "nan", column="steps"),
+        r"episodes.csv, line 3, column 'steps': 'nan' is not a finite number",
+    ),
+    "inf cell in the evaluation": (
+        lambda job: set_cell(job, "inf", "eval_episodes.csv", "steps"),
+        r"eval_episodes.csv, line 3, column 'steps': 'inf' is not a finite number",
     ),
 }
 
@@ -134,6 +146,13 @@ def test_status_leaves_out_the_line_being_written(job, capsys):
     assert main(["--status", str(job)]) == 0
     out = capsys.readouterr().out
     assert "| 5 / 6 (83 %) |" in out and "running" in out
+
+
+def test_status_counts_a_duplicated_row_once_and_flags_it(job, capsys):
+    duplicate_row(job)
+    assert main(["--status", str(job)]) == 0
+    row = capsys.readouterr().out.splitlines()[2]
+    assert "(1 duplicated rows in episodes.csv)" in row and "| 6 / 6 (100 %) |" in row, row
 
 
 def test_status_shows_a_job_with_no_episode_yet_as_starting(job, capsys):

@@ -162,11 +162,12 @@ class Progress:
     label: str
     folder: Path
     status: str  # finished, diverged, starting, running, evaluating, interrupted, stopped
-    logged: int  # episode rows in episodes.csv
+    logged: int  # distinct (run, episode) rows in episodes.csv
     planned: int  # runs x episodes
     diverged: int  # runs stopped by divergence (a study's)
     idle_s: float  # seconds since the job last wrote a file
     left_s: float  # estimated seconds of training left (NaN: unknown)
+    duplicated: int = 0  # rows whose (run, episode) came before: a damaged or doubled table
 
 
 def diverged_runs(path: Path, results: dict) -> set[int]:
@@ -198,8 +199,17 @@ def job_progress(path: Path, now: float | None = None) -> Progress:
         status = "starting" if not rows else "evaluating" if left == 0.0 else "running"
     if status in ("finished", "diverged"):
         left = 0.0
+    logged = len({(int(r["run"]), int(r["episode"])) for r in rows})
     return Progress(
-        algorithm_label(cfg), path, status, len(rows), runs * episodes, len(diverged), idle, left
+        algorithm_label(cfg),
+        path,
+        status,
+        logged,
+        runs * episodes,
+        len(diverged),
+        idle,
+        left,
+        len(rows) - logged,
     )
 
 
@@ -239,6 +249,8 @@ def status_lines(paths: Sequence[str | Path], now: float | None = None) -> list[
         share = j.logged / j.planned if j.planned else math.nan
         runs = f"{j.diverged} run{'s' if j.diverged > 1 else ''} diverged"
         status = j.status + (f" ({runs})" if j.diverged else "")
+        if j.duplicated:  # counted once in the share; the report refuses such a table
+            status += f" ({j.duplicated} duplicated rows in episodes.csv)"
         lines.append(
             f"| {j.label} | `{j.folder.name}` | {status} | {j.logged} / {j.planned} "
             f"({100 * share:.0f} %) | {_duration(j.idle_s)} ago | "

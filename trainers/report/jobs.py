@@ -106,18 +106,26 @@ TEXT_COLUMNS = ("start",)
 
 
 def _number(value: str, where: str, column: str) -> float | int:
-    """A cell as a number; ``""`` (a value the writer left empty) is NaN, and any other text
-    a :class:`ReportError` naming the file, the line and the column."""
+    """A cell as a number; ``""`` (a value the writer left empty) is NaN. Any other text, and a
+    written ``nan`` or ``inf`` (which would drop out of a mean without a word), is a
+    :class:`ReportError` naming the file, the line and the column."""
     try:
         return int(value)
     except ValueError:
         try:
-            return float(value) if value.strip() else math.nan
+            number = float(value) if value.strip() else math.nan
         except ValueError:
             raise ReportError(
                 f"{where}, column {column!r}: {value[:40]!r} is not a number; the table is "
                 "damaged: leave the job out, or rerun it (resume= from its checkpoint)"
             ) from None
+        if value.strip() and not math.isfinite(number):
+            raise ReportError(
+                f"{where}, column {column!r}: {value!r} is not a finite number (a mean would "
+                "drop it silently); the table is damaged or edited: leave the job out, or "
+                "rerun it (resume= from its checkpoint)"
+            ) from None
+        return number
 
 
 def read_table(path: Path, live: bool = False) -> list[dict[str, Any]]:
