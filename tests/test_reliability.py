@@ -233,7 +233,7 @@ def test_a_signal_after_the_training_loop_exits_3_and_the_run_resumes(run, where
     )
     code, out = run_cli(*MC, "eval.episodes=2", f"resume={run}", prelude=prelude)
     assert code == ExitCode.INTERRUPTED, out
-    assert f"stopped by {sig} after the training loop" in out
+    assert f"stopped by {sig} outside the training loop" in out
     assert "Traceback" not in out and "KeyboardInterrupt" not in out
     assert load_checkpoint(run)["completed"] == [4, 4]  # the training is kept
     results = train(compose_config(*MC, "eval.episodes=2", f"resume={run}"), run)
@@ -256,6 +256,36 @@ def test_a_second_signal_while_stopping_is_reported_and_the_stop_completes(run):
     assert "Traceback" not in out
     assert json.loads((run / "results.json").read_text())["status"] == "interrupted"
     assert load_checkpoint(run)["completed"] == [2, 2]  # stopped after its first step
+
+
+def test_a_signal_after_the_stop_completed_is_reported_not_fatal(run):
+    """A second signal a moment after the stop (the handlers already taken down) used to end
+    the process with -2 / -15; now it is reported and the exit stays 3."""
+    prelude = (
+        "import os, signal\nfrom torch_homing.trainers import train as t, launch\n"
+        "step = t.Loop.checkpoint_or_stop\n"
+        "def first(self):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return step(self)\n"
+        "t.Loop.checkpoint_or_stop = first\nleave = launch.StopSignals.__exit__\n"
+        "def late(self, *exc):\n    leave(self, *exc)\n"
+        "    if self._depth == 0:\n        os.kill(os.getpid(), signal.SIGINT)\n"
+        "launch.StopSignals.__exit__ = late"
+    )
+    code, out = run_cli(*MC, f"resume={run}", prelude=prelude)
+    assert code == ExitCode.INTERRUPTED, out
+    assert "SIGINT: already stopped after SIGTERM; exiting" in out
+
+
+def test_a_signal_before_the_loop_says_there_is_nothing_to_resume(tmp_path):
+    prelude = (
+        "import os, signal\nfrom torch_homing.trainers import agent\n"
+        "build = agent.Agent.build.__func__\n"
+        "def hit(cls, *a, **k):\n    os.kill(os.getpid(), signal.SIGTERM)\n"
+        "    return build(cls, *a, **k)\nagent.Agent.build = classmethod(hit)"
+    )
+    code, out = run_cli(*MC, f"hydra.run.dir={tmp_path / 'run'}", prelude=prelude)
+    assert code == ExitCode.INTERRUPTED, out
+    assert "stopped by SIGTERM before training began: no checkpoint was written" in out
+    assert "holds the training" not in out and "Traceback" not in out
 
 
 # -- 5. I/O errors: their own code, the path and the cause named ------------------------------

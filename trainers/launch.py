@@ -105,8 +105,14 @@ class StopSignals:
         self._depth -= 1
         if self._depth == 0:
             for s, handler in self._previous.items():
-                signal.signal(s, handler)
+                # after a stop the process is exiting with its code: a late second signal is
+                # reported and ignored, not left to kill it with -2 / -15
+                signal.signal(s, self._late if self.received is not None else handler)
             self._previous = {}
+
+    def _late(self, signum: int, _frame) -> None:
+        name = signal.Signals(signum).name
+        print(f"{name}: already stopped after {self.received}; exiting", file=sys.stderr)
 
 
 #: the signals of the run in progress (signals are the process's, so there is one)

@@ -553,13 +553,20 @@ def main(cfg: DictConfig) -> float | None:
             results = _train_and_record(cfg, run_dir)
             return _finish(cfg, run_dir, results, sweep)
     except Interrupted as why:
-        log.warning(
-            "stopped by %s after the training loop (evaluation or writing): the "
-            "checkpoint %s holds the training; resume=%s evaluates again",
-            why,
-            run_dir / CHECKPOINT_NAME,
-            run_dir,
-        )
+        if (run_dir / CHECKPOINT_NAME).is_file():
+            log.warning(
+                "stopped by %s outside the training loop (evaluation or writing): the "
+                "checkpoint %s holds the training; resume=%s goes on from it",
+                why,
+                run_dir / CHECKPOINT_NAME,
+                run_dir,
+            )
+        else:
+            log.warning(
+                "stopped by %s before training began: no checkpoint was written, nothing "
+                "to resume; run the command again (resume=auto starts it afresh)",
+                why,
+            )
         raise SystemExit(ExitCode.INTERRUPTED) from None
     except OSError as err:
         if not is_io_error(err):
