@@ -279,3 +279,22 @@ def test_the_default_grid_is_the_published_100_starts(env):
     settings = cm.CatchmentSettings()
     table = routes.plan_routes(env, settings.route_sigma2)
     assert len(cm.grid_starts(env, table, settings)) == 100
+
+
+def test_the_command_names_a_damaged_checkpoint_and_a_classic_run(tmp_path, capsys):
+    """Exit 2 with one line naming the file or the env, never a traceback."""
+    from tests.helpers import compose_config
+
+    quick = ["env=mountaincar", "runs=1", "episodes=1", "eval.episodes=0", "progress=false"]
+    short = ["logger=csv", "logger.plots=false", "env.kwargs.max_episode_steps=20", "vector=sync"]
+    folder = tmp_path / "mc"
+    assert train(compose_config(*quick, *short), folder)["status"] == "finished"
+    assert cm.main([str(folder)]) == 2
+    assert "trained env=mountaincar: the catchment grid is the homing world's" in (
+        capsys.readouterr().err
+    )
+    data = (folder / "checkpoint.pt").read_bytes()
+    (folder / "checkpoint.pt").write_bytes(data[: len(data) // 2])
+    assert cm.main([str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert f"checkpoint {folder / 'checkpoint.pt'}" in err and "Traceback" not in err

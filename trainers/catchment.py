@@ -26,6 +26,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -528,6 +529,11 @@ def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
 
     payload = load_checkpoint(run_dir)
     cfg = OmegaConf.create(payload["config"])
+    if not cfg.env.get("homing", True):  # (before the env states: a classic env has no σ̂²)
+        raise ValueError(
+            f"{run_dir} trained env={cfg.env.name}: the catchment grid is the homing world's "
+            "measure; evaluate a homing-train run of env=khepera_homing"
+        )
     n_features = payload["fingerprint"]["n_features"]
     q = LinearQNetwork(
         n_features,
@@ -682,6 +688,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--out", type=Path, default=None, help="folder for the files")
     args = p.parse_args(argv)
+    from torch_homing.trainers.atomic import describe_io_error, is_io_error
+    from torch_homing.trainers.checkpoint import CheckpointError
+
     try:
         region = None if args.region is None else tuple(args.region)
         settings = CatchmentSettings(
@@ -701,9 +710,14 @@ def main(argv: list[str] | None = None) -> int:
             args.fit_episodes,
             args.fit_gamma,
         )
-    except (ValueError, FileNotFoundError) as err:
-        print(f"homing-catchment: {err}")
+    except (ValueError, FileNotFoundError, CheckpointError) as err:
+        print(f"homing-catchment: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        if not is_io_error(err):
+            raise
+        print(f"homing-catchment: {describe_io_error(err)}", file=sys.stderr)
+        return 5
     return 0
 
 
