@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 
 from tests.helpers import compose_config, episode_rows
@@ -108,6 +109,50 @@ def test_a_second_writer_is_refused_naming_the_holder_and_changes_nothing(run):
     # the lock goes with its holder: now the resume runs, and finishes the run
     assert train(compose_config(*MC, f"resume={run}"), run)["status"] == "finished"
     assert len(episode_rows(run)) == 2 * 4  # each episode once
+
+
+def test_two_fresh_runs_on_one_folder_leave_one_run_whose_record_is_its_own(tmp_path):
+    """Started together on one hydra.run.dir: the lock is taken before Hydra writes .hydra/, so
+    one run writes there and the other is refused with nothing written; the folder's record
+    is the config its data were made with (before, seed 1's .hydra/ could sit over seed 0's
+    data)."""
+    folder = tmp_path / "run"
+    code = "import sys\nfrom torch_homing.trainers.train import main\nmain()"
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", code, *MC, f"seed={seed}", f"hydra.run.dir={folder}"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        )
+        for seed in (0, 1)
+    ]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    assert codes == [ExitCode.FINISHED, ExitCode.BAD_INPUT], outs
+    refused = outs[[p.returncode for p in procs].index(ExitCode.BAD_INPUT)]
+    assert "is in use by pid" in refused or "already holds a run" in refused, refused
+    record = OmegaConf.load(folder / ".hydra" / "config.yaml")
+    assert load_checkpoint(folder)["config"]["seed"] == record.seed
+
+
+def test_a_fresh_run_into_a_finished_folder_is_refused_naming_it(run):
+    assert train(compose_config(*MC, f"resume={run}"), run)["status"] == "finished"
+    before = digests(run)
+    code, out = run_cli(*MC, f"hydra.run.dir={run}")
+    assert code == ExitCode.BAD_INPUT, out
+    assert f"{run} already holds a run" in out and f"resume={run} continues it" in out
+    assert digests(run) == before
+
+
+def test_a_file_where_a_run_makes_a_folder_exits_5_naming_it(run):
+    (run / "plots").write_text("not a folder")
+    code, out = run_cli(*MC, f"resume={run}")
+    assert code == ExitCode.IO_ERROR, out
+    assert f"cannot write {run / 'plots'}: a file is where a folder should be" in out
+    assert "Traceback" not in out
 
 
 def test_a_resume_auto_sweep_is_refused_while_one_of_its_jobs_runs(tmp_path):

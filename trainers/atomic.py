@@ -38,6 +38,8 @@ IO_ERRNOS = {
     errno.ENOTDIR: "a part of the path is a file, not a folder",
     errno.EISDIR: "the path is a folder, not a file",
     errno.EIO: "the device reported an I/O error",
+    errno.EFBIG: "the file grew past the size limit (ulimit -f, or the file system's)",
+    errno.EEXIST: "a file is where a folder should be",
 }
 
 
@@ -62,6 +64,8 @@ def describe_io_error(err: OSError) -> str:
         errno.ENOSPC: "free space there, or set hydra.run.dir (hydra.sweep.dir) to another disk",
         errno.EDQUOT: "free space there, or set hydra.run.dir (hydra.sweep.dir) to another disk",
         errno.EROFS: "set hydra.run.dir (hydra.sweep.dir) to a writable folder",
+        errno.EFBIG: "raise the limit (ulimit -f unlimited), or write to another file system",
+        errno.EEXIST: "move the file away (the run makes that folder), or use another run folder",
     }.get(err.errno, "make the folder writable, or set hydra.run.dir (hydra.sweep.dir) to another")
     return f"cannot write {path}: {cause} ({code}: {err.strerror}); {fix}"
 
@@ -178,14 +182,30 @@ class RunLock:
 
     The lock file records ``pid <n> on <host>`` of its holder and is left in place afterwards
     (deleting it would let a third process lock a file the second still holds).
+    ``homing-train`` takes the lock before Hydra writes anything (:meth:`hand_over`), and the
+    run's own ``with RunLock`` takes that one over; any other holder is refused, in this
+    process too.
     """
+
+    #: locks taken before the run, each waiting for the run's ``with`` to take it over
+    _handed: dict[Path, int] = {}
 
     def __init__(self, folder: str | Path) -> None:
         self.folder = Path(folder)
         self.path = self.folder / LOCK_NAME
         self._fd: int | None = None
 
+    @classmethod
+    def hand_over(cls, folder: str | Path) -> None:
+        """Take ``folder``'s lock now, for the next ``with RunLock(folder)`` of this process."""
+        lock = cls(folder).__enter__()
+        cls._handed[lock.folder.absolute()] = lock._fd
+
     def __enter__(self) -> RunLock:
+        handed = RunLock._handed.pop(self.folder.absolute(), None)
+        if handed is not None:
+            self._fd = handed
+            return self
         self.folder.mkdir(parents=True, exist_ok=True)
         try:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -209,3 +229,4 @@ class RunLock:
         if self._fd is not None:
             os.close(self._fd)  # closing the descriptor releases the lock
             self._fd = None
+

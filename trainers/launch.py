@@ -35,7 +35,7 @@ from torch_homing.config import (
     validate,
 )
 from torch_homing.trainers import vector
-from torch_homing.trainers.atomic import FolderBusy, RunIOError, check_free
+from torch_homing.trainers.atomic import FolderBusy, RunIOError, RunLock, check_free
 from torch_homing.trainers.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
@@ -234,13 +234,36 @@ def check_writable(folder: str | Path) -> None:
         existing = existing.parent
     if not existing.is_dir():
         code = errno.ENOTDIR
+    elif os.statvfs(existing).f_flag & os.ST_RDONLY:  # (before access(), which says EACCES)
+        code = errno.EROFS
     elif not os.access(existing, os.W_OK | os.X_OK):
         code = errno.EACCES
-    elif os.statvfs(existing).f_flag & os.ST_RDONLY:
-        code = errno.EROFS
     else:
         return
     raise RunIOError(code, os.strerror(code), str(existing))
+
+
+#: the folders a run makes inside its folder: a file in one's place fails only deep in the run
+RUN_SUBFOLDERS = ("samples", "plots", "tb", "csv_logs", "catchment")
+
+
+def check_subfolders(run_dir: Path) -> None:
+    """A :class:`~.atomic.RunIOError` (EEXIST) where a file stands in a subfolder's place."""
+    for name in RUN_SUBFOLDERS:
+        path = Path(run_dir) / name
+        if path.exists() and not path.is_dir():
+            raise RunIOError(errno.EEXIST, os.strerror(errno.EEXIST), str(path))
+
+
+def check_fresh(run_dir: Path) -> None:
+    """A fresh run (no ``resume=``) into a folder that holds another run's data is refused,
+    naming it: it would be replaced, or written under the other run's ``.hydra/`` record."""
+    held = [n for n in (CHECKPOINT_NAME, "episodes.csv", "results.json") if (run_dir / n).exists()]
+    if held:
+        raise ConfigError(
+            f"{run_dir} already holds a run ({', '.join(held)}): resume={run_dir} continues "
+            "it (resume=auto in a sweep), or give this run a new folder (hydra.run.dir=...)"
+        )
 
 
 def check_before_run(config: DictConfig, run_dir: str | Path | None = None) -> None:
@@ -271,7 +294,9 @@ def check_before_run(config: DictConfig, run_dir: str | Path | None = None) -> N
     if resume is not None and resume != "auto":
         run_dir = resume_folder(resume) or run_dir
     check_free(run_dir)
+    check_subfolders(run_dir)
     if resume is None:
+        check_fresh(run_dir)
         return
     if resume == "auto":
         if not (run_dir / CHECKPOINT_NAME).is_file() or finished_status(run_dir):
@@ -344,10 +369,22 @@ class Preflight(Callback):
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         _warn_renamed(config)
         _refuse_or_go(check_before_run, config)
+        _refuse_or_go(hold_run_folder, config)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         _warn_renamed(config)
         _refuse_or_go(check_sweep, config)
+
+
+def hold_run_folder(config: DictConfig) -> None:
+    """Take the run folder's lock before Hydra writes its ``.hydra/`` record or ``train.log``,
+    so that of two runs started on one folder only one writes there (the other is refused
+    with :class:`~.atomic.FolderBusy` and writes nothing); then check again, under the lock,
+    that a fresh run does not land on another run's data."""
+    run_dir = Path(str(OmegaConf.select(config, "hydra.run.dir")))
+    RunLock.hand_over(run_dir)  # the run's own `with RunLock` takes it over
+    if OmegaConf.select(config, "resume") is None:
+        check_fresh(run_dir)
 
 
 def _warn_renamed(config: DictConfig) -> None:
