@@ -548,6 +548,8 @@ def main(cfg: DictConfig) -> float | None:
     hydra_cfg = HydraConfig.get()
     run_dir = Path(hydra_cfg.runtime.output_dir)
     sweep = hydra_cfg.mode == RunMode.MULTIRUN
+    # a full disk fails every log line: one named error below, not a traceback per line
+    logging.raiseExceptions = False
     try:
         with STOP:  # every signal from here on ends the run with a named exit
             results = _train_and_record(cfg, run_dir)
