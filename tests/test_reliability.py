@@ -502,3 +502,35 @@ def test_files_written_whole_honour_the_umask(tmp_path, umask, mode):
     finally:
         os.umask(old)
     assert path.stat().st_mode & 0o777 == mode
+
+
+FAULT = (
+    "import errno, os\nimport {module} as m\n"
+    "def fail(*a, **k):\n    raise OSError(errno.{code}, os.strerror(errno.{code}))\n"
+    "m.{name} = fail"
+)
+
+
+def test_a_full_disk_under_the_tensorboard_writer_names_its_folder(run):
+    prelude = FAULT.format(
+        module="torch.utils.tensorboard.writer", name="SummaryWriter.add_scalar", code="ENOSPC"
+    )
+    code, out = run_cli(*MC, "logger=tensorboard", f"resume={run}", prelude=prelude)
+    assert code == ExitCode.IO_ERROR, out
+    assert f"cannot write {run / 'tb'}: the disk is full" in out
+    assert "Traceback" not in out
+
+
+def test_a_file_past_the_size_limit_exits_5_naming_it(run):
+    prelude = "\n".join(
+        [
+            "import errno, os",
+            "def big(fd):",
+            "    raise OSError(errno.EFBIG, os.strerror(errno.EFBIG))",
+            "os.fsync = big",
+        ]
+    )
+    code, out = run_cli(*MC, f"resume={run}", prelude=prelude)
+    assert code == ExitCode.IO_ERROR, out
+    assert f"cannot write {run}/" in out and "(EFBIG: File too large)" in out
+    assert "Traceback" not in out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import math
 import os
@@ -15,7 +16,7 @@ import torch
 
 from torch_homing.config import LoggerBackend
 from torch_homing.conj import check_choice
-from torch_homing.trainers.atomic import write_csv_atomic
+from torch_homing.trainers.atomic import named, write_csv_atomic
 
 if TYPE_CHECKING:
     from torch_homing.conj import ConjStep
@@ -290,6 +291,26 @@ def final_metrics(results: dict[str, Any], rows: list[dict[str, Any]]) -> dict[s
     return metrics
 
 
+#: where each backend writes inside the run folder (named when its writer fails without a path)
+BACKEND_FOLDERS = {"tensorboard": "tb", "csv": "csv_logs"}
+
+
+def _names_its_files(method):
+    """An ``OSError`` the backend raises without a path (TensorBoard's writer thread, at its
+    next call) is named by the backend's folder, so a full disk says where."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except OSError as err:
+            if err.filename is not None:
+                raise
+            raise named(err, self.run_dir / BACKEND_FOLDERS.get(self.backend, "")) from err
+
+    return wrapper
+
+
 class RunLogger:
     """Writes the per-episode table (``episodes.csv``), sample episodes, and every measure to a
     TorchRL logger (``torchrl.record.loggers``: tensorboard, csv, wandb or mlflow).
@@ -355,6 +376,7 @@ class RunLogger:
     def _sample_path(self, run: int, episode: int) -> Path:
         return self.run_dir / "samples" / f"run{run}_episode{episode}.csv"
 
+    @_names_its_files
     def _log_row(self, row: dict[str, Any]) -> None:
         if self.logger is None:
             return
@@ -369,6 +391,7 @@ class RunLogger:
                 self.logger.log_scalar(f"mean/{key}", mean, step=episode)
             del self._pending[episode]
 
+    @_names_its_files
     def _log_samples(self, run: int, episode: int, steps: list[dict[str, Any]]) -> None:
         if self.logger is None:
             return
@@ -387,6 +410,7 @@ class RunLogger:
                 f.write(line.getvalue())
         self._log_row(row)
 
+    @_names_its_files
     def log_scalars(self, prefix: str, values: dict[str, float], step: int = 0) -> None:
         if self.logger is not None:
             for key, value in values.items():
@@ -400,6 +424,7 @@ class RunLogger:
         self._log_samples(run, episode, steps)
         return path
 
+    @_names_its_files
     def log_hparams(self, config: Any, results: dict[str, Any]) -> dict[str, float]:
         """The run's settings with its final metrics (:func:`final_metrics`), returned.
 
@@ -419,6 +444,7 @@ class RunLogger:
             self.log_scalars("hparams", metrics)
         return metrics
 
+    @_names_its_files
     def add_figure(self, tag: str, figure, step: int = 0) -> None:
         """A matplotlib figure as an image (the figure stays open)."""
         if self.backend == "tensorboard":
@@ -436,6 +462,7 @@ class RunLogger:
             folder.mkdir(parents=True, exist_ok=True)
             figure.savefig(folder / f"{tag.replace('/', '_')}_{step}.png", dpi=110)
 
+    @_names_its_files
     def close(self) -> None:
         if self.logger is None:
             return
