@@ -161,3 +161,10 @@ def test_status_shows_a_job_with_no_episode_yet_as_starting(job, capsys):
     assert main(["--status", str(job)]) == 0
     row = capsys.readouterr().out.splitlines()[2]
     assert "| starting | 0 / 6 (0 %) |" in row and row.endswith("| – |"), row
+
+
+def test_a_report_folder_that_cannot_be_written_exits_5_naming_it(job, tmp_path, capsys):
+    (tmp_path / "blocked").write_text("a file where the report folder should be")
+    assert main([str(job), "--out", str(tmp_path / "blocked" / "report")]) == 5
+    err = capsys.readouterr().err
+    assert f"cannot write {tmp_path / 'blocked'}" in err and "Traceback" not in err

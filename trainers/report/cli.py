@@ -328,6 +328,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             path = write_report(args.job_dirs, args.out, args.focus, args.first, args.confidence)
     except ReportError as err:
         parser.error(str(err))
+    except OSError as err:  # the report folder cannot be written: named, exit 5 as homing-train
+        from torch_homing.trainers.atomic import describe_io_error, is_io_error
+
+        if not is_io_error(err):
+            raise
+        print(f"homing-report: {describe_io_error(err)}", file=sys.stderr)
+        return 5
     print(f"wrote {path} and its figures")
     return 0
 
