@@ -16,7 +16,11 @@ kwargs:
   # psi_upper, psi_lower (termination, home-at-perspective): set by the tuning, not here
   # (tuning=table1: the env's own 0.997 / 0.95; default and calibrated: the paper's 0.96 / 0.94)
   max_episode_steps: 1000  # truncation (not termination): bootstraps
-  start: train           # the fixed training start, home not visible
+  # where training episodes start: train (the fixed training start, home not visible) |
+  # random (the free floor) | mix (random with probability +env.kwargs.start_mix, 0.5, else
+  # train) | curriculum (within +env.kwargs.curriculum_steps, 30, route steps of home, plus
+  # +env.kwargs.curriculum_growth, 10, per episode that homes); docs/env.md
+  start: train
   kidnap_step: null
   reactive: true         # the IR layer overrides the policy near walls
   sigma2_freeze_after: null
