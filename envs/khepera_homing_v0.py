@@ -32,6 +32,8 @@ PAPER_PSI = (0.96, 0.94)
 #: σ̂² of the shortest routes a curriculum measures its start distance by: the catchment grid's
 #: ground truth (docs/benchmark.md), so both use one cached route table
 CURRICULUM_SIGMA2 = 0.0045
+#: a random start's clearance from walls and furniture (m): the robot radius + 3 cm
+FREE_CLEARANCE = geo.ROBOT_RADIUS + 0.03
 
 
 class KheperaHomingEnv(gym.Env):
@@ -453,20 +455,14 @@ class KheperaHomingEnv(gym.Env):
         poses whose view is at home-at-perspective (NRB >= ψ_lower) are redrawn.
         """
         (x0, x1), (y0, y1) = geo.ARENA_BOUNDS
-        clear = geo.ROBOT_RADIUS + 0.03
-        saved = self.data.qpos.copy(), self.data.qvel.copy()
-        for _ in range(max_tries):
+        clear = FREE_CLEARANCE
+
+        def draw() -> tuple[float, float, float]:
             x = float(self.np_random.uniform(x0 + clear, x1 - clear))
             y = float(self.np_random.uniform(y0 + clear, y1 - clear))
-            yaw = float(self.np_random.uniform(-math.pi, math.pi))
-            if not geo.is_free(self.obstacles, x, y, clear):
-                continue
-            nrb, _ = self.nrb_at((x, y, yaw))
-            if nrb < self.psi_lower:
-                self.data.qpos[:], self.data.qvel[:] = saved
-                mujoco.mj_forward(self.model, self.data)
-                return (x, y, yaw)
-        raise RuntimeError("no free random pose found")
+            return x, y, float(self.np_random.uniform(-math.pi, math.pi))
+
+        return self._free_pose(draw, max_tries, "no free random pose found")
 
     def _start_pose(self) -> tuple[float, float, float]:
         """The next episode's start under ``start`` (the table in the class docstring)."""
@@ -490,23 +486,33 @@ class KheperaHomingEnv(gym.Env):
         near = np.flatnonzero(table.cost <= max_steps)  # finite: allowed and with a route
         if near.size == 0:
             raise RuntimeError(f"no pose within {max_steps} route steps of home")
-        clear = geo.ROBOT_RADIUS + 0.03  # as random_free_pose
         d_h = 2 * math.pi / table.n_headings
-        saved = self.data.qpos.copy(), self.data.qvel.copy()
-        for _ in range(max_tries):
+
+        def draw() -> tuple[float, float, float]:
             h, j, i = np.unravel_index(near[self.np_random.integers(near.size)], table.cost.shape)
             dx, dy, dh = self.np_random.uniform(-0.5, 0.5, size=3)
             x = table.origin[0] + (i + dx) * table.cell
             y = table.origin[1] + (j + dy) * table.cell
-            yaw = float(geo.wrap_angle((h + dh) * d_h))
-            if not geo.is_free(self.obstacles, x, y, clear):
+            return float(x), float(y), float(geo.wrap_angle((h + dh) * d_h))
+
+        why = f"no free pose within {max_steps} route steps of home, not at home"
+        return self._free_pose(draw, max_tries, why)
+
+    def _free_pose(self, draw, max_tries: int, why: str) -> tuple[float, float, float]:
+        """The first pose ``draw()`` gives that is clear by :data:`FREE_CLEARANCE` (so the IR
+        layer is not triggered at once) and whose view is not home-at-perspective; the robot
+        is put back where it was."""
+        saved = self.data.qpos.copy(), self.data.qvel.copy()
+        for _ in range(max_tries):
+            x, y, yaw = draw()
+            if not geo.is_free(self.obstacles, x, y, FREE_CLEARANCE):
                 continue
             nrb, _ = self.nrb_at((x, y, yaw))
             if nrb < self.psi_lower:
                 self.data.qpos[:], self.data.qvel[:] = saved
                 mujoco.mj_forward(self.model, self.data)
-                return (float(x), float(y), yaw)
-        raise RuntimeError(f"no free pose within {max_steps} route steps of home, not at home")
+                return (x, y, yaw)
+        raise RuntimeError(why)
 
     # ----------------------------------------------------------------------------- internals
     def _mujoco_reset_pose(self, pose: tuple[float, float, float]) -> None:

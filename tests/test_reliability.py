@@ -285,12 +285,18 @@ def test_a_signal_after_the_training_loop_exits_3_and_the_run_resumes(run, where
     assert results["status"] == "finished" and results["evaluation"]
 
 
+#: a prelude: SIGTERM at the loop's first checkpoint-or-stop (then the test's own fault)
+FIRST_SIGTERM = (
+    "import os, signal\nfrom torch_homing.trainers import train as t\n"
+    "step = t.Loop.checkpoint_or_stop\n"
+    "def first(self):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return step(self)\n"
+    "t.Loop.checkpoint_or_stop = first\n"
+)
+
+
 def test_a_second_signal_while_stopping_is_reported_and_the_stop_completes(run):
-    prelude = (
-        "import os, signal\nfrom torch_homing.trainers import train as t, state\n"
-        "step = t.Loop.checkpoint_or_stop\n"
-        "def first(self):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return step(self)\n"
-        "t.Loop.checkpoint_or_stop = first\nsave = state.TrainState.save\n"
+    prelude = FIRST_SIGTERM + (
+        "from torch_homing.trainers import state\nsave = state.TrainState.save\n"
         "def second(self, path):\n    os.kill(os.getpid(), signal.SIGINT)\n"
         "    return save(self, path)\nstate.TrainState.save = second"
     )
@@ -306,11 +312,8 @@ def test_a_second_signal_while_stopping_is_reported_and_the_stop_completes(run):
 def test_a_signal_after_the_stop_completed_is_reported_not_fatal(run):
     """A second signal a moment after the stop (the handlers already taken down) used to end
     the process with -2 / -15; now it is reported and the exit stays 3."""
-    prelude = (
-        "import os, signal\nfrom torch_homing.trainers import train as t, launch\n"
-        "step = t.Loop.checkpoint_or_stop\n"
-        "def first(self):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return step(self)\n"
-        "t.Loop.checkpoint_or_stop = first\nleave = launch.StopSignals.__exit__\n"
+    prelude = FIRST_SIGTERM + (
+        "from torch_homing.trainers import launch\nleave = launch.StopSignals.__exit__\n"
         "def late(self, *exc):\n    leave(self, *exc)\n"
         "    if self._depth == 0:\n        os.kill(os.getpid(), signal.SIGINT)\n"
         "launch.StopSignals.__exit__ = late"

@@ -373,3 +373,30 @@ def test_the_discounted_probes_quoted_are_their_data():
         cells = catchment_cells(policy)
         for column in ("return ratio", "median route efficiency"):
             assert cells[column] in text, f"{policy}: {column} {cells[column]} is not on the page"
+
+
+def levers_tables() -> tuple[list[dict[str, str]], list[dict[str, str]]]:
+    """The homing levers' per-run table and per-start table (scripts/reproduce/homing_levers.sh)."""
+    return read_csv(EVIDENCE / "levers_runs.csv"), read_csv(EVIDENCE / "levers_starts.csv")
+
+
+def test_the_levers_table_is_recomputed_from_its_runs_and_starts():
+    from torch_homing.trainers.report import catchment_versus as cv
+    from torch_homing.trainers.report import levers
+
+    runs, starts = levers_tables()
+    arms = levers.arms_from_tables(runs, starts)
+    assert arms[0].name == "starts_train" and all(len(a.grids) >= 4 for a in arms)
+    for row in runs:  # each run's numbers are those of its own starts
+        mine = [
+            {k: float(v) for k, v in s.items() if k != "policy"}
+            for s in starts
+            if s["policy"] == row["policy"]
+        ]
+        assert len(mine) == 100, row["policy"]
+        for m in cv.MEASURES:
+            got = cv.per_run([mine], m.key)[0]
+            assert got == pytest.approx(float(row[m.key]), rel=1e-5), (row["policy"], m.key)
+    want = levers.markdown(levers.compare(arms), arms)
+    text = (ROOT / "docs" / "benchmark.md").read_text()
+    assert want in text, f"docs/benchmark.md lacks the recomputed levers table:\n{want}"
