@@ -149,3 +149,62 @@ def test_a_torchrl_gym_env_step_with_its_default_one_hot_actions():
     expected = -1.0 + q(td["next", "observation"]).max() - q(td["observation"]).max()
     assert out["td_error"].shape == (1,)
     assert out["td_error"].item() == pytest.approx(expected.item())
+
+
+# -- the boundary: every bad input is named, θ and the traces untouched ------------------------
+
+
+def fresh(runs=2, **kw):
+    q = LinearQNetwork(5, 3, runs)
+    with torch.no_grad():
+        q.weight.normal_(generator=torch.Generator().manual_seed(0))
+    return q, TDConjLoss(q, form="hs", alpha=0.1, **kw)
+
+
+@pytest.mark.parametrize(
+    "weight, message",
+    [
+        (torch.tensor([0.5, float("nan")]), r"step_weight for runs \[1\] is \[nan\]"),
+        (torch.tensor([-1.0, 0.5]), r"step_weight for runs \[0\] is \[-1.0\]"),
+        (torch.ones(3), r"'step_weight' must hold one value per run \(2\), got shape \(3,\)"),
+    ],
+)
+def test_a_bad_step_weight_is_named_and_moves_nothing(weight, message):
+    q, loss = fresh()
+    theta, trace = q.theta.detach().clone(), loss.trace.clone()
+    td = step().to_dict()
+    td["step_weight"] = weight
+    td = TensorDict(td, batch_size=[])  # (a wrong shape cannot sit in a [runs] batch)
+    with pytest.raises(ValueError, match=message):
+        loss.step(td)
+    assert torch.equal(q.theta, theta) and torch.equal(loss.trace, trace)
+
+
+@pytest.mark.parametrize("alpha", [-0.1, 0.0, float("nan"), float("inf")])
+def test_a_step_size_that_is_not_positive_and_finite_is_refused(alpha):
+    with pytest.raises(ValueError, match=r"the step size must be a finite number > 0"):
+        TDConjLoss(LinearQNetwork(5, 3, 2), alpha=alpha)
+
+
+def test_a_runs_mismatch_names_both_counts():
+    _, loss = fresh(runs=3)
+    with pytest.raises(ValueError, match=r"the tensordict holds 2 runs .* the value network 3"):
+        loss.step(step(runs=2))
+
+
+def test_the_copies_warning_has_an_opt_out():
+    import warnings
+
+    td = step()
+    td["features"] = td["features"][:1].expand(2, 5).clone()  # every run starts the same
+    with pytest.warns(UserWarning, match="cop"):
+        fresh()[1].step(td.clone())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fresh(check_copies=False)[1].step(td.clone())
+
+
+def test_missing_key_error_is_public():
+    import torch_homing
+
+    assert torch_homing.MissingKeyError is MissingKeyError

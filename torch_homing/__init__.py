@@ -18,7 +18,7 @@ from torch_homing import rendering as _rendering
 _rendering.configure_gl_backend()  # (environment variables only) before anything imports mujoco
 _rendering.preflight_before_torchrl()
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 #: each public name and the module that defines it
 _HOMES = {
@@ -26,6 +26,7 @@ _HOMES = {
     "LambdaSpec": "conj",
     "conj_trace_step": "conj",
     "DivergenceError": "loss",
+    "MissingKeyError": "loss",
     "TDConjLoss": "loss",
     "EnsembleValue": "qnet",
     "LinearQNetwork": "qnet",
@@ -34,7 +35,7 @@ _HOMES = {
 
 if TYPE_CHECKING:
     from torch_homing.conj import LAMBDA_FORMS, LambdaSpec, conj_trace_step
-    from torch_homing.loss import DivergenceError, TDConjLoss
+    from torch_homing.loss import DivergenceError, MissingKeyError, TDConjLoss
     from torch_homing.qnet import EnsembleValue, LinearQNetwork, RunBatchedValue
 
 
@@ -54,6 +55,7 @@ __all__ = [
     "EnsembleValue",
     "LambdaSpec",
     "LinearQNetwork",
+    "MissingKeyError",
     "RunBatchedValue",
     "TDConjLoss",
     "conj_trace_step",

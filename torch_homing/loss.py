@@ -102,6 +102,11 @@ def _check_arguments(net, mode: str, form: str, lam: float, trace: str, alpha) -
             UserWarning,
             stacklevel=3,
         )
+    if alpha is not None and not (math.isfinite(alpha) and alpha > 0):
+        raise ValueError(
+            f"alpha={alpha!r}: the step size must be a finite number > 0 (None: the optimizer's "
+            "lr moves θ)"
+        )
     if trace_rule(check_trace_kind(trace)).needs_alpha and (alpha is None or not alpha > 0):
         raise ValueError(
             f"trace={trace!r} needs alpha > 0, the optimizer's step size (SGD lr; each run's "
@@ -174,6 +179,9 @@ class TDConjLoss(LossModule):
             becomes δ_t − κ (max_b Q(s_t, b) − Q(s_t, a_t)) before any λ form or trace reads
             it, which widens the gap between the greedy action and the others (0: plain TD,
             the same bits as without it).
+        check_copies: on the first call, warn where every run starts from the same
+            observation (runs that are copies, see :mod:`torch_homing.batched`); False for an
+            env whose start is deterministic on purpose.
 
     Keys read (set with :meth:`set_keys`): ``features``, ``action``, ``("next", features)``,
     ``("next", reward)``, ``("next", done)``, ``("next", terminated)``, ``("next", action)`` (a'),
@@ -240,6 +248,7 @@ class TDConjLoss(LossModule):
         update_rows: UpdateRows | None = None,
         binary_inputs: bool = False,
         action_gap: float = 0.0,
+        check_copies: bool = True,
     ) -> None:
         super().__init__()
         net = getattr(value_network, "module", value_network)
@@ -259,7 +268,8 @@ class TDConjLoss(LossModule):
         self.value_network = net
         self.linear = isinstance(net, LinearQNetwork)
         self.binary_inputs = bool(binary_inputs)
-        self._starts_checked = False  # the first call looks for runs that are copies
+        # the first call looks for runs that are copies (check_copies=False: never)
+        self._starts_checked = not check_copies
         # dutch traces under forward + an optimizer: θ and the step of a first forward, to see
         # once that the optimizer moved θ by alpha × the step (() until that step; None: done)
         self._dutch_pending: tuple[Tensor, Tensor] | tuple[()] | None = (
@@ -384,6 +394,12 @@ class TDConjLoss(LossModule):
         next_features = self._get(td, ("next", k.features), "features")
         if features.ndim == 1 and runs == 1:  # one unbatched run, e.g. straight from env.reset()
             features, next_features = features.unsqueeze(0), next_features.reshape(1, -1)
+        if features.ndim >= 2 and features.shape[0] != runs:
+            raise ValueError(
+                f"the tensordict holds {features.shape[0]} runs ({k.features!r} has shape "
+                f"{tuple(features.shape)}), the value network {runs}: build the env and the "
+                f"network with the same number of runs"
+            )
         if next_features.shape != features.shape:
             raise ValueError(
                 f"('next', {k.features!r}) has shape {tuple(next_features.shape)}, but "
@@ -403,7 +419,16 @@ class TDConjLoss(LossModule):
             action = next_action = torch.zeros(runs, dtype=torch.long, device=self.trace.device)
         else:
             action, next_action = self._action(td, k.action), self._action(td, ("next", k.action))
-        weight = td.get(k.step_weight, None)
+        weight = None
+        if k.step_weight in td.keys(True, True):
+            weight = self._per_run(td, k.step_weight, "step_weight").to(reward.dtype)
+            if not (torch.isfinite(weight) & (weight >= 0)).all():
+                bad = torch.nonzero(~(torch.isfinite(weight) & (weight >= 0))).flatten().tolist()
+                raise ValueError(
+                    f"step_weight for runs {bad} is {weight[bad].tolist()}: each run's step "
+                    "weight must be a finite number >= 0 (0 freezes that run); θ and the traces "
+                    "are untouched"
+                )
         return _Transition(
             features, action, reward, next_features, next_action, done, terminated, weight
         )
