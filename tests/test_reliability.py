@@ -387,6 +387,14 @@ def test_a_read_only_folder_is_refused_before_anything_is_made(tmp_path, monkeyp
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_read_only_file_system_is_named_as_such_not_as_permission(tmp_path, monkeypatch):
+    """On a read-only mount access() says no as well: the file system is the cause to name."""
+    monkeypatch.setattr(os, "access", lambda *a, **k: False)
+    monkeypatch.setattr(os, "statvfs", lambda path: _ReadOnly())
+    with pytest.raises(RunIOError, match=re.escape("the file system is read-only (EROFS")):
+        check_before_run(compose_config(*MC), tmp_path / "run")
+
+
 def test_stale_temp_files_are_removed_when_the_next_writer_starts(run):
     stale = [
         run / ".checkpoint.pt.x1y2.tmp",
