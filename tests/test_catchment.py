@@ -169,7 +169,8 @@ def test_two_learners_are_compared_run_by_run(tmp_path):
     assert angle["difference"] < 0 and angle["verdict"] == "holds"  # lower is better
     backwards = {r["measure"]: r["verdict"] for r in cv.versus(bad, good)}
     assert backwards["return ratio"] == backwards["median route efficiency"] == "reversed"
-    assert result["home within 1.25 × shortest"]["verdict"] == "not significant"  # no variance
+    # no variance for Welch, while the ranks differ: one test of two (SPEC §6)
+    assert result["home within 1.25 × shortest"]["verdict"] == "Mann–Whitney only"
     same = cv.versus(good, good)
     assert all(r["verdict"] == "not significant" for r in same)
     assert "| return ratio | 0.80 [" in cv.markdown(list(result.values()), "good", "bad")

@@ -81,6 +81,7 @@ def trainer_run(tmp_path, episodes: int, limit: int, form: str):
     over = [
         "env=cartpole",
         "epsilon0=0.0",
+        "ties=first",  # the first tied action, as QValueActor takes
         f"algo=td_conj_{form}",
         "runs=1",
         f"episodes={episodes}",
@@ -152,7 +153,8 @@ def collector_run(cfg, frames_per_batch: int = 1):
 @pytest.mark.parametrize("form", ["hs", "fr"])
 def test_collector_sarsa_gives_the_trainers_numbers(tmp_path, form):
     # greedy CartPole, 9-step TimeLimit: episodes end by termination (the pole fell) and by
-    # truncation, so a' is tested at both; every action is argmax (first index on ties) in both
+    # truncation, so a' is tested at both; every action is argmax (first index on ties, the
+    # trainer's ties=first) in both
     cfg, table, ckpt = trainer_run(tmp_path, episodes=12, limit=9, form=form)
     steps, success, q, loss = collector_run(cfg)
     assert {int(r["success"]) for r in table} == {0, 1}  # both kinds of episode end occurred

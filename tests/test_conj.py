@@ -381,7 +381,7 @@ def test_wrong_action_range():
 
 def test_mismatched_batch_sizes():
     loss = TDConjLoss(LinearQNetwork(4, 3, num_runs=2))
-    with pytest.raises(ValueError, match="one value per run"):
+    with pytest.raises(ValueError, match="the tensordict holds 3 runs .* the value network 2"):
         loss(transition(3, 4))
     td = transition(2, 4)
     td["next", "features"] = torch.rand(2, 6)

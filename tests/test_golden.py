@@ -207,8 +207,8 @@ KERNEL_GOLDEN: dict[str, str] = {
     "fixed/dutch/paper/binary": "e11fa7b005223194",
 }
 TRAINER_GOLDEN: dict[str, str] = {
-    "acrobot_hs_accumulating": "7ec6da277672a3f3",
-    "mountaincar_dutch": "bded039086770fec",
+    "acrobot_hs_accumulating": "bfd1de5c63c352e0",
+    "mountaincar_dutch": "5b0f8fa1fc1b5df6",
 }
 
 same_kernels = pytest.mark.skipif(

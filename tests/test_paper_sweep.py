@@ -164,7 +164,13 @@ def test_homing_report_draws_every_figure_and_the_table(sweep, tmp_path):
     body = lines[head + 2 : lines.index("", head)]
     verdicts = [line.removesuffix(" |").rsplit("| ", 1)[1] for line in body]
     assert len(verdicts) == 9 + 2 * 3  # the nine measures, and the other two evaluations' three
-    assert set(verdicts) <= {"holds", "reversed", "not significant"}
+    assert set(verdicts) <= {
+        "holds",
+        "reversed",
+        "not significant",
+        "Welch only",
+        "Mann–Whitney only",
+    }
     assert "holds softly" not in md
 
 

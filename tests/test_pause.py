@@ -100,16 +100,21 @@ def test_pausing_finished_runs_changes_no_training_or_evaluation_number(tmp_path
     assert last
     for key, value in a["loss"].items():
         assert torch.equal(value[last], b["loss"][key][last]), key
-    assert torch.equal(a["policy_rng"], b["policy_rng"])
+    # each run's own random stream: the same draws used up in both
+    for key in ("runs", "block", "used"):
+        assert torch.equal(a["policy_rng"][key], b["policy_rng"][key]), key
 
 
 def test_a_resumed_job_pauses_the_runs_it_had_finished(tmp_path, monkeypatch):
-    first = train(config(*CARTPOLE, "stop_after_episodes=2"), tmp_path)
-    assert first["status"] == "interrupted" and max(first["completed"]) < 4
+    from torch_homing.trainers.checkpoint import serialize
+
+    longer = [*CARTPOLE, "episodes=12"]
+    first = train(config(*longer, "stop_after_episodes=1"), tmp_path)
+    assert first["status"] == "interrupted" and max(first["completed"]) < 12
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    ckpt["completed"][1] = 4  # as if run 1 had played its last episode when the job stopped
-    torch.save(ckpt, tmp_path / "checkpoint.pt")
+    ckpt["completed"][1] = 12  # as if run 1 had played its last episode when the job stopped
+    (tmp_path / "checkpoint.pt").write_bytes(serialize(ckpt))  # (with its digest record)
     masks = []
     monkeypatch.setattr(vector, "pause", lambda envs, paused: masks.append(paused.tolist()))
-    train(config(*CARTPOLE, f"resume={tmp_path}"), tmp_path)
+    train(config(*longer, f"resume={tmp_path}"), tmp_path)
     assert masks[0] == [False, True, False]  # held still from the resumed job's first step

@@ -103,3 +103,27 @@ def test_ties_are_broken_at_random_from_the_policy_generator(gibbs_weight):
         share, torch.full((3,), 1 / 3, dtype=torch.float64), atol=0.01, rtol=0
     )
     assert not flat[1].any()
+
+
+def test_ties_first_takes_the_first_tied_maximum_as_qvalueactor():
+    policy = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=0, ties="first")
+    action, explored = policy(torch.zeros(500, 3), torch.zeros(500))
+    assert (action == 0).all() and not explored.any()
+    with pytest.raises(ValueError, match="ties must be"):
+        GibbsEpsilonGreedy(ties="last")
+
+
+def test_each_run_draws_from_its_own_stream_whoever_shares_its_batch():
+    """run_seeds: a run's actions are the same alone or beside others, and a run left out of
+    ``draws`` does not use its stream up."""
+    q = torch.zeros(3, 3)
+    batch = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=2, run_seeds=[5, 6, 7])
+    alone = GibbsEpsilonGreedy(gibbs_weight=0.0, seed=2, run_seeds=[6])
+    skip = torch.tensor([True, True, False])
+    for t in range(150):  # past a block of draws
+        a = batch(q, torch.zeros(3), skip if t % 3 else None)[0]
+        assert a[1] == alone(q[:1], torch.zeros(1))[0][0]
+    state = batch.get_rng_state()
+    first = batch(q, torch.zeros(3))[0]
+    batch.set_rng_state(state)
+    assert torch.equal(batch(q, torch.zeros(3))[0], first)

@@ -72,18 +72,22 @@ def assert_same(a, b, path=""):
         assert type(a) is type(b) and (a == b or a != a and b != b), (path, a, b)  # NaN: NaN
 
 
+#: 30 episodes: the faster run is mid-episode 5, a sampled one, when the slower ends its 3rd
+STOPPED = ("episodes=30", "logger.sample_episodes=[4,5]", "stop_after_episodes=3")
+
+
 @pytest.fixture(scope="module")
 def stopped(tmp_path_factory):
     """A run stopped with one run mid-episode: its traces, sums and sample rows are live."""
     run = tmp_path_factory.mktemp("stopped")
-    assert train(config("stop_after_episodes=3"), run)["status"] == "interrupted"
+    assert train(config(*STOPPED), run)["status"] == "interrupted"
     return run
 
 
 def test_the_checkpoint_keeps_its_layout(stopped):
     ckpt = torch.load(stopped / "checkpoint.pt", weights_only=True)
     assert list(ckpt) == LAYOUT
-    assert ckpt["format_version"] == 1
+    assert ckpt["format_version"] == 2  # (2: every checkpoint carries its digest record)
     assert isinstance(ckpt["completed"], list) and min(ckpt["completed"]) == 3
     assert isinstance(ckpt["features"], torch.Tensor) and ckpt["features"].shape[0] == 2
     assert set(ckpt["accumulator"]) == {
@@ -105,7 +109,7 @@ def test_the_checkpoint_keeps_its_layout(stopped):
 def test_what_a_state_saves_it_loads_back_whole(stopped, tmp_path):
     """Load a checkpoint into a fresh state and save it again: every entry but the clocks is
     the same, so nothing a checkpoint holds is left out of :meth:`TrainState.load`."""
-    cfg = config("stop_after_episodes=3")
+    cfg = config(*STOPPED)
     envs = vector.make(cfg.env, cfg.runs, cfg.vector, **adapter_for(cfg.env).loop_keys())
     try:
         torch.manual_seed(123)  # another torch stream than the saved one: load must restore it

@@ -31,6 +31,7 @@ from torch_homing.conj import (
     UpdateRows,
     check_choice,
 )
+from torch_homing.policy import TieBreak
 from torch_homing.qnet import CenterBias
 
 FeatureKind = Literal["none", "tile_coding", "rbf"]
@@ -229,6 +230,8 @@ class TrainConfig:
     tau: Annotated[float, POSITIVE] = 1.0  # Gibbs temperature
     gamma: Annotated[float, UNIT] = 1.0
     gibbs_weight: Annotated[float, UNIT] = 0.5  # π = w·Gibbs + (1−w)·ε-greedy (SPEC §3: ½ and ½)
+    # the greedy part's ties: random (each run's own stream) | first (TorchRL's QValueActor)
+    ties: Annotated[str, TieBreak] = "random"
     bias: bool = False
     # learn on φ − (running mean of φ) with a bias: a preconditioner, not the paper's (see
     # torch_homing.qnet.LinearQNetwork and docs/learning.md)
@@ -406,16 +409,17 @@ def _check_fields(schema: type, cfg: Any, prefix: str) -> list[str]:
 FREE_KEYS = ("env.kwargs", "env.eval_kwargs", "hydra")
 
 
-def _schema_keys(schema: type = None, prefix: str = "") -> list[str]:
-    """Every dotted key of the schema (``TrainConfig``), dataclass fields expanded."""
-    keys = []
+def _schema_keys(schema: type | None = None, prefix: str = "") -> dict[str, bool]:
+    """Every dotted key of the schema (``TrainConfig``), and whether it is a group of keys (a
+    dataclass, expanded); a dict-typed key holds free keys of its own."""
+    keys: dict[str, bool] = {}
     hints = typing.get_type_hints(schema or TrainConfig, include_extras=True)
     for f in fields(schema or TrainConfig):
         hint = hints[f.name]
         base = typing.get_args(hint)[0] if typing.get_origin(hint) is Annotated else hint
-        keys.append(prefix + f.name)
+        keys[prefix + f.name] = is_dataclass(base)
         if is_dataclass(base):
-            keys += _schema_keys(base, prefix + f.name + ".")
+            keys.update(_schema_keys(base, prefix + f.name + "."))
     return keys
 
 
@@ -426,7 +430,7 @@ def _unknown_keys(cfg: Any) -> list[str]:
         return []
     import difflib
 
-    known = set(_schema_keys())
+    known = _schema_keys()
     problems = []
 
     def walk(node: DictConfig, prefix: str) -> None:
@@ -440,7 +444,7 @@ def _unknown_keys(cfg: Any) -> list[str]:
                 problems.append(f"{key}: no such setting ({hint})")
                 continue
             child = node._get_node(name)
-            if isinstance(child, DictConfig) and not child._is_none():
+            if known[key] and isinstance(child, DictConfig) and not child._is_none():
                 walk(child, key + ".")
 
     walk(cfg, "")

@@ -83,7 +83,14 @@ class Agent:
             binary_inputs=binary,
             action_gap=cfg.algo.get("action_gap", 0.0),
         )
-        policy = GibbsEpsilonGreedy(cfg.tau, cfg.gibbs_weight, seed=cfg.seed, device=device)
+        policy = GibbsEpsilonGreedy(  # each run its own stream, seeded as its envs
+            cfg.tau,
+            cfg.gibbs_weight,
+            seed=cfg.seed,
+            device=device,
+            run_seeds=study.run_seeds(cfg),
+            ties=cfg.get("ties", "random"),
+        )
         return cls(q, loss, policy, phi, n_features, n_actions, device, dtype)
 
     def features(self, array: np.ndarray) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -109,20 +116,25 @@ class Agent:
             ones = torch.cat([ones, ones.new_full((ones.shape[0], 1), self.n_features)], -1)
         return NetInput(u, ones)
 
-    def act(self, x: NetInput, eps: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        """Each run's action at Q's input ``x`` with its ε, and whether it explored."""
+    def act(
+        self, x: NetInput, eps: np.ndarray, draws: np.ndarray | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each run's action at Q's input ``x`` with its ε, and whether it explored; ``draws``:
+        the runs whose action is used (their random streams move on; None: all)."""
         with torch.no_grad():
             values = self.q.values(x.u, x.ones)
-            return self.policy(values, torch.as_tensor(eps, device=self.device, dtype=self.dtype))
+            eps_t = torch.as_tensor(eps, device=self.device, dtype=self.dtype)
+            return self.policy(values, eps_t, None if draws is None else torch.as_tensor(draws))
 
-    def look_ahead(self, x_next: NetInput, eps: torch.Tensor):
+    def look_ahead(self, x_next: NetInput, eps: torch.Tensor, draws: np.ndarray | None = None):
         """At s′: Q(s′,·) (a DivergenceError where θ is no longer finite) and Sarsa's a′ from
-        the θ before this step's update, with whether it explored."""
+        the θ before this step's update, with whether it explored (``draws``: as :meth:`act`)."""
         with torch.no_grad():
             next_values = self.q.values(x_next.u, x_next.ones)
             if bad := nonfinite_runs(next_values):
                 raise DivergenceError(f"θ became non-finite for runs {bad}")
-            next_action, next_explored = self.policy(next_values, eps)
+            draws_t = None if draws is None else torch.as_tensor(draws)
+            next_action, next_explored = self.policy(next_values, eps, draws_t)
         return next_values, next_action, next_explored
 
     def learn(

@@ -299,7 +299,8 @@ class Loop:
         done = terminated | truncated
         next_feats, next_ones = agent.features(final_observation(obs, info, done, self.fkey))
         x_next = agent.net_input(next_feats, next_ones)
-        next_values, next_action, next_explored = agent.look_ahead(x_next, ep.eps_t)
+        # (only the runs still learning use up a draw: a finished run's stream is left as it is)
+        next_values, next_action, next_explored = agent.look_ahead(x_next, ep.eps_t, ep.active)
         # a' is the next action unless an episode ended (its run starts afresh below, from the
         # updated θ): then send it now, and learn while the envs step
         self.in_flight = self.pipelined and not done.any() and self.signal is None
@@ -420,7 +421,7 @@ class Loop:
         s.features, ones = agent.features(observation(obs, self.fkey))
         self.x = agent.net_input(s.features, ones)
         eps = self.schedule.epsilon(np.minimum(s.completed + 1, self.episodes))
-        fresh_action, fresh_explored = agent.act(self.x, eps)
+        fresh_action, fresh_explored = agent.act(self.x, eps, done & self.values.active)
         done_t = torch.as_tensor(done, device=agent.device)
         s.action = torch.where(done_t, fresh_action, next_action)
         s.explored = torch.where(done_t, fresh_explored, next_explored)
