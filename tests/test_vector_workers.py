@@ -200,5 +200,6 @@ def test_pipelined_training_learns_bit_identically(tmp_path, monkeypatch, two_co
         for part in ("q", "loss"):
             for key, value in ref[part].items():
                 assert torch.equal(value, got[part][key]), (name, part, key)
-        assert torch.equal(ref["policy_rng"], got["policy_rng"])
+        for key in ("runs", "block", "used"):  # each run's own random stream
+            assert torch.equal(ref["policy_rng"][key], got["policy_rng"][key]), key
         assert read_rows(tmp_path / name) == read_rows(tmp_path / "sync")
