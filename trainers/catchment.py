@@ -346,9 +346,9 @@ def map_figure(rows, env, title: str):
     return fig
 
 
-def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | None = None) -> None:
+def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | None = None):
     """``catchment.json`` (summary and settings), ``catchment.csv`` (a row per start) and
-    ``catchment.png`` in ``folder``."""
+    ``catchment.png`` in ``folder``; returns the map's figure, still open, for other places."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / FILES[0]).write_text(
@@ -358,7 +358,9 @@ def write(folder: Path, name: str, rows, summary, env, extra: dict[str, Any] | N
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    draw_map(rows, env, folder / FILES[2], _map_title(name, summary))
+    figure = map_figure(rows, env, _map_title(name, summary))
+    figure.savefig(folder / FILES[2])
+    return figure
 
 
 # ------------------------------------------------------------------------------- agents
@@ -467,8 +469,7 @@ def after_learning(cfg, q, train_envs, adapter, logger, run_dir: Path) -> list[d
             rows, summary = _evaluate(env, policy, settings)
             summary["run"] = run
             folder = Path(run_dir) / "catchment" / suffix.lstrip("_")
-            write(folder, policy.name, rows, summary, env)
-            figure = map_figure(rows, env, _map_title(policy.name, summary))
+            figure = write(folder, policy.name, rows, summary, env)  # drawn once, shown thrice
         finally:
             env.close()
         plots = Path(run_dir) / "plots"
@@ -614,7 +615,7 @@ def evaluate_run_folder(
         run = getattr(agent, "run", None)
         own = "catchment" if run is None else f"catchment-run{run}"
         folder = out or run_dir / (own if policy == "agent" else f"catchment-{policy}")
-        write(folder, agent.name, rows, summary, env)
+        _close(write(folder, agent.name, rows, summary, env))
     finally:
         env.close()
     if policy == "agent" and theta == "mean" and out is None:
