@@ -1,5 +1,5 @@
 """The streaming experiments' tidy tables: one row per run from the cells'
-per-episode CSVs (scripts/reproduce/stream_cartpole.sh), and the SPEC §6 comparisons.
+per-episode CSVs (scripts/reproduce/stream.sh), and the SPEC §6 comparisons.
 
     python scripts/tidy_stream.py OUT_DIR [--commit SHA] > docs/evidence/stream_cartpole_runs.csv
     python scripts/tidy_stream.py --compare docs/evidence/stream_cartpole_runs.csv
