@@ -9,7 +9,7 @@ from typing import get_args
 import pytest
 import torch
 
-from torch_homing import LinearQNetwork, TDConjLoss, conj
+from torch_homing import LinearQNetwork, TDConjLoss, conj, traces
 from torch_homing.loss import RowTransition
 from torch_homing.support import Support, ones_of
 
@@ -37,12 +37,12 @@ class Doubling:
 def toys(monkeypatch):
     """The documented steps: the form's dots and ratio, the kind's rule, nothing else."""
     monkeypatch.setitem(conj.FORMS, "toy", conj.Form(("gg", "gp"), _toy_ratio))
-    monkeypatch.setitem(conj.TRACE_RULES, "doubling", Doubling())
+    monkeypatch.setitem(traces.TRACE_RULES, "doubling", Doubling())
 
 
 def test_the_registries_name_the_choices_of_the_types():
     assert tuple(conj.FORMS) == get_args(conj.LambdaForm)
-    assert tuple(conj.TRACE_RULES) == get_args(conj.TraceKind)
+    assert tuple(traces.TRACE_RULES) == get_args(traces.TraceKind)
     assert tuple(conj.READINGS) == get_args(conj.Reading)
 
 
@@ -117,4 +117,4 @@ def test_an_unknown_form_or_kind_names_the_registered_ones():
     with pytest.raises(ValueError, match="form must be one of hs, fr, pr, hs_true_gradient, fixed"):
         conj.LambdaSpec(form="toy")
     with pytest.raises(ValueError, match="trace must be one of accumulating, replacing, dutch"):
-        conj.trace_rule("doubling")
+        traces.trace_rule("doubling")

@@ -55,12 +55,17 @@ from torch import Tensor
 from torch_homing.checks import check_choice
 from torch_homing.support import Support
 from torch_homing.trace_norm import TraceNorm
+from torch_homing.traces import (  # noqa: F401  (conj's names for them too)
+    TRACE_KINDS,
+    TRACE_RULES,
+    TraceKind,
+    extend_trace_,
+    trace_rule,
+)
 
 LambdaForm = Literal["hs", "fr", "pr", "hs_true_gradient", "fixed"]
 LAMBDA_FORMS: tuple[str, ...] = get_args(LambdaForm)
 BoundRule = Literal["clip", "xi", "none"]
-TraceKind = Literal["accumulating", "replacing", "dutch"]
-TRACE_KINDS: tuple[str, ...] = get_args(TraceKind)
 # SPEC §1's two readings of eq. 54, and the two mixed ones (expert): see READINGS
 Reading = Literal["gradient", "paper", "state_lambda", "taken_row"]
 StepBound = Literal["none", "obgd"]  # ObGD: the streaming paper's overshoot bound
@@ -226,75 +231,6 @@ def bound_lambda(spec: LambdaSpec, lam_raw: Tensor) -> Tensor:
     if spec.bounds == "clip":
         return lam_raw.clamp(0.0, 1.0)
     return torch.where(lam_raw > 1.0, 1.0 - spec.xi, lam_raw).clamp_min(0.0)
-
-
-# -- the trace kinds: e_t(a_t) on u's support from e_{t-1}(a_t) -------------------------------
-
-
-class Accumulating:
-    """e_t = γλ_t e_{t-1} + g_t (eq. 37): the paper's, and the only kind Theorem 1 covers."""
-
-    true_online = False  # θ moves by (δ + Q − Q_old) e − (Q − Q_old) g, not δ e
-    reads_row = False  # the rule reads e_{t-1}(a_t) before the decay
-
-    def row(self, decayed, row, u, gl, first, alpha, at):
-        return decayed + u
-
-
-class Replacing:
-    """e_t,i = g_t,i where |g_t,i| ≥ |γλ_t e_{t-1},i|, else γλ_t e_{t-1},i."""
-
-    true_online = False
-    reads_row = False
-
-    def row(self, decayed, row, u, gl, first, alpha, at):
-        new = torch.where(u.abs() >= decayed.abs(), u, decayed)
-        return torch.where(first.unsqueeze(-1), u, new)
-
-
-class Dutch:
-    """e_t = γλ_t e_{t-1} + (1 − α γλ_t e_{t-1}ᵀg_t) g_t: true online TD(λ)'s trace (van Seijen
-    et al., 2016), without their α factor, so every kind has the same scale for the forms."""
-
-    true_online = True
-    reads_row = True
-
-    def row(self, decayed, row, u, gl, first, alpha, at):
-        a = torch.as_tensor(alpha, dtype=u.dtype, device=u.device)
-        coef = torch.where(first, 1.0, 1.0 - a * gl * at.dot(row))
-        return decayed + coef.unsqueeze(-1) * u
-
-
-#: Each kind's rule ``row(decayed, row, u, gl, first, alpha, at) -> e_t(a_t)``, on u's support:
-#: ``row`` = e_{t-1}(a_t), ``decayed`` = γλ_t e_{t-1}(a_t) (0 where an episode starts), ``u``
-#: its values, ``gl`` = γλ_t; the other rows only decay.
-TRACE_RULES: dict[str, Accumulating | Replacing | Dutch] = {
-    "accumulating": Accumulating(),
-    "replacing": Replacing(),
-    "dutch": Dutch(),
-}
-
-
-def trace_rule(kind: str):
-    """The rule of trace kind ``kind``, or a ValueError listing the kinds."""
-    rule = TRACE_RULES.get(kind)
-    return rule if rule is not None else check_choice("trace", kind, TRACE_RULES, "trace kind")
-
-
-def extend_trace_(kind: str, trace: Tensor, at: Support, gl: Tensor, first: Tensor, alpha):
-    """e_{t-1} → e_t in place on ``trace`` ``[runs, A, m]``: every row decays by γλ_t (0 where
-    an episode starts: a fill, so a non-finite old trace cannot leak), row a_t by the kind's
-    rule. ``alpha``: the step size ``[runs]`` or a float (dutch). Returns row a_t on u's support
-    after the decay and after the rule (for ‖e(a)‖₁)."""
-    rule = trace_rule(kind)
-    row = at.row(trace) if rule.reads_row else None
-    trace.mul_(gl.view(-1, 1, 1))
-    if first.any():
-        trace.index_fill_(0, first.nonzero().squeeze(1), 0.0)
-    decayed = at.row(trace)
-    new = rule.row(decayed, row, at.uk, gl, first, alpha, at)
-    at.set_row_(trace, new)
-    return decayed, new
 
 
 # -- δ and θ's step -----------------------------------------------------------------------------

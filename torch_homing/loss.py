@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 import warnings
 import weakref
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
 
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
@@ -17,10 +15,10 @@ from torch.optim.optimizer import register_optimizer_step_pre_hook
 from torchrl.objectives import LossModule
 
 from torch_homing import compat, conj
-from torch_homing.batched import _user_stacklevel, warn_if_copies
+from torch_homing.autograd_step import autograd_step, autograd_step_
+from torch_homing.batched import warn_if_copies
 from torch_homing.checks import check_choice
 from torch_homing.conj import (
-    TD,
     BoundRule,
     ConjStep,
     LambdaForm,
@@ -32,8 +30,10 @@ from torch_homing.conj import (
     TraceKind,
     UpdateRows,
 )
+from torch_homing.divergence import DivergenceError, OnDivergence, register_frozen
 from torch_homing.qnet import LinearQNetwork, RunBatchedValue
 from torch_homing.support import Support, ones_of
+from torch_homing.td_target import LossMode, mode_td
 from torch_homing.transition import (
     MissingKeyError,
     RowTransition,
@@ -41,9 +41,6 @@ from torch_homing.transition import (
     nonfinite_runs,
     read_transition,
 )
-
-LossMode = Literal["control", "q_learning", "prediction"]  # Sarsa | Watkins Q | TD: V(s)
-OnDivergence = Literal["freeze", "raise"]
 
 __all__ = [
     "DivergenceError",
@@ -53,11 +50,6 @@ __all__ = [
     "autograd_step_",
     "nonfinite_runs",
 ]
-
-
-class DivergenceError(FloatingPointError):
-    """The TD error became non-finite: θ has diverged (lower α). Raised by
-    ``TDConjLoss(on_divergence="raise")`` and by the trainer."""
 
 
 class TDConjLoss(LossModule):
@@ -234,7 +226,7 @@ class TDConjLoss(LossModule):
                 step = self.step_(_row_transition(net, x), alpha, move=False)
             theta, update = net.theta.flatten(1), step.update.flatten(1)
         else:
-            step = _autograd_step(self, x, alpha)
+            step = autograd_step(self, x, alpha)
             theta, update = net.flat_params(), step.update.view(net.num_runs, -1)
         if self._any_frozen:  # a frozen run's θ may not be finite, its Δθ is 0
             theta = theta.where(~self.frozen.unsqueeze(-1), 0.0)
@@ -292,7 +284,7 @@ class TDConjLoss(LossModule):
         at = Support(b["_rows"], x.action, x.u, ones)
         q = at.dot(at.row(theta))  # Q(s_t, a_t)
         values = lambda: net.values(x.u, ones).detach()  # noqa: E731 (Q(s_t, ·), when read)
-        td, alpha, cut = _td(self, x, q, x.next_values, values, alpha)
+        td, alpha, cut = mode_td(self, x, q, x.next_values, values, alpha)
         step = conj.update_(self.rule, b, at, td, alpha, theta if move else None)
         if cut is not None:
             self.reset_traces(cut)
@@ -410,21 +402,13 @@ def _register_state(loss: TDConjLoss, net: RunBatchedValue) -> None:
     loss.register_buffer("q_old", torch.zeros(runs, **like))  # this step's Q under the last θ
     for name in ("n_updates", "n_out_of_bounds", "n_degenerate"):
         loss.register_buffer(name, torch.zeros(runs, dtype=torch.long, device=flat.device))
-    # runs stopped by a non-finite δ (on_divergence="freeze") and their update count then
-    loss.register_buffer("frozen", torch.zeros(runs, dtype=torch.bool, device=flat.device))
-    loss.register_buffer("frozen_at", torch.full((runs,), -1, device=flat.device))
-    loss._any_frozen = False  # (a Python flag: no host sync per step while no run is frozen)
+    register_frozen(loss, runs, flat.device)  # the runs stopped by a non-finite δ
     loss.register_buffer("_rows", torch.arange(runs, device=flat.device), persistent=False)
     # not state: u_{t-1}'s ones and ‖e(a)‖₁ (binary inputs), found again after a load
     loss.register_buffer("ones_prev", None, persistent=False)
     loss.register_buffer("row_l1", None, persistent=False)
     loss.register_buffer("work", None, persistent=False)
     loss._register_load_state_dict_pre_hook(compat.load_older_state, with_module=True)
-    loss.register_load_state_dict_post_hook(_frozen_flag)
-
-
-def _frozen_flag(loss: TDConjLoss, _keys) -> None:
-    loss._any_frozen = bool(loss.frozen.any())
 
 
 def _row_transition(net: LinearQNetwork, x: Transition) -> RowTransition:
@@ -432,85 +416,6 @@ def _row_transition(net: LinearQNetwork, x: Transition) -> RowTransition:
     net._check_features(x.features)
     u, next_values = net.net_input(x.features), net(x.next_features)
     return RowTransition(u, x.action, x.reward, x.terminated, x.done, next_values, x.next_action)
-
-
-def _autograd_step(loss: TDConjLoss, x: Transition, alpha: Tensor) -> ConjStep:
-    """Any :class:`~torch_homing.qnet.RunBatchedValue`: g_t by autograd, as one row."""
-    net = loss.value_network
-    here, next_values, grad = net.step_values(x.features, x.next_features, x.action)
-    q = here.gather(-1, x.action.unsqueeze(-1)).squeeze(-1)
-    with torch.no_grad():
-        td, alpha, cut = _td(loss, x, q, next_values, lambda: here, alpha)
-        if loss._any_frozen:  # a frozen run's gradient may not be finite: its trace stays 0
-            grad = grad.where(~loss.frozen.unsqueeze(-1), 0.0)
-        at = Support(loss._rows, torch.zeros_like(x.action), grad)
-        step = conj.update_(loss.rule, loss._buffers, at, td, alpha)
-    if cut is not None:
-        loss.reset_traces(cut)
-    return step
-
-
-def autograd_step_(loss: TDConjLoss, x: Transition, alpha: Tensor) -> ConjStep:
-    """One step of any Q (g_t by autograd) with θ moved in place by α × its step: what
-    :meth:`TDConjLoss.step` and the trainer do for a neural Q."""
-    step = _autograd_step(loss, x, alpha)
-    net = loss.value_network
-    with torch.no_grad():
-        update, start = step.update.view(net.num_runs, -1), 0
-        for p in net.parameters():  # flat_params' order
-            size = p[0].numel()
-            p.add_(update[:, start : start + size].view_as(p))
-            start += size
-    return step
-
-
-def _td(loss: TDConjLoss, x, q: Tensor, next_values: Tensor, values: Callable, alpha: Tensor):
-    """``(TD, α, cut)``: δ_t of Sarsa, Q-learning (max_a Q(s', a)) or TD, with the action
-    gap (``values()``: Q(s_t, ·)); each run's α, 0 for a frozen run; in Q-learning the runs
-    whose a_t is not greedy, whose trace is cut after the step (Watkins, as Stream Q(λ))."""
-    if loss.mode == "q_learning":
-        q_next = next_values.amax(-1)
-    else:
-        q_next = next_values.gather(-1, x.next_action.unsqueeze(-1)).squeeze(-1)
-    delta = conj.td_error(x.reward, x.terminated, q_next, q, loss.rule.spec.gamma)
-    here = values() if loss.action_gap or loss.mode == "q_learning" else None
-    if loss.action_gap:
-        delta = conj.advantage_td_error(delta, q, here.amax(-1), loss.action_gap)
-    cut = None
-    if loss.mode == "q_learning":
-        cut = here.gather(-1, x.action.unsqueeze(-1)).squeeze(-1) < here.amax(-1)
-    if bad := nonfinite_runs(delta.unsqueeze(-1)):
-        _diverged(loss, bad)
-    td = TD(delta, q, q_next, x.done)
-    if not loss._any_frozen:
-        return td, alpha, cut
-    keep = ~loss.frozen
-    loss.reset_traces(loss.frozen)  # e_t = g_t, finite for a linear Q, 0 for another
-    zeroed = (v.where(keep, 0.0) for v in (delta, q, q_next))
-    return TD(*zeroed, x.done), alpha.where(keep, 0.0), cut
-
-
-def _diverged(loss: TDConjLoss, bad: list[int]) -> None:
-    """Runs whose δ_t is not finite: a :class:`DivergenceError`, or (``on_divergence="freeze"``)
-    frozen from this step on, named in a warning with the update where it happened."""
-    if loss.on_divergence == "raise":
-        raise DivergenceError(
-            f"TD error is not finite for runs {bad}: θ has diverged; lower the step size α"
-        )
-    new = [r for r in bad if not bool(loss.frozen[r])]
-    if not new:
-        return
-    loss.frozen[new] = True
-    loss.frozen_at[new] = loss.n_updates[new]
-    loss._any_frozen = True
-    steps = loss.n_updates[new].tolist()
-    warnings.warn(
-        f"runs {new} diverged (TD error not finite) after {steps} updates: they are frozen, "
-        "their θ no longer moves, while the other runs learn on; loss.frozen and "
-        "loss.frozen_at name them (on_divergence='raise' stops instead; lower α)",
-        RuntimeWarning,
-        stacklevel=_user_stacklevel(),
-    )
 
 
 def _logged(step: ConjStep) -> dict[str, Tensor]:
