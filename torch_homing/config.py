@@ -272,6 +272,8 @@ class TrainConfig:
     # testing aid: stop (and checkpoint) after N episodes
     stop_after_episodes: Annotated[int | None, AT_LEAST_ONE] = None
     progress: bool = True
+    # check every setting (each job of a -m sweep) and exit 0 without running or writing
+    dry_run: bool = False
 
 
 #: env arguments that are sizes (pixels, bins, views, physics steps): whole numbers ≥ 1, checked

@@ -51,6 +51,7 @@ RESUMABLE = (
     "pipeline",
     "torch_threads",
     "device",
+    "dry_run",
 )
 _ABSENT = "<absent>"
 

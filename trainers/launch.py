@@ -369,11 +369,20 @@ class Preflight(Callback):
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         _warn_renamed(config)
         _refuse_or_go(check_before_run, config)
+        _stop_if_dry_run(config, 1)
         _refuse_or_go(hold_job_folder, config)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         _warn_renamed(config)
-        _refuse_or_go(check_sweep, config)
+        _stop_if_dry_run(config, _refuse_or_go(check_sweep, config))
+
+
+def _stop_if_dry_run(config: DictConfig, jobs: int | None) -> None:
+    """``dry_run=true``: every check has passed; exit 0 before anything is written."""
+    if OmegaConf.select(config, "dry_run"):
+        where = "the sweep's jobs" if jobs is None else f"{jobs} job(s)"
+        print(f"dry_run: {where} would start; nothing was run or written")
+        raise SystemExit(ExitCode.FINISHED)
 
 
 def hold_job_folder(config: DictConfig) -> None:
@@ -395,9 +404,9 @@ def _warn_renamed(config: DictConfig) -> None:
         warnings.warn(message, FutureWarning, stacklevel=2)
 
 
-def _refuse_or_go(check, config: DictConfig) -> None:
+def _refuse_or_go(check, config: DictConfig):
     try:
-        check(config)
+        return check(config)
     except RunIOError as err:
         print(f"I/O error: {err}", file=sys.stderr)
         raise SystemExit(ExitCode.IO_ERROR) from None
