@@ -10,8 +10,8 @@ defaults:
 
 progress: false   # parallel jobs: one tqdm bar per job would interleave on the terminal
 # The launcher already runs one job per core, so worker processes per job only add messages:
-# 2 jobs on 2 cores made 1,578 agent-steps/s with sync envs against 1,367 with workers
-# (docs/performance.md). On a SLURM node of its own a job does better with vector=workers.
+# 2 jobs of runs=10 on 2 cores made 1,785 agent-steps/s with sync envs against 1,663 with
+# workers (docs/performance.md, "Why the code is the way it is"). On a SLURM node of its own a job does better with vector=workers.
 vector: sync
 
 hydra:
