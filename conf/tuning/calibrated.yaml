@@ -6,7 +6,8 @@ env:
   kwargs:
     # The paper's ψ. The env's strict 0.997 terminates only within ~4 cm and 5° of a stored view:
     # near-random early behaviour never gets there, and not even Sarsa(λ) on the true pose learns
-    # (the pose-oracle runs, docs/learning.md). 0.96 terminates within ~20 cm of home, never beyond 30 cm (docs/env.md).
+    # (the pose-oracle runs, docs/learning.md). 0.96 terminates within ~20 cm of home, never
+    # beyond 30 cm (docs/env.md).
     psi_upper: 0.96
     psi_lower: 0.94
 # Learn on φ − μ: the features' common mode (‖φ‖² ≈ 700 against ‖φ − μ‖² ≈ 13–20) caps any
