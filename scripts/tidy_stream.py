@@ -4,11 +4,13 @@ per-episode CSVs (scripts/reproduce/stream.sh), and the SPEC §6 comparisons.
     python scripts/tidy_stream.py OUT_DIR [--commit SHA] > docs/evidence/stream_cartpole_runs.csv
     python scripts/tidy_stream.py --compare docs/evidence/stream_cartpole_runs.csv
 
-A run's measures are ``last20``, the mean return of its last 20 episodes (the issue's goal:
-≥ 450 in ≥ 7 of 8 runs), and ``mean_return``, its mean return over the whole 100k steps (how
-fast it learnt). ``--compare`` picks each algorithm's study α (best mean ``mean_return``), then
-tests the finals' runs: TD-conj hs and fr against Stream Q(λ) (Welch and Mann-Whitney, both
-below 0.05 for "holds", SPEC §6), Holm over the comparisons of each measure.
+A run's measures are ``last20``, the mean return of its last 20 episodes (CartPole's goal:
+≥ 450 in ≥ 7 of 8 runs), and ``mean_return``, its mean return over all its steps (how fast it
+learnt). ``--compare`` picks each algorithm's study α (best mean ``mean_return``), then tests
+the finals' runs: TD-conj hs and fr against Stream Q(λ) and, where the table has it, against
+Sarsa(λ) without the ingredients (Welch and Mann-Whitney, both below 0.05 for "holds", SPEC §6),
+Holm over the comparisons of each measure. ``--env`` sets the returns' range (and CartPole's
+goal share).
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ from torch_homing.trainers.stats import (  # noqa: E402
 )
 
 CELL = re.compile(r"(study|final)_(\w+?)_a([0-9.]+)_s(\d+)\.csv$")
+#: env -> the returns' range (the CIs are clipped to it) and the last-20 goal (None: none)
+RANGES = {"CartPole-v1": (0.0, 500.0, 450.0), "Acrobot-v1": (-500.0, 0.0, None)}
 COLUMNS = ["phase", "algo", "alpha", "seed", "run", "episodes", "last20", "mean_return", "commit"]
 
 
@@ -58,7 +62,7 @@ def tidy(out: Path, commit: str) -> list[dict]:
     return rows
 
 
-def compare(table: Path) -> None:
+def compare(table: Path, env: str = "CartPole-v1") -> None:
     rows = list(csv.DictReader(table.open()))
     study = defaultdict(list)
     for r in rows:
@@ -72,36 +76,37 @@ def compare(table: Path) -> None:
     for r in rows:
         if r["phase"] == "final":
             final[r["algo"]].append(r)
+    bases = [b for b in ("stream_q", "sarsa") if b in final]
+    pairs = [(a, b) for b in bases for a in ("hs", "fr") if a in final]
+    low, high, goal = RANGES[env]
     for measure in ("last20", "mean_return"):
-        head = "mean [95% CI] | runs ≥ 450 | Welch p | MW p | Holm (W, MW) | verdict"
+        values = {a: [float(r[measure]) for r in final[a]] for a in final}
+        shown = f"runs ≥ {goal:g}" if goal is not None else "runs"
+        head = f"mean [95% CI] | {shown} | Welch p | MW p | Holm (W, MW) | verdict"
         print(f"\n| {measure} | {head} |")
         print("|---|---|---|---|---|---|---|")
-        base = [float(r[measure]) for r in final["stream_q"]]
-        tests = []
-        for algo in ("hs", "fr"):
-            if algo in final:
-                values = [float(r[measure]) for r in final[algo]]
-                tests.append(
-                    (algo, values, welch_t_test(values, base), mann_whitney_u(values, base))
-                )
-        hw, hm = holm([t[2].p_value for t in tests]), holm([t[3].p_value for t in tests])
-        print(_row("stream_q", final, base, measure) + " | | | | |")
-        for (algo, values, _, _), pw, pm in zip(tests, hw, hm, strict=True):
-            call = verdict(pw, pm, np.mean(values) > np.mean(base))
-            print(_row(algo, final, values, measure) + f" | {_p(tests, algo, 2)} | "
-                  f"{_p(tests, algo, 3)} | {pw:.3g}, {pm:.3g} | {call} |")  # fmt: skip
+        tests = [(welch_t_test(values[a], values[b]), mann_whitney_u(values[a], values[b]))
+                 for a, b in pairs]  # fmt: skip
+        hw, hm = holm([t[0].p_value for t in tests]), holm([t[1].p_value for t in tests])
+        for b in bases:
+            print(_row(b, final, values[b], measure, (low, high, goal)) + " | | | | |")
+        for (a, b), (w, m), pw, pm in zip(pairs, tests, hw, hm, strict=True):
+            call = verdict(pw, pm, np.mean(values[a]) > np.mean(values[b]))
+            label = a if len(bases) == 1 else f"{a} vs {b}"
+            ps = f"{w.p_value:.3g} | {m.p_value:.3g} | {pw:.3g}, {pm:.3g}"
+            print(_row(a, final, values[a], measure, (low, high, goal), label) + f" | {ps} | {call} |")
 
 
-def _row(algo: str, final: dict, values: list[float], measure: str) -> str:
+def _row(algo: str, final: dict, values: list[float], measure: str, limits, label=None) -> str:
+    low, high, goal = limits
     ci = mean_ci(values)
-    low, high = max(ci.low, 0.0), min(ci.high, 500.0)  # CartPole's returns lie in [0, 500]
-    share = f"{sum(v >= 450 for v in values)} of {len(values)}" if measure == "last20" else ""
+    lo, hi = max(ci.low, low), min(ci.high, high)  # the env's returns lie in [low, high]
+    share = ""
+    if measure == "last20":
+        n = len(values)
+        share = f"{sum(v >= goal for v in values)} of {n}" if goal is not None else f"{n}"
     alpha = float(final[algo][0]["alpha"])
-    return f"| {algo} (α={alpha:g}) | {ci.mean:.1f} [{low:.1f}, {high:.1f}] | {share}"
-
-
-def _p(tests: list, algo: str, which: int) -> str:
-    return next(f"{t[which].p_value:.3g}" for t in tests if t[0] == algo)
+    return f"| {label or algo} (α={alpha:g}) | {ci.mean:.1f} [{lo:.1f}, {hi:.1f}] | {share}"
 
 
 def main() -> None:
@@ -109,9 +114,10 @@ def main() -> None:
     p.add_argument("out", type=Path, nargs="?")
     p.add_argument("--commit", default="")
     p.add_argument("--compare", type=Path)
+    p.add_argument("--env", choices=sorted(RANGES), default="CartPole-v1")
     a = p.parse_args()
     if a.compare:
-        compare(a.compare)
+        compare(a.compare, a.env)
         return
     w = csv.DictWriter(sys.stdout, COLUMNS, lineterminator="\n")
     w.writeheader()
