@@ -94,7 +94,8 @@ def compare(table: Path, env: str = "CartPole-v1") -> None:
             call = verdict(pw, pm, np.mean(values[a]) > np.mean(values[b]))
             label = a if len(bases) == 1 else f"{a} vs {b}"
             ps = f"{w.p_value:.3g} | {m.p_value:.3g} | {pw:.3g}, {pm:.3g}"
-            print(_row(a, final, values[a], measure, (low, high, goal), label) + f" | {ps} | {call} |")
+            row = _row(a, final, values[a], measure, (low, high, goal), label)
+            print(f"{row} | {ps} | {call} |")
 
 
 def _row(algo: str, final: dict, values: list[float], measure: str, limits, label=None) -> str:
