@@ -31,8 +31,8 @@ def test_forms_on_a_hand_computed_step():
 def test_hs_lambda_settles_at_one_over_two_gamma_while_the_gradient_repeats(gamma):
     """While g_t stays the same (consecutive camera frames nearly alike, one action repeated),
     D ∝ g and hs's λ_t = ‖g‖² / (γ gᵀe_{t-1}) whatever the δ's; the trace then settles at
-    e = 2g and λ_t at 1/(2γ). This is why TD-conj hs's λ_t averages ~0.55 in the homing world
-    (docs/results.md), a property of the form, not of the task."""
+    e = 2g and λ_t at 1/(2γ). This is why TD-conj hs's mean λ_t is about 0.5 in the homing world
+    (0.52 in docs/results.md), a property of the form, not of the task."""
     spec = LambdaSpec(form="hs", gamma=gamma)
     g = torch.tensor([[0.3, -1.2, 0.7]], dtype=torch.float64)
     deltas = [-1.0, 0.4, -2.5, 3.0, -0.2, 1.7, -0.9, 0.05, 2.2, -1.4, 0.8, -3.1]

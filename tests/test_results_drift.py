@@ -256,7 +256,7 @@ if __name__ == "__main__":  # the rows in the page's format, to write or check t
         )
 
 
-# -- the benchmark's catchment rows (docs/benchmark.md, results.md's homing section) --------------
+# -- the benchmark's catchment rows (docs/benchmark.md, which alone shows the grid) ---------------
 
 #: a page row's policy (the start of its first cell) → its rows in evidence/catchment_starts.csv
 CATCHMENT_POLICIES = {
@@ -266,31 +266,26 @@ CATCHMENT_POLICIES = {
     "TD(0.95) [dutch], 6 runs": r"sarsa_lambda_0\.95_dutch(_s\d+)?",
     "TD-conj hs [gradient, dutch, ours]": "td_conj_hs_dutch",
     "TD(0.95) [dutch]": "sarsa_lambda_0\\.95_dutch",
-    "*probe*: linear Q fitted to the oracle's **actions**, whole view": "imitate_actions_s1",
-    "*probe*: the same, 4 strips (3,096 features)": "imitate_actions_s4",
-    "*probe*: linear Q fitted to the oracle's **action values**": "imitate_values_s1",
-    "*probe*: the same, 4 strips": "imitate_values_s4",
-    "linear Q fitted to the shortest route's actions": "imitate_actions_s1",
-    "linear Q fitted to the shortest route's action values": "imitate_values_s1",
-    "flagship Sarsa(0.98), whole view (the default), 2 × 150 episodes: run 0": "flagship_run0",
-    "flagship Sarsa(0.98), whole view: run 1": "flagship_run1",
-    "flagship Sarsa(0.98), whole view: the mean θ": "flagship_mean_theta",
-    "flagship Sarsa(0.98), whole view, **2 × 300 episodes**": "flagship_300_episodes_run0",
-    "flagship with **λ = 0.9**": "flagship_lambda0.9_run1",
-    "flagship with **λ = 0.8**": "flagship_lambda0.8_run1",
-    "flagship with **ε₀ = 0**": "flagship_greedy_run0",
-    "flagship with **α nearly constant**": "flagship_alpha_flat_run1",
+    "*probe*: fit to the oracle's **actions**, whole view": "imitate_actions_s1",
+    "*probe*: fit to the oracle's **actions**, 4 strips": "imitate_actions_s4",
+    "*probe*: fit to the oracle's **action values**, whole view": "imitate_values_s1",
+    "*probe*: fit to the oracle's **action values**, 4 strips": "imitate_values_s4",
+    "flagship (the default): run 0": "flagship_run0",
+    "flagship: run 1": "flagship_run1",
+    "flagship: the mean θ": "flagship_mean_theta",
+    "flagship, **300 episodes**": "flagship_300_episodes_run0",
+    "flagship, **λ = 0.9**": "flagship_lambda0.9_run1",
+    "flagship, **λ = 0.8**": "flagship_lambda0.8_run1",
+    "flagship, **ε₀ = 0**": "flagship_greedy_run0",
+    "flagship, **α nearly constant**": "flagship_alpha_flat_run1",
 }
 #: rows measured before per-start tables were kept: quoted from their runs' catchment.json
 CATCHMENT_NOT_KEPT = (
     "shortest route (oracle",
     "image-difference run-and-tumble",
-    "flagship Sarsa(0.98) **with 4-strip features**",
+    "flagship, **4 strips**",
 )
-CATCHMENT_PAGES = [
-    (ROOT / "docs" / "benchmark.md", "## The answer"),
-    (ROOT / "docs" / "results.md", "**On the benchmark's catchment grid**"),
-]
+CATCHMENT_PAGES = [(ROOT / "docs" / "benchmark.md", "## The answer")]
 
 
 def catchment_cells(policy: str) -> dict[str, str]:
@@ -313,7 +308,7 @@ def catchment_cells(policy: str) -> dict[str, str]:
     }
 
 
-@pytest.mark.parametrize("page,heading", CATCHMENT_PAGES, ids=["benchmark.md", "results.md"])
+@pytest.mark.parametrize("page,heading", CATCHMENT_PAGES, ids=["benchmark.md"])
 def test_every_catchment_cell_is_recomputed_from_its_starts(page, heading):
     problems, checked = [], 0
     for row in table(page.read_text(), heading):
@@ -355,7 +350,7 @@ def catchment_runs(pattern: str) -> list[list[dict[str, float]]]:
     return list(runs.values())
 
 
-@pytest.mark.parametrize("page", ["results.md", "benchmark.md"])
+@pytest.mark.parametrize("page", ["benchmark.md"])
 @pytest.mark.parametrize("a,b", CATCHMENT_VERSUS, ids=["best of each", "dutch hs", "paper's hs"])
 def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(page, a, b):
     from torch_homing.trainers.report import catchment_versus as cv
@@ -400,3 +395,20 @@ def test_the_levers_table_is_recomputed_from_its_runs_and_starts():
     want = levers.markdown(levers.compare(arms), arms)
     text = (ROOT / "docs" / "benchmark.md").read_text()
     assert want in text, f"docs/benchmark.md lacks the recomputed levers table:\n{want}"
+
+
+def test_results_and_benchmark_share_no_paragraph():
+    """One owner per fact (issue 42): the grid is benchmark.md's, the answer results.md's; no
+    paragraph, list item or table row of one page is repeated on the other."""
+
+    def blocks(page: str) -> set[str]:
+        text = (ROOT / "docs" / page).read_text()
+        parts = [
+            line if b.lstrip().startswith(("|", "-", "*", "1.")) else b
+            for b in re.split(r"\n\s*\n", text)
+            for line in (b.splitlines() if b.lstrip().startswith("|") else [b])
+        ]
+        return {" ".join(p.split()) for p in parts if len(p.split()) >= 8}
+
+    shared = blocks("results.md") & blocks("benchmark.md")
+    assert not shared, "\n".join(sorted(shared))
