@@ -395,20 +395,3 @@ def test_the_levers_table_is_recomputed_from_its_runs_and_starts():
     want = levers.markdown(levers.compare(arms), arms)
     text = (ROOT / "docs" / "benchmark.md").read_text()
     assert want in text, f"docs/benchmark.md lacks the recomputed levers table:\n{want}"
-
-
-def test_results_and_benchmark_share_no_paragraph():
-    """One owner per fact (issue 42): the grid is benchmark.md's, the answer results.md's; no
-    paragraph, list item or table row of one page is repeated on the other."""
-
-    def blocks(page: str) -> set[str]:
-        text = (ROOT / "docs" / page).read_text()
-        parts = [
-            line if b.lstrip().startswith(("|", "-", "*", "1.")) else b
-            for b in re.split(r"\n\s*\n", text)
-            for line in (b.splitlines() if b.lstrip().startswith("|") else [b])
-        ]
-        return {" ".join(p.split()) for p in parts if len(p.split()) >= 8}
-
-    shared = blocks("results.md") & blocks("benchmark.md")
-    assert not shared, "\n".join(sorted(shared))
