@@ -51,7 +51,7 @@ def test_cartpole_with_an_mlp_resumes_exactly(tmp_path, bound):
     assert sorted(strip, key=str) == sorted(again, key=str)
 
 
-def test_the_homing_world_learns_with_an_mlp_over_its_features(tmp_path):
+def test_the_homing_world_learns_with_an_mlp_over_its_features(tmp_path, capsys):
     over = ["preset=quick", "episodes=2", "env.kwargs.max_episode_steps=30"]
     over += ["eval.kidnap_step=null"]
     results = train(config(*over, "eval.random_starts=false"), tmp_path)
@@ -59,6 +59,17 @@ def test_the_homing_world_learns_with_an_mlp_over_its_features(tmp_path):
     ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert ckpt["q"]["p0"].shape[:2] == (2, 8)
     assert all(float(r["sum_abs_dtheta"]) > 0 for r in rows(tmp_path))
+    # homing-catchment on a neural Q's job: its world serves any policy, its runs one by one
+    from torch_homing.trainers import catchment as cm
+
+    grid = [str(tmp_path), "--spacing", "0.3", "--headings", "1", "--max-steps", "10"]
+    grid += ["--region", "-0.6", "0.6", "-0.6", "0.6"]
+    assert cm.main([*grid, "--policy", "snapshot"]) == 0  # the default --theta mean: its σ̂²
+    assert (tmp_path / "catchment-snapshot" / "catchment.csv").is_file()
+    assert cm.main([*grid, "--theta", "run", "--run", "1"]) == 0
+    assert (tmp_path / "catchment-run1" / "catchment.csv").is_file()
+    assert cm.main(grid) == 2  # the agent's mean θ: refused by name
+    assert "mean θ is no network's" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -517,17 +517,16 @@ def _add_to_eval_json(run_dir: Path, summaries: list[dict[str, Any]]) -> None:
     write_atomic(path, json.dumps(data, indent=2))
 
 
-def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
-    """(config, policy, env) of a finished job folder's agent: the runs' mean θ with the mean
-    σ̂² (``theta="mean"``, SPEC §3), run ``run``'s own θ and σ̂² (``"run"``), or those of the
-    run ``eval.theta=best`` picks (``"best"``); the env is the run's world with that σ̂²."""
+def load_world(run_dir: Path, theta: str = "mean", run: int = 0):
+    """(config, Q, run, env) of a finished job folder: its trained Q, the run ``theta`` names
+    (None for ``"mean"``; ``"best"``: the run ``eval.theta=best`` picks) and the run's world
+    with that run's σ̂² (the runs' mean σ̂² for ``"mean"``, SPEC §3)."""
     import torch
     from omegaconf import OmegaConf
 
-    from torch_homing import transforms
     from torch_homing.trainers.agent import build_q
     from torch_homing.trainers.checkpoint import load_checkpoint
-    from torch_homing.trainers.evaluate import best_run, epsilon_for, mean_network, run_network
+    from torch_homing.trainers.evaluate import best_run
 
     payload = load_checkpoint(run_dir)
     cfg = OmegaConf.create(payload["config"])
@@ -542,22 +541,37 @@ def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
     # each run's env state (under "env" where a wrapper such as the time limit added its own)
     states = [dict(s.get("env", s)["features"]) for s in payload["env_states"]]
     if theta == "mean":
-        net, feature_state = mean_network(q, 1), {**states[0]}
+        feature_state = {**states[0]}
         feature_state["sigma2"] = float(np.mean([s["sigma2"] for s in states]))
-        name = f"{cfg.algo.name} (mean θ of {cfg.runs})"
-    elif theta in ("run", "best"):
-        if theta == "best":  # as eval.theta=best: the run that homed most at the end
-            run = best_run(payload["rows"], cfg.runs, int(cfg.eval.best_window))
-        if not 0 <= run < cfg.runs:
-            raise ValueError(f"--run must be in [0, {cfg.runs - 1}] for this folder, got {run}")
-        net, feature_state = run_network(q, run, 1), states[run]
-        name = f"{cfg.algo.name} (run {run})"
-    else:
+        return cfg, q, None, make_env(cfg, feature_state)
+    if theta not in ("run", "best"):
         raise ValueError(f"theta must be 'mean', 'run' or 'best', got {theta!r}")
-    env = make_env(cfg, feature_state)
+    if theta == "best":  # as eval.theta=best: the run that homed most at the end
+        run = best_run(payload["rows"], cfg.runs, int(cfg.eval.best_window))
+    if not 0 <= run < cfg.runs:
+        raise ValueError(f"--run must be in [0, {cfg.runs - 1}] for this folder, got {run}")
+    return cfg, q, run, make_env(cfg, states[run])
+
+
+def load_agent(run_dir: Path, theta: str = "mean", run: int = 0):
+    """(config, policy, env) of a finished job folder's agent: the runs' mean θ with the mean
+    σ̂² (``theta="mean"``, SPEC §3), run ``run``'s own θ and σ̂² (``"run"``), or those of the
+    run ``eval.theta=best`` picks (``"best"``); the env is the run's world with that σ̂²."""
+    from torch_homing import transforms
+    from torch_homing.trainers.evaluate import epsilon_for, mean_network, run_network
+
+    cfg, q, run, env = load_world(run_dir, theta, run)
+    try:
+        net = mean_network(q, 1) if run is None else run_network(q, run, 1)
+    except ValueError:
+        env.close()
+        raise
+    name = (
+        f"{cfg.algo.name} (mean θ of {cfg.runs})" if run is None else f"{cfg.algo.name} (run {run})"
+    )
     transform = transforms.from_config(cfg.env, env.observation_space)
     policy = AgentPolicy(net, transform, cfg.env.features_key, epsilon_for(cfg), cfg.seed, name)
-    policy.run = None if theta == "mean" else run
+    policy.run = run
     return cfg, policy, env
 
 
@@ -587,7 +601,10 @@ def evaluate_job_folder(
     if policy not in POLICIES:
         raise ValueError(f"policy must be one of {', '.join(POLICIES)}, got {policy!r}")
     run_dir = Path(run_dir)
-    _, agent, env = load_agent(run_dir, theta, run)
+    if policy == "agent":
+        _, agent, env = load_agent(run_dir, theta, run)
+    else:  # the job's world and σ̂² only: any Q's job folder serves
+        env = load_world(run_dir, theta, run)[3]
     try:
         if policy == "shortest":
             agent = PlannerPolicy(plan_routes(env, settings.route_sigma2, bounds=_region(settings)))
