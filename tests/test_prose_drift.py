@@ -870,6 +870,11 @@ REGISTRY = [
     # benchmark.md: the answer
     Quote(
         B,
+        "Classical snapshot homing reaches 38 %",
+        lambda: [100 * pooled("run_and_tumble", "return_ratio")[0]],
+    ),
+    Quote(
+        B,
         "85 % of the starts over 6 agents, at median route efficiency 0.43, against 43 % for the "
         "best TD(λ)",
         lambda: [
@@ -1025,7 +1030,6 @@ ALLOWLIST = [
     Allowed(R, "over the last 50 episodes", f"{SETTING}: the column's window"),
     # benchmark.md
     Allowed(B, "trained 500 episodes", f"{SETTING}: the learners' training"),
-    Allowed(B, "Classical snapshot homing reaches 38 %", UNVERIFIED),
     Allowed(B, "(4 strips, the", f"{SETTING}: the lever's features"),
     Allowed(
         B,
@@ -1236,4 +1240,4 @@ def test_a_new_number_in_prose_must_be_verified_or_allowlisted():
         BENCHMARK, "none meets a goal.**", "none meets a goal.** The best arm homes 61 %."
     )
     problems = unchecked_numbers(texts)
-    assert len(problems) == 1 and problems[0].startswith(f"{BENCHMARK}:113: 61 in ")
+    assert len(problems) == 1 and re.match(rf"{BENCHMARK}:\d+: 61 in ", problems[0])
