@@ -248,6 +248,8 @@ CATCHMENT = (BENCHMARK, "## The answer", "policy")
 #: every row of the table with per-start rows → its runs in evidence/catchment_starts.csv (a
 #: pattern: the seed-1000 run, then one per seed); "N runs" in a name is checked too
 CATCHMENT_ROWS = {
+    "shortest route (oracle: true pose)": "shortest_route",
+    "image-difference run-and-tumble (classical)": "run_and_tumble",
     "flagship (the default): run 0": "flagship_run0",
     "flagship: run 1": "flagship_run1",
     "flagship: the mean θ": "flagship_mean_theta",
@@ -265,12 +267,8 @@ CATCHMENT_ROWS = {
     "*probe*: fit to the oracle's **action values**, whole view": "imitate_values_s1",
     "*probe*: fit to the oracle's **action values**, 4 strips": "imitate_values_s4",
 }
-#: rows measured before per-start tables were kept: quoted from their runs' catchment.json
-CATCHMENT_NOT_KEPT = (
-    "shortest route (oracle: true pose)",
-    "image-difference run-and-tumble (classical)",
-    "flagship, **4 strips**: run 0",
-)
+#: rows measured before per-start tables were kept (none now)
+CATCHMENT_NOT_KEPT: tuple[str, ...] = ()
 
 
 def catchment_cells(pattern: str) -> dict[str, list[float]]:
@@ -386,53 +384,57 @@ def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(a, b):
 
 # -- benchmark.md: the levers (further comparisons, Holm over the arms) --------------------------
 
-LEVERS = (BENCHMARK, "## The default's levers (0.3.0)", "measure")
+#: the levers tables: (heading, the tables' prefix in docs/evidence/: <prefix>_runs.csv and
+#: <prefix>_starts.csv); each has its own baseline, its first arm, trained at the same commit
+LEVER_TABLES = {
+    "## The default's levers (0.3.0)": "levers",
+}
 GOAL = ev.GridMeasure("train_goal", "training start: home ≤ 185 steps", True, True, (0.0, 1.0))
 
 
-def lever_arms() -> dict[str, list[dict[str, str]]]:
-    """levers_runs.csv's rows by arm, in table order (the first arm is the baseline)."""
+def lever_arms(prefix: str = "levers") -> dict[str, list[dict[str, str]]]:
+    """<prefix>_runs.csv's rows by arm, in table order (the first arm is the baseline)."""
     arms: dict[str, list[dict[str, str]]] = {}
-    for row in ev.read_csv(ev.EVIDENCE / "levers_runs.csv"):
+    for row in ev.read_csv(ev.EVIDENCE / f"{prefix}_runs.csv"):
         arms.setdefault(row["arm"], []).append(row)
     return arms
 
 
-def lever_values(runs: list[dict[str, str]], m: ev.GridMeasure) -> np.ndarray:
+def lever_values(runs: list[dict[str, str]], m: ev.GridMeasure, prefix: str) -> np.ndarray:
     """An arm's per-run values: the grid measures from each run's own starts, the training-start
     goal as goal_homed / goal_episodes (levers.json)."""
     if m is GOAL:
         return np.array([int(r["goal_homed"]) / int(r["goal_episodes"]) for r in runs])
-    starts = ev.grid_runs(".*", ev.EVIDENCE / "levers_starts.csv")
+    starts = ev.grid_runs(".*", ev.EVIDENCE / f"{prefix}_starts.csv")
     return ev.per_run([starts[r["policy"]] for r in runs], m.key)
 
 
-def lever_interval(runs: list[dict[str, str]], m: ev.GridMeasure) -> list[float]:
+def lever_interval(runs: list[dict[str, str]], m: ev.GridMeasure, prefix: str) -> list[float]:
     """The table's interval: Wilson over the pooled training-start episodes for the goal, as on
     the grid otherwise (:func:`drift_evidence.learner_interval`)."""
     if m is GOAL:
         homed = sum(int(r["goal_homed"]) for r in runs)
         return list(st.wilson(homed, sum(int(r["goal_episodes"]) for r in runs)))
-    starts = ev.grid_runs(".*", ev.EVIDENCE / "levers_starts.csv")
+    starts = ev.grid_runs(".*", ev.EVIDENCE / f"{prefix}_starts.csv")
     return list(ev.learner_interval([starts[r["policy"]] for r in runs], m))
 
 
 @functools.cache
-def lever_rows(rule=st.verdict) -> dict[str, dict[str, list | str]]:
+def lever_rows(rule=st.verdict, prefix: str = "levers") -> dict[str, dict[str, list | str]]:
     """Per "measure | arm": the cells, each arm against the baseline, the p values
     Holm-corrected over the arms per measure and test, the verdict from the corrected ones."""
-    arms = lever_arms()
+    arms = lever_arms(prefix)
     base, others = next(iter(arms)), list(arms)[1:]
     out = {}
     for m in (*ev.MEASURES, GOAL):
-        y = lever_values(arms[base], m)
-        pairs = [ev.Pair(lever_values(arms[a], m), y, m.higher) for a in others]
+        y = lever_values(arms[base], m, prefix)
+        pairs = [ev.Pair(lever_values(arms[a], m, prefix), y, m.higher) for a in others]
         welch = st.holm([p.welch for p in pairs])
         mwu = st.holm([p.mann_whitney for p in pairs])
         for arm, pair, w, u in zip(others, pairs, welch, mwu, strict=True):
             out[f"{m.title} | {arm}"] = {
-                "arm: mean [95 % CI]": lever_interval(arms[arm], m),
-                base: lever_interval(arms[base], m),
+                "arm: mean [95 % CI]": lever_interval(arms[arm], m, prefix),
+                base: lever_interval(arms[base], m, prefix),
                 f"arm − {base}": [pair.diff],
                 "Welch p (Holm)": [pair.welch, w],
                 "Mann–Whitney p (Holm)": [pair.mann_whitney, u],
@@ -441,16 +443,18 @@ def lever_rows(rule=st.verdict) -> dict[str, dict[str, list | str]]:
     return out
 
 
-def levers_problems(text: str, rule=st.verdict) -> list[str]:
-    name, heading, first = LEVERS
+def levers_problems(
+    text: str, rule=st.verdict, heading: str = "## The default's levers (0.3.0)"
+) -> list[str]:
+    name, first, prefix = BENCHMARK, "measure", LEVER_TABLES[heading]
     table = pg.find_table(text, heading, first)
-    want = lever_rows(rule)
+    want = lever_rows(rule, prefix)
     names = [f"{r['measure']} | {r['arm']}" for r in table.rows]
     out = pg.missing_rows(f'{name}, table "{heading}"', names, list(want))
     for row, row_name in zip(table.rows, names, strict=True):
         place = where(name, table, row_name)
         if row_name not in want:
-            out.append(f"{place}: an arm or measure levers_runs.csv does not have")
+            out.append(f"{place}: an arm or measure {prefix}_runs.csv does not have")
             continue
         for column, value in want[row_name].items():
             if isinstance(value, str):
@@ -461,15 +465,17 @@ def levers_problems(text: str, rule=st.verdict) -> list[str]:
     return out
 
 
-def test_the_levers_table_is_recomputed_from_its_runs_and_starts():
-    problems = levers_problems(page(BENCHMARK))
+@pytest.mark.parametrize("heading", LEVER_TABLES)
+def test_the_levers_table_is_recomputed_from_its_runs_and_starts(heading):
+    problems = levers_problems(page(BENCHMARK), heading=heading)
     assert not problems, "\n".join(problems)
 
 
-def test_each_lever_runs_measures_are_those_of_its_own_starts():
-    """levers_runs.csv's per-run columns, against the same measures of each run's 100 starts."""
-    starts = ev.grid_runs(".*", ev.EVIDENCE / "levers_starts.csv")
-    for runs in lever_arms().values():
+@pytest.mark.parametrize("prefix", LEVER_TABLES.values())
+def test_each_lever_runs_measures_are_those_of_its_own_starts(prefix):
+    """A levers table's per-run columns, against the same measures of each run's 100 starts."""
+    starts = ev.grid_runs(".*", ev.EVIDENCE / f"{prefix}_starts.csv")
+    for runs in lever_arms(prefix).values():
         for row in runs:
             assert len(starts[row["policy"]]) == 100, row["policy"]
             for m in ev.MEASURES:
