@@ -457,19 +457,26 @@ def fewer_starts() -> list[float]:
     ]
 
 
-def lever_seeds() -> list[int]:
+def lever_seeds(prefix: str = "levers") -> list[int]:
     return sorted(
         {
             int(re.search(r"_s(\d+)_run", r["policy"]).group(1))
-            for rows in checked.lever_arms().values()
+            for rows in checked.lever_arms(prefix).values()
             for r in rows
         }
     )
 
 
-def runs_per_job() -> int:
+def q_baseline_spread() -> list[float]:
+    """The lowest and highest return ratio of levers_q's baseline runs."""
+    return low_high(
+        float(r["return_ratio"]) for r in checked.lever_arms("levers_q")["starts_train"]
+    )
+
+
+def runs_per_job(prefix: str = "levers") -> int:
     jobs: dict[str, int] = {}
-    for rows in checked.lever_arms().values():
+    for rows in checked.lever_arms(prefix).values():
         for r in rows:
             job = r["policy"].rsplit("_run", 1)[0]
             jobs[job] = jobs.get(job, 0) + 1
@@ -977,6 +984,20 @@ REGISTRY = [
     Quote(B, "7 arms against starts_train per measure", lambda: [len(checked.lever_arms()) - 1]),
     Quote(B, "Seeds 2000 and 2001", lever_seeds),
     Quote(B, "2–3 training-start episodes per run", goal_episodes),
+    # benchmark.md: a neural Q and a flat α (their own baseline, levers_q_*.csv)
+    Quote(
+        B,
+        "Runs: starts_train 4, mlp_obgd 4, mlp_obgd_g0.98 4, alpha_flat 4",
+        lambda: [len(rows) for rows in checked.lever_arms("levers_q").values()],
+    ),
+    Quote(
+        B,
+        "3 arms against starts_train per measure",
+        lambda: [len(checked.lever_arms("levers_q")) - 1],
+    ),
+    Quote(B, "**Limits**: 4 runs per arm", lambda: [runs_per_job("levers_q")]),
+    Quote(B, "Seed\n2000, commit 35c9166", lambda: lever_seeds("levers_q")),
+    Quote(B, "spread widely (0.05–0.76)", q_baseline_spread),
 ]
 
 
@@ -1060,7 +1081,15 @@ ALLOWLIST = [
     Allowed(B, "in 160–165 steps (5 of 5 trials against 1 of 5", UNVERIFIED),
     Allowed(B, "(0.3.0)", "version: the release the levers ran at"),
     Allowed(B, "within 30 route steps of home, 10 more per homing", f"{SETTING}: the curriculum"),
-    Allowed(B, "(issue 41)", "issue: the tracker's number"),
+    Allowed(
+        B, "(−1/(1 − γ) at\nγ = 0.98; lower still at γ = 1)", f"{CONSTANT}: the floor of γ's values"
+    ),
+    Allowed(
+        B,
+        "(an MLP 774–32–32–3\nper run, sparse init and layer norm, γ = 1)",
+        f"{SETTING}: the arm's network",
+    ),
+    Allowed(B, "one α₀ per arm, 150 episodes", f"{SETTING}: the arms' training"),
     Allowed(B, "With 8 runs", f"{SETTING}: a count of runs, supposed"),
     Allowed(B, "about +0.15 on the return ratio", UNVERIFIED),
     Allowed(B, "5 mm × 84-heading lattice", f"{SETTING}: the route planner's lattice"),

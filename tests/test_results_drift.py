@@ -53,6 +53,7 @@ CHECKED_TABLES = (
     (BENCHMARK, "## The answer", "policy"),
     (BENCHMARK, "## The final's learners on the grid", "measure"),
     (BENCHMARK, "## The default's levers (0.3.0)", "measure"),
+    (BENCHMARK, "## A neural Q and a flat α", "measure"),
 )
 
 
@@ -388,6 +389,7 @@ def test_the_grids_spec6_comparison_is_recomputed_from_its_starts(a, b):
 #: <prefix>_starts.csv); each has its own baseline, its first arm, trained at the same commit
 LEVER_TABLES = {
     "## The default's levers (0.3.0)": "levers",
+    "## A neural Q and a flat α": "levers_q",
 }
 GOAL = ev.GridMeasure("train_goal", "training start: home ≤ 185 steps", True, True, (0.0, 1.0))
 
