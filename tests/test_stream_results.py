@@ -1,7 +1,7 @@
-"""docs/streaming.md's answer is recomputed from its committed per-run table: every line that
-``scripts/tidy_stream.py --compare`` prints for docs/evidence/stream_cartpole_runs.csv stands in
-the page as printed (the study's choice of α, each final's mean, CI, share ≥ 450, p values and
-verdict)."""
+"""docs/streaming.md's answers are recomputed from their committed per-run tables: every line
+that ``scripts/tidy_stream.py --compare`` prints for each domain's table (CartPole-v1,
+Acrobot-v1) stands in the page as printed (the study's choice of α, each final's mean, CI,
+share ≥ 450, p values and verdict)."""
 
 from __future__ import annotations
 
@@ -9,19 +9,26 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 TABLE = ROOT / "docs" / "evidence" / "stream_cartpole_runs.csv"
+TABLES = {
+    "CartPole-v1": TABLE,
+    "Acrobot-v1": ROOT / "docs" / "evidence" / "stream_acrobot_runs.csv",
+}
 
 
-def compare(table: Path) -> str:
+def compare(table: Path, env: str = "CartPole-v1") -> str:
     """What ``tidy_stream.py --compare`` prints for ``table``."""
     script = ROOT / "scripts" / "tidy_stream.py"
-    args = [sys.executable, str(script), "--compare", str(table)]
+    args = [sys.executable, str(script), "--compare", str(table), "--env", env]
     return subprocess.run(args, capture_output=True, text=True, timeout=120, check=True).stdout
 
 
-def test_every_line_of_the_streaming_answer_is_recomputed_from_the_table():
-    out = compare(TABLE)
+@pytest.mark.parametrize("env", TABLES)
+def test_every_line_of_the_streaming_answer_is_recomputed_from_the_table(env):
+    out = compare(TABLES[env], env)
     page = (ROOT / "docs" / "streaming.md").read_text()
     lines = [line for line in out.splitlines() if line.strip()]
     assert len(lines) >= 8
