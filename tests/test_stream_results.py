@@ -58,3 +58,13 @@ def test_a_changed_run_changes_the_answer(tmp_path):
     ).stdout
     page = (ROOT / "docs" / "streaming.md").read_text()
     assert any(line not in page for line in out.splitlines() if line.startswith("| hs"))
+
+
+def test_the_learning_curves_are_drawn_from_the_finals_csvs(tmp_path):
+    rows = ["run,episode,step,return"]
+    rows += [f"{r},{e},{20 * e},{-500 + 10 * e}" for r in range(2) for e in range(1, 30)]
+    (tmp_path / "final_hs_a0.3_s1000.csv").write_text("\n".join(rows) + "\n")
+    out = tmp_path / "curves.png"
+    script = ROOT / "scripts" / "plot_stream.py"
+    subprocess.run([sys.executable, str(script), str(tmp_path), "--out", str(out)], check=True)
+    assert out.stat().st_size > 1000
