@@ -26,7 +26,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from tests import drift_evidence as ev
 from tests import drift_pages as pg
@@ -485,12 +484,6 @@ def runs_per_job(prefix: str = "levers") -> int:
 
 def goal_episodes() -> list[int]:
     return low_high(int(r["goal_episodes"]) for rows in checked.lever_arms().values() for r in rows)
-
-
-def fisher_from_the_page() -> list[float]:
-    """Fisher's exact two-sided p of the page's own counts, 5 of 5 against 1 of 5 (the counts
-    are UNVERIFIED: no committed row; this checks the p follows from them)."""
-    return [stats.fisher_exact([[5, 0], [1, 4]]).pvalue]
 
 
 # -- the registry: each quoted number and what the data give ---------------------------------------
@@ -966,7 +959,6 @@ REGISTRY = [
             *pooled(r"imitate_values_s1_gamma0\.9", "median_efficiency"),
         ],
     ),
-    Quote(B, "Fisher's exact test p = 0.048", fisher_from_the_page),
     # benchmark.md: the levers
     Quote(B, "Holm over the seven arms", lambda: [len(checked.lever_arms()) - 1]),
     Quote(B, "4 independent runs per job", lambda: [runs_per_job()]),
@@ -1023,8 +1015,6 @@ ALLOWLIST = [
     Allowed(R, "[0, 1]", f"{CONSTANT}: λ's range"),
     Allowed(R, "0.0058 %", f"{PAPER} figure (Fig. 6), quoted"),
     Allowed(R, "ψ 0.96/0.94", f"{SETTING}: the homing thresholds"),
-    Allowed(R, "60.4 % (paper reading) and 84.2 % (gradient)", UNVERIFIED),
-    Allowed(R, "17.6 % and 42.9 %", UNVERIFIED),
     Allowed(R, "near λ = 0.9", f"{PAPER} claim: the λ it names"),
     Allowed(R, "λ ≤ 0.5", f"{CONSTANT}: λs of the TD(λ) grid, naming learners"),
     Allowed(R, "λ = 0.95", f"{CONSTANT}: a λ of the TD(λ) grid, naming a learner"),
@@ -1066,19 +1056,10 @@ ALLOWLIST = [
     Allowed(B, "within 185 steps", f"{CONSTANT}: the paper's bound on a good route"),
     Allowed(B, "one run per seed from 1000 up", f"{SETTING}: the learners' seeds"),
     Allowed(B, "within 1.25 × the shortest route", f"{CONSTANT}: the measure's bound"),
-    Allowed(B, "in 9 of 10 episodes", UNVERIFIED),
-    Allowed(B, "~14,300 views", UNVERIFIED),
     Allowed(B, "(ε = 0.05)", f"{SETTING}: the probe's exploration"),
-    Allowed(
-        B,
-        "on 59 % (whole view) and 57 % (strips) of its views, against 79 % and 86 %",
-        UNVERIFIED,
-    ),
     Allowed(B, "stays far from 0.8", f"{CONSTANT}: the goal's efficiency"),
     Allowed(B, "γ = 0.98", f"{SETTING}: the probe's discount"),
     Allowed(B, "γ = 0.9", f"{SETTING}: the probe's discount"),
-    Allowed(B, "Over 4 strips", f"{SETTING}: the probe's features"),
-    Allowed(B, "in 160–165 steps (5 of 5 trials against 1 of 5", UNVERIFIED),
     Allowed(B, "(0.3.0)", "version: the release the levers ran at"),
     Allowed(B, "within 30 route steps of home, 10 more per homing", f"{SETTING}: the curriculum"),
     Allowed(
@@ -1090,8 +1071,6 @@ ALLOWLIST = [
         f"{SETTING}: the arm's network",
     ),
     Allowed(B, "one α₀ per arm, 150 episodes", f"{SETTING}: the arms' training"),
-    Allowed(B, "With 8 runs", f"{SETTING}: a count of runs, supposed"),
-    Allowed(B, "about +0.15 on the return ratio", UNVERIFIED),
     Allowed(B, "5 mm × 84-heading lattice", f"{SETTING}: the route planner's lattice"),
     Allowed(B, "(1 cm margin)", f"{SETTING}: the IR layer's margin"),
     Allowed(B, "robot radius + 3 cm", f"{SETTING}: the starts' clearance"),
