@@ -44,18 +44,7 @@ def test_a_changed_run_changes_the_answer(tmp_path):
     cells[6] = "1.0"  # one hs final run's last-20 return
     body[final] = ",".join(cells)
     (tmp_path / "t.csv").write_text("\n".join([header, *body]) + "\n")
-    out = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "scripts" / "tidy_stream.py"),
-            "--compare",
-            str(tmp_path / "t.csv"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=True,
-    ).stdout
+    out = compare(tmp_path / "t.csv")
     page = (ROOT / "docs" / "streaming.md").read_text()
     assert any(line not in page for line in out.splitlines() if line.startswith("| hs"))
 

@@ -377,10 +377,11 @@ class Preflight(Callback):
         _stop_if_dry_run(config, _refuse_or_go(check_sweep, config))
 
 
-def _stop_if_dry_run(config: DictConfig, jobs: int | None) -> None:
-    """``dry_run=true``: every check has passed; exit 0 before anything is written."""
+def _stop_if_dry_run(config: DictConfig, jobs: int) -> None:
+    """``dry_run=true``: every check has passed; exit 0 before anything is written (``jobs``:
+    those checked, 0 where a sweeper other than the basic one expands them itself)."""
     if OmegaConf.select(config, "dry_run"):
-        where = "the sweep's jobs" if jobs is None else f"{jobs} job(s)"
+        where = f"{jobs} job(s)" if jobs else "the sweep's jobs (its sweeper expands them)"
         print(f"dry_run: {where} would start; nothing was run or written")
         raise SystemExit(ExitCode.FINISHED)
 
